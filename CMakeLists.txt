@@ -1,0 +1,50 @@
+cmake_minimum_required(VERSION 3.24)
+project(spindrift VERSION 0.1.0 LANGUAGES C CXX)
+
+# C++20 everywhere. Set as a flag rather than CMAKE_CXX_STANDARD: CMake < 3.27 would
+# carry CXX_STANDARD=20 over to CUDA sources as a "CUDA20" dialect it cannot spell.
+add_compile_options("$<$<COMPILE_LANGUAGE:CXX>:-std=c++20>")
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+option(SPINDRIFT_CUDA "Build the CUDA backend when nvcc is found" ON)
+option(SPINDRIFT_TESTS "Build the tests" ON)
+
+# --- CUDA backend: built whenever nvcc is found, also on machines without a GPU.
+set(SPINDRIFT_HAVE_CUDA OFF)
+if(SPINDRIFT_CUDA)
+  include(CheckLanguage)
+  if(NOT CMAKE_CUDA_COMPILER AND EXISTS /usr/local/cuda/bin/nvcc)
+    set(CMAKE_CUDA_COMPILER /usr/local/cuda/bin/nvcc)
+  endif()
+  check_language(CUDA)
+  if(CMAKE_CUDA_COMPILER)
+    if(NOT DEFINED CMAKE_CUDA_ARCHITECTURES)
+      set(CMAKE_CUDA_ARCHITECTURES 90-real 90-virtual)  # sm_90 SASS plus PTX
+    endif()
+    enable_language(CUDA)
+    # CMake < 3.27 does not know the CUDA20 dialect for nvcc: pass it directly.
+    string(APPEND CMAKE_CUDA_FLAGS " -std=c++20")
+    find_package(CUDAToolkit REQUIRED)
+    set(SPINDRIFT_HAVE_CUDA ON)
+  endif()
+endif()
+message(STATUS "Spindrift CUDA backend: ${SPINDRIFT_HAVE_CUDA}")
+
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(tomlplusplus REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+
+add_subdirectory(core)
+add_subdirectory(strategies)
+add_subdirectory(apps)
+if(SPINDRIFT_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+add_subdirectory(bench)

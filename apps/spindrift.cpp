@@ -1,0 +1,75 @@
+// spindrift: the command-line program. Exit codes: 0 ok, 2 bad input (scene, options),
+// 3 simulation or device failure, 130 interrupted.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "core/base/error.h"
+#include "core/config/scene.h"
+#include "core/exec/backend.h"
+#include "core/sim/run.h"
+
+#ifndef SPINDRIFT_VERSION
+#define SPINDRIFT_VERSION "0.0.0"
+#endif
+
+int main(int argc, char** argv) {
+  CLI::App app{"Spindrift: adaptive two-scale SPH fluids on the GPU and CPU"};
+  app.set_version_flag("--version", std::string("spindrift ") + SPINDRIFT_VERSION);
+  app.require_subcommand(1);
+  app.footer("Exit codes: 0 success, 2 bad input (scene or options), 3 simulation or device failure.");
+
+  auto* run = app.add_subcommand("run", "Run a scene and write its output");
+  std::string scene_path, backend = "auto", out_dir = "out", progress = "auto";
+  std::vector<std::string> sets;
+  double end_time = -1;
+  run->add_option("scene", scene_path, "Scene file (TOML)")->required();
+  run->add_option("--backend", backend, "cpu | cuda | auto (CUDA when a GPU is present)")
+      ->check(CLI::IsMember({"cpu", "cuda", "auto"}));
+  run->add_option("--out", out_dir, "Output directory")->capture_default_str();
+  run->add_option("--set", sets, "Override a scene key: key.path=value (repeatable)");
+  run->add_option("--progress", progress, "auto | bar | lines | none")
+      ->check(CLI::IsMember({"auto", "bar", "lines", "none"}));
+  run->add_option("--end", end_time, "Simulated end time in seconds (overrides time.end)");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+
+  try {
+    sph::SceneConfig scene = sph::load_scene(scene_path, sets);
+    scene.root.finish();  // unknown keys are errors (strategies read theirs first)
+    sph::RunOptions opt;
+    opt.backend = sph::resolve_backend(backend);
+    opt.out_dir = out_dir;
+    opt.end_time = end_time;
+    opt.progress = progress == "bar"     ? sph::ProgressMode::Bar
+                   : progress == "lines" ? sph::ProgressMode::Lines
+                   : progress == "none"  ? sph::ProgressMode::None
+                                         : sph::ProgressMode::Auto;
+    std::fprintf(stderr, "spindrift: scene %s, backend %s%s, output %s\n", scene_path.c_str(),
+                 sph::backend_name(opt.backend),
+                 opt.backend == sph::Backend::Cuda ? (" (" + sph::cuda_device_name() + ")").c_str() : "",
+                 out_dir.c_str());
+    sph::RunSummary s = sph::run_simulation(scene, sph::to_toml(*scene.root.node()), opt);
+    std::printf("%s\n", sph::format_summary(s).c_str());
+    return 0;
+  } catch (const sph::ConfigError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 2;
+  } catch (const sph::SimulationError& e) {
+    std::fprintf(stderr, "simulation failure: %s\n(frames written before this point are intact in %s)\n", e.what(),
+                 out_dir.c_str());
+    return 3;
+  } catch (const sph::DeviceError& e) {
+    std::fprintf(stderr, "device failure: %s\n", e.what());
+    return 3;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 3;
+  }
+}

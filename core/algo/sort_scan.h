@@ -1,0 +1,65 @@
+// Sort and scan facade (CUB on the GPU, see sort_scan_cuda.cuh; the standard library's
+// OpenMP-parallel algorithms on the CPU). Storage is sized once at capacity.
+#pragma once
+#include <parallel/algorithm>
+#include <cstdint>
+#include <numeric>
+#include <utility>
+#include <vector>
+
+#include "core/exec/cpu_exec.h"
+
+namespace sph {
+
+template <class Exec>
+class RadixSorter;
+template <class Exec>
+class Scanner;
+
+// Sorts (key, value) pairs by key, stable (ties keep value order because values are the
+// original indices). Results land in keys_out / vals_out.
+template <>
+class RadixSorter<CpuExec> {
+ public:
+  void reserve(size_t capacity) { m_pairs.reserve(capacity); }
+  void sort_pairs(const uint32_t* keys_in, const uint32_t* vals_in, uint32_t* keys_out, uint32_t* vals_out,
+                  int n, int /*end_bit*/) {
+    m_pairs.resize(n);
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) m_pairs[i] = {keys_in[i], vals_in[i]};
+    // libstdc++ parallel mode (OpenMP); pairs compare by (key, original index) -> stable.
+    __gnu_parallel::sort(m_pairs.begin(), m_pairs.end());
+#pragma omp parallel for schedule(static)
+    for (int i = 0; i < n; ++i) {
+      keys_out[i] = m_pairs[i].first;
+      vals_out[i] = m_pairs[i].second;
+    }
+  }
+
+ private:
+  std::vector<std::pair<uint32_t, uint32_t>> m_pairs;
+};
+
+template <>
+class Scanner<CpuExec> {
+ public:
+  void reserve(size_t) {}
+  // out[i] = sum of in[0..i-1]; *total = sum of all (written to "device" memory).
+  void exclusive_sum(const int* in, int* out, int n, int* total) {
+    int acc = 0;
+    for (int i = 0; i < n; ++i) {
+      int v = in[i];
+      out[i] = acc;
+      acc += v;
+    }
+    *total = acc;
+  }
+};
+
+inline int bits_for(uint64_t max_value) {
+  int b = 1;
+  while (b < 32 && (uint64_t(1) << b) <= max_value) ++b;
+  return b;
+}
+
+}  // namespace sph

@@ -1,0 +1,70 @@
+// CUB radix sort and scan with two-phase temp storage: queried and allocated once at
+// capacity, reused every step (no hidden allocations in the hot loop).
+#pragma once
+#include <cub/device/device_radix_sort.cuh>
+#include <cub/device/device_scan.cuh>
+
+#include "core/algo/sort_scan.h"
+#include "core/exec/cuda_exec.cuh"
+#include "core/memory/buffer.h"
+
+namespace sph {
+
+template <>
+class RadixSorter<CudaExec> {
+ public:
+  void reserve(size_t capacity) {
+    if (capacity <= m_cap) return;
+    size_t bytes = 0;
+    detail::cuda_check(cub::DeviceRadixSort::SortPairs(nullptr, bytes, (const uint32_t*)nullptr, (uint32_t*)nullptr,
+                                                       (const uint32_t*)nullptr, (uint32_t*)nullptr, int(capacity)),
+                       "radix sort size query");
+    m_temp.reserve(bytes, "radix sort temp storage");
+    m_bytes = bytes;
+    m_cap = capacity;
+  }
+  void sort_pairs(const uint32_t* keys_in, const uint32_t* vals_in, uint32_t* keys_out, uint32_t* vals_out, int n,
+                  int end_bit) {
+    size_t bytes = m_bytes;
+    detail::cuda_check(cub::DeviceRadixSort::SortPairs(m_temp.data(), bytes, keys_in, keys_out, vals_in, vals_out, n,
+                                                       0, end_bit),
+                       "radix sort", std::to_string(n) + " keys, " + std::to_string(end_bit) + " bits");
+  }
+
+ private:
+  Buffer<unsigned char, CudaExec> m_temp;
+  size_t m_bytes = 0, m_cap = 0;
+};
+
+template <>
+class Scanner<CudaExec> {
+ public:
+  void reserve(size_t capacity) {
+    if (capacity <= m_cap) return;
+    size_t bytes = 0;
+    detail::cuda_check(cub::DeviceScan::ExclusiveSum(nullptr, bytes, (const int*)nullptr, (int*)nullptr, int(capacity + 1)),
+                       "scan size query");
+    m_temp.reserve(bytes, "scan temp storage");
+    m_bytes = bytes;
+    m_cap = capacity;
+    m_last.reserve(1, "scan last");
+  }
+  void exclusive_sum(const int* in, int* out, int n, int* total) {
+    size_t bytes = m_bytes;
+    if (n == 0) {
+      detail::cuda_check(cudaMemsetAsync(total, 0, sizeof(int)), "scan");
+      return;
+    }
+    detail::cuda_check(cub::DeviceScan::ExclusiveSum(m_temp.data(), bytes, in, out, n), "exclusive scan");
+    // total = out[n-1] + in[n-1], computed on the device
+    const int* o = out;
+    CudaExec::for_each("scan total", 1, [=] __device__(int) { *total = o[n - 1] + in[n - 1]; });
+  }
+
+ private:
+  Buffer<unsigned char, CudaExec> m_temp;
+  Buffer<int, CudaExec> m_last;
+  size_t m_bytes = 0, m_cap = 0;
+};
+
+}  // namespace sph

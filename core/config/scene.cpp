@@ -1,0 +1,507 @@
+// Scene loading: every key typed and range-checked, then the geometry and the acoustic
+// CFL bound, so that a bad scene fails at load time with file:line instead of blowing
+// up (or silently doing the wrong thing) a thousand steps into a run.
+#include "core/config/scene.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <optional>
+
+#include "core/base/error.h"
+
+namespace sph {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kGeomTol = 1e-9;           // metres; file coordinates are decimal
+constexpr double kMaxParticles = 200e6;     // beyond any single-GPU run
+const char* const kAxis = "xyz";
+
+std::string num(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.10g", v);
+  return buf;
+}
+
+// Three significant digits, enough to compare magnitudes in a message.
+std::string num3(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.3g", v);
+  return buf;
+}
+
+std::string vec_str(const Vec3d& v) { return "[" + num(v[0]) + ", " + num(v[1]) + ", " + num(v[2]) + "]"; }
+
+Vec3d to_vec3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
+
+Vec3d vec3(const Params& p, const std::string& key, const Vec3d& def) {
+  return to_vec3(p.get_vec(key, 3, std::vector<double>(def.begin(), def.end())));
+}
+
+Vec3d vec3_required(const Params& p, const std::string& key) {
+  if (!p.has(key))
+    throw ConfigError(p.file() + ": key '" + p.key_path(key) + "' is required (a [x, y, z] array in metres)");
+  return to_vec3(p.get_vec(key, 3));
+}
+
+// An absent optional table reads as an empty one, so every key gets its default.
+Params section(const Params& root, const std::string& key) {
+  if (auto t = root.opt_table(key)) return *t;
+  auto empty = std::make_shared<ParamNode>();
+  empty->value = ParamTable{};
+  empty->loc = SourceLoc{root.file(), 0, 0};
+  return Params(empty, root.key_path(key), root.file());
+}
+
+// An optional key without a default. Calling the getter on the absent key still
+// registers its name, so finish() can suggest it for a misspelling.
+std::optional<double> opt_double_in(const Params& p, const std::string& key, double min, double max,
+                                    bool min_open, bool max_open) {
+  if (!p.has(key)) {
+    p.get_double(key, 0.0);
+    return std::nullopt;
+  }
+  return p.get_double_in(key, std::nullopt, min, max, min_open, max_open);
+}
+
+const ParamNode* child(const Params& p, const std::string& key) {
+  if (!p.has(key)) return nullptr;
+  return std::get<ParamTable>(p.node()->value).at(key).get();
+}
+
+std::string file_stem(const std::string& path) {
+  std::string s = std::filesystem::path(path).stem().string();
+  return s.empty() ? "scene" : s;
+}
+
+bool valid_identifier(const std::string& s) {
+  if (s.empty() || !(std::isalpha(static_cast<unsigned char>(s[0])) || s[0] == '_')) return false;
+  for (unsigned char c : s)
+    if (!(std::isalnum(c) || c == '_')) return false;
+  return true;
+}
+
+void check_inside_domain(const Params& p, const SceneConfig& sc, const Vec3d& lo, const Vec3d& hi,
+                         const std::string& what, const std::string& lo_key, const std::string& hi_key) {
+  for (int a = 0; a < 3; ++a) {
+    if (lo[a] < sc.domain_min[a] - kGeomTol)
+      p.fail(lo_key, what + " reaches outside the domain: min." + kAxis[a] + " = " + num(lo[a]) + " < domain.min." +
+                         kAxis[a] + " = " + num(sc.domain_min[a]));
+    if (hi[a] > sc.domain_max[a] + kGeomTol)
+      p.fail(hi_key, what + " reaches outside the domain: max." + kAxis[a] + " = " + num(hi[a]) + " > domain.max." +
+                         kAxis[a] + " = " + num(sc.domain_max[a]));
+  }
+}
+
+void check_max_above_min(const Params& p, const Vec3d& lo, const Vec3d& hi, const std::string& what) {
+  for (int a = 0; a < 3; ++a)
+    if (!(hi[a] > lo[a]))
+      p.fail("max", what + " needs max > min on every axis, but max." + kAxis[a] + " = " + num(hi[a]) + " <= min." +
+                        kAxis[a] + " = " + num(lo[a]));
+}
+
+bool overlaps(const FluidBlock& f, const Obstacle& o, int up) {
+  if (o.type == Obstacle::Type::Box) {
+    for (int a = 0; a < 3; ++a)
+      if (!(f.min[a] < o.max[a] - kGeomTol && o.min[a] < f.max[a] - kGeomTol)) return false;
+    return true;
+  }
+  double top = o.base[up] + o.height;
+  if (!(f.min[up] < top - kGeomTol && o.base[up] < f.max[up] - kGeomTol)) return false;
+  double d2 = 0.0;
+  for (int a = 0; a < 3; ++a) {
+    if (a == up) continue;
+    double c = std::clamp(o.base[a], f.min[a], f.max[a]);
+    d2 += (o.base[a] - c) * (o.base[a] - c);
+  }
+  return std::sqrt(d2) < o.radius - kGeomTol;
+}
+
+// --- sections -------------------------------------------------------------------------
+
+void read_domain(const Params& root, SceneConfig& sc) {
+  Params d = root.table("domain");
+  sc.domain_min = vec3_required(d, "min");
+  sc.domain_max = vec3_required(d, "max");
+  for (int a = 0; a < 3; ++a)
+    if (!(sc.domain_max[a] > sc.domain_min[a]))
+      d.fail("max", std::string("the domain needs max > min on every axis, but max.") + kAxis[a] + " = " +
+                        num(sc.domain_max[a]) + " <= min." + kAxis[a] + " = " + num(sc.domain_min[a]));
+  sc.open_top = d.get_bool("open_top", true);
+}
+
+void read_physics(const Params& ph, SceneConfig& sc) {
+  sc.rho0 = ph.get_double_in("rho0", 1000.0, 0.0, kInf, true);
+  sc.gamma = ph.get_double_in("gamma", 7.0, 1.0, 10.0);
+  sc.viscosity = ph.get_double_in("viscosity", 5.0e-3, 0.0, kInf);
+  sc.artificial_viscosity = ph.get_double_in("artificial_viscosity", 0.0, 0.0, 1.0);
+  sc.cohesion = ph.get_double_in("cohesion", 0.0, 0.0, kInf);
+  sc.gravity = vec3(ph, "gravity", {0.0, -9.81, 0.0});
+  sc.up_axis = 1;
+  double best = 0.0;
+  for (int a = 0; a < 3; ++a)
+    if (std::abs(sc.gravity[a]) > best) {
+      best = std::abs(sc.gravity[a]);
+      sc.up_axis = a;
+    }
+}
+
+// Needs fluid_height(), so it runs after the fluid blocks are known.
+void derive_sound_speed(const Params& ph, SceneConfig& sc) {
+  auto c0 = opt_double_in(ph, "sound_speed", 0.0, kInf, true, false);
+  auto B = opt_double_in(ph, "B", 0.0, kInf, true, false);
+  if (c0 && B)
+    ph.fail("B", "give at most one of physics.sound_speed and physics.B (B = rho0*c0^2/gamma ties them)");
+  if (B) {
+    sc.B = *B;
+    sc.sound_speed = std::sqrt(sc.B * sc.gamma / sc.rho0);
+  } else {
+    if (c0) {
+      sc.sound_speed = *c0;
+    } else {
+      // Weakly compressible: c0 = 10 * the fastest free-fall speed keeps density
+      // fluctuations near 1% (Monaghan 1994).
+      double g = std::sqrt(sc.gravity[0] * sc.gravity[0] + sc.gravity[1] * sc.gravity[1] +
+                           sc.gravity[2] * sc.gravity[2]);
+      sc.sound_speed = std::max(1.0, 10.0 * std::sqrt(2.0 * g * sc.fluid_height()));
+    }
+    sc.B = sc.rho0 * sc.sound_speed * sc.sound_speed / sc.gamma;
+  }
+}
+
+void read_fluids(const Params& root, SceneConfig& sc, std::vector<Params>& tables) {
+  tables = root.table_array("fluid");
+  for (size_t k = 0; k < tables.size(); ++k) {
+    const Params& p = tables[k];
+    FluidBlock f;
+    f.name = p.get_string("name", "fluid" + std::to_string(k));
+    f.min = vec3_required(p, "min");
+    f.max = vec3_required(p, "max");
+    f.velocity = vec3(p, "velocity", {0.0, 0.0, 0.0});
+    std::string what = "fluid block '" + f.name + "'";
+    check_max_above_min(p, f.min, f.max, what);
+    check_inside_domain(p, sc, f.min, f.max, what, "min", "max");
+    sc.fluids.push_back(f);
+  }
+}
+
+void read_obstacles(const Params& root, SceneConfig& sc, std::vector<Params>& tables) {
+  tables = root.table_array("obstacle");
+  const int up = sc.up_axis;
+  for (size_t k = 0; k < tables.size(); ++k) {
+    const Params& p = tables[k];
+    Obstacle o;
+    o.name = p.get_string("name");
+    if (o.name.empty()) p.fail("name", "must not be empty");
+    for (size_t j = 0; j < k; ++j)
+      if (sc.obstacles[j].name == o.name)
+        p.fail("name", "obstacle name '" + o.name + "' is already used by " + tables[j].path() + " (" +
+                           tables[j].loc().str() + ")");
+    std::string type = p.get_enum("type", {"box", "cylinder"}, "box");
+    std::string what = "obstacle '" + o.name + "'";
+    if (type == "box") {
+      o.type = Obstacle::Type::Box;
+      o.min = vec3_required(p, "min");
+      o.max = vec3_required(p, "max");
+      check_max_above_min(p, o.min, o.max, what);
+      check_inside_domain(p, sc, o.min, o.max, what, "min", "max");
+    } else {
+      o.type = Obstacle::Type::Cylinder;
+      o.base = vec3_required(p, "base");
+      o.radius = p.get_double_in("radius", std::nullopt, 0.0, kInf, true);
+      o.height = p.get_double_in("height", std::nullopt, 0.0, kInf, true);
+      // The axis runs along +up_axis from the base, whatever the sign of gravity.
+      for (int a = 0; a < 3; ++a) {
+        if (a == up) {
+          o.min[a] = o.base[a];
+          o.max[a] = o.base[a] + o.height;
+        } else {
+          o.min[a] = o.base[a] - o.radius;
+          o.max[a] = o.base[a] + o.radius;
+        }
+      }
+      // Name the key a user would change: the top is "height", a side is "radius"
+      // unless the axis itself is already outside.
+      for (int a = 0; a < 3; ++a) {
+        bool lo_out = o.min[a] < sc.domain_min[a] - kGeomTol, hi_out = o.max[a] > sc.domain_max[a] + kGeomTol;
+        if (!lo_out && !hi_out) continue;
+        std::string key = "base";
+        if (a == up && hi_out && o.base[a] <= sc.domain_max[a]) key = "height";
+        if (a != up && o.base[a] >= sc.domain_min[a] && o.base[a] <= sc.domain_max[a]) key = "radius";
+        p.fail(key, what + " (bounding box " + vec_str(o.min) + " .. " + vec_str(o.max) +
+                        ") reaches outside the domain " + vec_str(sc.domain_min) + " .. " +
+                        vec_str(sc.domain_max) + " along " + kAxis[a]);
+      }
+    }
+    sc.obstacles.push_back(o);
+  }
+}
+
+void read_resolution(const Params& root, SceneConfig& sc) {
+  Params r = section(root, "resolution");
+  bool has_spacing = r.has("spacing"), has_count = r.has("target_count");
+  if (has_spacing && has_count)
+    r.fail("target_count", "give either resolution.spacing or resolution.target_count, not both");
+  if (!has_spacing && !has_count) {
+    r.get_double("spacing", 0.0);  // register both names for finish()'s suggestions
+    r.get_int("target_count", 0);
+    throw ConfigError(r.file() + ": key '" + r.key_path("spacing") +
+                      "' is required (the particle spacing in metres; or give resolution.target_count)");
+  }
+  std::string res_key = has_spacing ? "spacing" : "target_count";
+  if (has_spacing) {
+    sc.spacing = r.get_double_in("spacing", std::nullopt, 0.0, kInf, true);
+    r.get_int("target_count", 0);
+  } else {
+    r.get_double("spacing", 0.0);
+    sc.target_count = r.get_int_in("target_count", std::nullopt, 1, std::numeric_limits<int64_t>::max());
+    if (sc.fluids.empty())
+      r.fail("target_count", "needs at least one [[fluid]] block to derive the spacing from");
+    double volume = 0.0;
+    for (const auto& f : sc.fluids)
+      volume += (f.max[0] - f.min[0]) * (f.max[1] - f.min[1]) * (f.max[2] - f.min[2]);
+    sc.spacing = std::cbrt(volume / static_cast<double>(sc.target_count));
+  }
+  sc.h_ratio = r.get_double_in("h_ratio", 2.0, 1.2, 4.0, true, false);
+  sc.boundary_spacing_ratio = r.get_double_in("boundary_spacing_ratio", 0.5, 0.0, 1.0, true, false);
+
+  double smallest = kInf;
+  for (int a = 0; a < 3; ++a) smallest = std::min(smallest, sc.domain_max[a] - sc.domain_min[a]);
+  if (!(sc.spacing < smallest))
+    r.fail(res_key, "spacing " + num(sc.spacing) + " m is not smaller than the smallest domain extent " +
+                        num(smallest) + " m");
+}
+
+void check_fluid_geometry(const Params& root, SceneConfig& sc, const std::vector<Params>& fluid_tables,
+                          const std::vector<Params>& obstacle_tables) {
+  for (size_t i = 0; i < sc.fluids.size(); ++i)
+    for (size_t j = 0; j < sc.obstacles.size(); ++j)
+      if (overlaps(sc.fluids[i], sc.obstacles[j], sc.up_axis))
+        fluid_tables[i].fail("", "fluid block '" + sc.fluids[i].name + "' overlaps obstacle '" +
+                                     sc.obstacles[j].name + "' (" + obstacle_tables[j].path() + " at " +
+                                     obstacle_tables[j].loc().str() +
+                                     "); shrink the block or move the obstacle");
+
+  Params r = section(root, "resolution");
+  std::string res_key = sc.target_count > 0 ? "target_count" : "spacing";
+  if (sc.fluids.empty())
+    throw ConfigError(root.file() + ": the scene has no [[fluid]] block (give at least one with min and max)");
+  double count = 0.0;
+  for (const auto& f : sc.fluids) {
+    double n = 1.0;
+    for (int a = 0; a < 3; ++a) n *= std::floor((f.max[a] - f.min[a]) / sc.spacing + 1e-6);
+    count += n;
+  }
+  if (count < 1.0)
+    r.fail(res_key, "fluid blocks hold no particle at spacing " + num(sc.spacing) +
+                        " m; lower resolution.spacing or enlarge the blocks");
+  if (count > kMaxParticles)
+    r.fail(res_key, "about " + num3(count) + " fluid particles at spacing " + num(sc.spacing) +
+                        " m exceed the limit of 200 million; raise resolution.spacing");
+}
+
+void read_adaptivity(const Params& root, SceneConfig& sc) {
+  Params p = section(root, "adaptivity");
+  AdaptivityConfig& a = sc.adaptivity;
+  a.enabled = p.get_bool("enabled", false);
+  a.delta_lambda = p.get_double_in("delta_lambda", 0.02, 0.0, 1.0, true, false);
+  a.split_offset = p.get_double_in("split_offset", 0.25, 0.0, 0.5, true, true);
+  a.merge = p.get_bool("merge", true);
+  a.hysteresis_steps = p.get_int_in("hysteresis_steps", 0, 0, std::numeric_limits<int64_t>::max());
+  a.capacity_factor = p.get_double_in("capacity_factor", 4.0, 1.0, 64.0);
+  a.decide_interval = p.get_int_in("decide_interval", 1, 1, std::numeric_limits<int64_t>::max());
+}
+
+void read_time(const Params& root, SceneConfig& sc) {
+  Params t = section(root, "time");
+  sc.cfl_number = t.get_double_in("cfl_number", 0.4, 0.0, 1.0, true, false);
+  sc.end_time = t.get_double_in("end", 1.0, 0.0, kInf, true);
+  sc.frame_rate = t.get_double_in("frame_rate", 30.0, 0.0, kInf, true);
+  sc.velocity_limit_alpha = t.get_double_in("velocity_limit_alpha", 0.0, 0.0, 1.0);
+
+  const double bound = sc.cfl_number * sc.h_min() / sc.sound_speed;
+  const ParamNode* dt = child(t, "dt");
+  bool is_number = dt && (std::holds_alternative<double>(dt->value) || std::holds_alternative<int64_t>(dt->value));
+  if (!dt || std::holds_alternative<std::string>(dt->value)) {
+    std::string s = t.get_string("dt", "auto");
+    if (s != "auto") t.fail("dt", "'" + s + "' is neither a step in seconds nor \"auto\"");
+    sc.dt = bound;
+  } else if (is_number) {
+    sc.dt = t.get_double_in("dt", std::nullopt, 0.0, kInf, true);
+    if (sc.dt > bound * (1.0 + 1e-9)) {
+      // Print enough digits that the two numbers visibly differ.
+      int digits = 3;
+      auto fmt = [&](double v) {
+        char buf[64];
+        std::snprintf(buf, sizeof(buf), "%.*g", digits, v);
+        return std::string(buf);
+      };
+      while (digits < 17 && fmt(sc.dt) == fmt(bound)) ++digits;
+      t.fail("dt", "dt = " + fmt(sc.dt) + " s exceeds the acoustic CFL bound cfl_number*h_min/c0 = " +
+                       num3(sc.cfl_number) + "*" + num3(sc.h_min()) + "/" + num3(sc.sound_speed) + " = " +
+                       fmt(bound) + " s; lower time.dt, raise time.cfl_number, or lower physics.sound_speed");
+    }
+  } else {
+    t.fail("dt", std::string("expected a step in seconds or \"auto\", got ") + dt->type_name());
+  }
+  if (sc.end_time < sc.dt)
+    t.fail("end", "end = " + num(sc.end_time) + " s is shorter than one step dt = " + num(sc.dt) + " s");
+}
+
+void check_camera_pair(const Params& p, const Vec3d& eye, const Vec3d& target) {
+  if (eye == target) p.fail("target", "camera target " + vec_str(target) + " coincides with the eye");
+}
+
+void read_camera(const Params& root, SceneConfig& sc) {
+  Params c = section(root, "camera");
+  CameraConfig& cam = sc.camera;
+  cam.eye = vec3(c, "eye", cam.eye);
+  cam.target = vec3(c, "target", cam.target);
+  check_camera_pair(c, cam.eye, cam.target);
+  // Default "up" follows gravity so that a z-up scene is not rendered on its side.
+  Vec3d default_up{0.0, 0.0, 0.0};
+  default_up[sc.up_axis] = 1.0;
+  cam.up = vec3(c, "up", default_up);
+  Vec3d dir{cam.target[0] - cam.eye[0], cam.target[1] - cam.eye[1], cam.target[2] - cam.eye[2]};
+  Vec3d cr{dir[1] * cam.up[2] - dir[2] * cam.up[1], dir[2] * cam.up[0] - dir[0] * cam.up[2],
+           dir[0] * cam.up[1] - dir[1] * cam.up[0]};
+  double n_dir = std::hypot(dir[0], dir[1], dir[2]), n_up = std::hypot(cam.up[0], cam.up[1], cam.up[2]);
+  if (!(std::hypot(cr[0], cr[1], cr[2]) > 1e-9 * n_dir * n_up))
+    c.fail("up", "camera up " + vec_str(cam.up) + " is zero or parallel to the viewing direction");
+  cam.fov_y_deg = c.get_double_in("fov", 45.0, 1.0, 179.0, true, true);
+  cam.width = static_cast<int>(c.get_int_in("width", cam.width, 16, 8192));
+  cam.height = static_cast<int>(c.get_int_in("height", cam.height, 16, 8192));
+
+  auto keys = c.table_array("key");
+  for (size_t i = 0; i < keys.size(); ++i) {
+    const Params& k = keys[i];
+    CameraKey key;
+    key.time = k.get_double_in("time", std::nullopt, 0.0, kInf);
+    if (i > 0 && !(key.time > cam.keys.back().time))
+      k.fail("time", "camera keys must have increasing times, but " + num(key.time) + " follows " +
+                         num(cam.keys.back().time));
+    key.eye = vec3_required(k, "eye");
+    key.target = vec3_required(k, "target");
+    check_camera_pair(k, key.eye, key.target);
+    cam.keys.push_back(key);
+  }
+}
+
+void read_probes(const Params& root, SceneConfig& sc) {
+  auto tables = root.table_array("probe");
+  for (size_t k = 0; k < tables.size(); ++k) {
+    const Params& p = tables[k];
+    ProbeConfig pr;
+    pr.name = p.get_string("name");
+    if (!valid_identifier(pr.name))
+      p.fail("name", "'" + pr.name + "' is not a valid probe name (letters, digits and _, not starting with a digit)");
+    for (size_t j = 0; j < k; ++j)
+      if (sc.probes[j].name == pr.name)
+        p.fail("name", "probe name '" + pr.name + "' is already used by " + tables[j].path() + " (" +
+                           tables[j].loc().str() + ")");
+    // Only the keys of the chosen type are read, so finish() rejects the others.
+    std::string type = p.get_enum("type", {"front", "height", "pressure", "force"}, "front");
+    if (type == "front") {
+      pr.type = ProbeType::Front;
+      pr.axis = static_cast<int>(std::string(kAxis).find(p.get_enum("axis", {"x", "y", "z"}, "x")[0]));
+      int64_t dir = p.get_int("direction", 1);
+      if (dir != 1 && dir != -1) p.fail("direction", "must be 1 or -1, got " + std::to_string(dir));
+      pr.direction = static_cast<int>(dir);
+      pr.spray_min_neighbors = p.get_double_in("spray_min_neighbors", 4.0, 0.0, kInf);
+    } else if (type == "height" || type == "pressure") {
+      pr.type = type == "height" ? ProbeType::Height : ProbeType::Pressure;
+      pr.point = vec3_required(p, "point");
+      for (int a = 0; a < 3; ++a)
+        if (pr.point[a] < sc.domain_min[a] - kGeomTol || pr.point[a] > sc.domain_max[a] + kGeomTol)
+          p.fail("point", "probe point " + vec_str(pr.point) + " lies outside the domain " +
+                              vec_str(sc.domain_min) + " .. " + vec_str(sc.domain_max));
+    } else {
+      pr.type = ProbeType::Force;
+      pr.obstacle = p.get_string("obstacle");
+      std::vector<std::string> names;
+      for (const auto& o : sc.obstacles) names.push_back(o.name);
+      if (std::find(names.begin(), names.end(), pr.obstacle) == names.end()) {
+        std::string msg = "no obstacle is named '" + pr.obstacle + "'";
+        std::string near = closest_name(pr.obstacle, names);
+        if (!near.empty()) msg += " (did you mean '" + near + "'?)";
+        else if (names.empty()) msg += " (the scene has no [[obstacle]])";
+        p.fail("obstacle", msg);
+      }
+    }
+    sc.probes.push_back(pr);
+  }
+}
+
+void read_output(const Params& root, SceneConfig& sc) {
+  Params o = section(root, "output");
+  sc.write_frames = o.get_bool("write_frames", true);
+  sc.frame_every = o.get_int_in("frame_every", 1, 1, std::numeric_limits<int64_t>::max());
+}
+
+SceneConfig load_from_node(std::shared_ptr<ParamNode> node, const std::string& file,
+                           const std::vector<std::string>& overrides) {
+  for (const auto& o : overrides) apply_override(*node, o);
+  return scene_from_params(Params(std::move(node), "", file));
+}
+
+}  // namespace
+
+double SceneConfig::fluid_height() const {
+  double top = 0.0;
+  for (const auto& f : fluids) top = std::max(top, f.max[up_axis] - domain_min[up_axis]);
+  return top;
+}
+
+SceneConfig scene_from_params(const Params& root) {
+  SceneConfig sc;
+  sc.file = root.file();
+  sc.root = root;
+  sc.name = section(root, "scene").get_string("name", file_stem(root.file()));
+  if (sc.name.empty()) root.table("scene").fail("name", "must not be empty");
+
+  read_domain(root, sc);
+  Params physics = section(root, "physics");
+  read_physics(physics, sc);
+  std::vector<Params> fluid_tables, obstacle_tables;
+  read_fluids(root, sc, fluid_tables);
+  read_obstacles(root, sc, obstacle_tables);
+  read_resolution(root, sc);
+  check_fluid_geometry(root, sc, fluid_tables, obstacle_tables);
+  derive_sound_speed(physics, sc);
+  read_adaptivity(root, sc);
+  read_time(root, sc);
+  read_camera(root, sc);
+  read_probes(root, sc);
+  read_output(root, sc);
+  return sc;
+}
+
+SceneConfig load_scene(const std::string& path, const std::vector<std::string>& overrides) {
+  errno = 0;
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) throw ConfigError("cannot open scene file '" + path + "': " + std::strerror(errno));
+  std::string text;
+  char buf[65536];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof(buf), f)) > 0) text.append(buf, n);
+  bool bad = std::ferror(f);
+  int err = errno;
+  std::fclose(f);
+  // A directory opens fine and only fails on read (EISDIR).
+  if (bad) throw ConfigError("cannot open scene file '" + path + "': " + std::strerror(err));
+  return load_from_node(parse_toml(text, path), path, overrides);
+}
+
+SceneConfig load_scene_from_string(const std::string& toml_text, const std::string& name,
+                                   const std::vector<std::string>& overrides) {
+  return load_from_node(parse_toml(toml_text, name), name, overrides);
+}
+
+}  // namespace sph

@@ -1,0 +1,128 @@
+// The scene: a plain description of one simulation, filled from a TOML file by
+// scene.cpp (strict: types, ranges, geometry, CFL bound). No toml++ here (nvcc-safe).
+#pragma once
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/config/params.h"
+
+namespace sph {
+
+using Vec3d = std::array<double, 3>;
+
+struct FluidBlock {
+  std::string name;
+  Vec3d min{}, max{};
+  Vec3d velocity{};  // initial velocity (m/s)
+};
+
+struct Obstacle {
+  enum class Type { Box, Cylinder };
+  std::string name;
+  Type type = Type::Box;
+  Vec3d min{}, max{};    // Box: corners. Cylinder: bounding box (derived).
+  Vec3d base{};          // Cylinder: centre of the bottom disc (vertical axis = up axis)
+  double radius = 0.0;   // Cylinder
+  double height = 0.0;   // Cylinder
+};
+
+enum class ProbeType { Front, Height, Pressure, Force };
+
+struct ProbeConfig {
+  std::string name;
+  ProbeType type = ProbeType::Front;
+  int axis = 0;           // Front: 0/1/2 for x/y/z
+  int direction = +1;     // Front: +1 leading edge towards +axis, -1 towards -axis
+  double spray_min_neighbors = 0;  // Front: particles with fewer fluid neighbours are spray
+  Vec3d point{};          // Height: a point on the vertical line; Pressure: sample point
+  std::string obstacle;   // Force: obstacle name
+};
+
+struct CameraKey {
+  double time = 0.0;
+  Vec3d eye{}, target{};
+};
+
+struct CameraConfig {
+  Vec3d eye{2.0, 1.5, 3.0};
+  Vec3d target{0.8, 0.3, 0.3};
+  Vec3d up{0.0, 1.0, 0.0};
+  double fov_y_deg = 45.0;
+  int width = 1280, height = 720;
+  std::vector<CameraKey> keys;  // optional keyframes (linear interpolation in time)
+};
+
+struct AdaptivityConfig {
+  bool enabled = false;          // two scales: low (level 0, base spacing) and high (level 1)
+  double delta_lambda = 0.02;    // Eq. 7 blend increment per step
+  double split_offset = 0.25;    // child offset per axis, as a fraction of the low spacing dx_L
+  bool merge = true;             // merging of 8 high-resolution particles
+  int64_t hysteresis_steps = 0;  // minimum steps between a split and a merge of the result
+  double capacity_factor = 4.0;  // particle capacity = factor * initial count (>= 1)
+  int64_t decide_interval = 1;   // run detector/criterion every k steps
+};
+
+struct SceneConfig {
+  std::string file;  // path of the scene file (for messages)
+  std::string name;
+
+  // Tank: solid walls (boundary particles) on every face, the top one optional.
+  Vec3d domain_min{}, domain_max{};
+  bool open_top = true;
+  int up_axis = 1;  // index of the vertical axis (gravity's dominant component)
+
+  // Resolution: fluid particle spacing dx (m) and support radius h = h_ratio * dx.
+  double spacing = 0.0;
+  int64_t target_count = 0;  // if > 0 in the file, spacing was derived from it
+  double h_ratio = 2.0;
+  double boundary_spacing_ratio = 0.5;  // boundary sampling dx_b = ratio * dx (<= dx_H)
+
+  std::vector<FluidBlock> fluids;
+  std::vector<Obstacle> obstacles;
+
+  // Physics (SI). Tait (Eq. 5): p = B((rho/rho0)^gamma - 1), B = rho0 c0^2 / gamma.
+  double rho0 = 1000.0;
+  double gamma = 7.0;
+  double B = 0.0;            // derived from sound_speed unless given
+  double sound_speed = 0.0;  // c0 (m/s)
+  double viscosity = 5.0e-3; // mu (Pa s), Eq. 3
+  double artificial_viscosity = 0.0;  // optional Monaghan alpha (0 = off)
+  double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
+  Vec3d gravity{0.0, -9.81, 0.0};
+
+  // Time.
+  double dt = 0.0;       // step (s)
+  double end_time = 1.0; // s
+  double frame_rate = 30.0;  // output frames per simulated second
+  double cfl_number = 0.4;   // dt <= cfl_number * h_min / c0 (checked at load)
+  double velocity_limit_alpha = 0.0;  // Eq. 10: |v| <= alpha h / dt (0 = off)
+
+  CameraConfig camera;
+  std::vector<ProbeConfig> probes;
+  AdaptivityConfig adaptivity;
+
+  // Output options.
+  bool write_frames = true;
+  int64_t frame_every = 1;  // write every k-th output frame to HDF5 (probes/stats every frame)
+
+  // The whole parameter tree: strategies read their own tables ([strategies.*]) from it;
+  // root.finish() is called once everything has been read, so unknown keys fail.
+  Params root;
+
+  double h() const { return h_ratio * spacing; }  // base (level 0) support radius
+  double h_min() const { return adaptivity.enabled ? 0.5 * h() : h(); }
+  double fluid_height() const;  // highest fluid top above the tank floor (m)
+};
+
+// Load and validate. overrides are "--set key.path=value" strings, applied before reading.
+// Throws ConfigError ("file:line:col: key 'x.y': what is wrong; what to do").
+SceneConfig load_scene(const std::string& path, const std::vector<std::string>& overrides = {});
+SceneConfig load_scene_from_string(const std::string& toml_text, const std::string& name,
+                                   const std::vector<std::string>& overrides = {});
+
+// Parse the tree into a SceneConfig (used by both loaders). Does not call root.finish().
+SceneConfig scene_from_params(const Params& root);
+
+}  // namespace sph

@@ -1,0 +1,29 @@
+#include "core/exec/backend.h"
+
+#include "core/base/error.h"
+
+namespace sph {
+
+#if !defined(SPINDRIFT_HAVE_CUDA)
+bool cuda_compiled() { return false; }
+bool cuda_available() { return false; }
+std::string cuda_device_name() { return {}; }
+#endif
+
+const char* backend_name(Backend b) { return b == Backend::Cuda ? "cuda" : "cpu"; }
+
+Backend resolve_backend(const std::string& choice) {
+  if (choice == "cpu") return Backend::Cpu;
+  if (choice == "cuda") {
+    if (!cuda_compiled())
+      throw ConfigError("--backend cuda: this build has no CUDA backend (nvcc was not found at configure time); "
+                        "use --backend cpu or rebuild with the CUDA toolkit");
+    if (!cuda_available())
+      throw ConfigError("--backend cuda: no usable CUDA device found; use --backend cpu or --backend auto");
+    return Backend::Cuda;
+  }
+  if (choice == "auto") return cuda_available() ? Backend::Cuda : Backend::Cpu;
+  throw ConfigError("--backend '" + choice + "': expected cpu, cuda or auto");
+}
+
+}  // namespace sph

@@ -1,0 +1,17 @@
+// Run-time backend choice: the same kernel bodies run as OpenMP loops (cpu) or CUDA
+// kernels (cuda). "auto" picks CUDA when this build has it and a GPU is present.
+#pragma once
+#include <string>
+
+namespace sph {
+
+enum class Backend { Cpu, Cuda };
+
+const char* backend_name(Backend b);
+bool cuda_compiled();     // this build contains the CUDA backend
+bool cuda_available();    // ...and at least one CUDA device is usable
+std::string cuda_device_name();  // "" when none
+// "cpu" | "cuda" | "auto"; throws ConfigError for anything else or for "cuda" without a GPU.
+Backend resolve_backend(const std::string& choice);
+
+}  // namespace sph

@@ -1,0 +1,34 @@
+#include <cuda_runtime.h>
+
+#include "core/exec/backend.h"
+#include "core/exec/cuda_exec.cuh"
+
+namespace sph {
+
+bool cuda_compiled() { return true; }
+bool cuda_available() {
+  int n = 0;
+  if (cudaGetDeviceCount(&n) != cudaSuccess) {
+    cudaGetLastError();
+    return false;
+  }
+  return n > 0;
+}
+std::string cuda_device_name() {
+  if (!cuda_available()) return {};
+  cudaDeviceProp p{};
+  if (cudaGetDeviceProperties(&p, 0) != cudaSuccess) return {};
+  return p.name;
+}
+namespace detail {
+int sm_count() {
+  static int n = [] {
+    cudaDeviceProp p{};
+    cudaGetDeviceProperties(&p, 0);
+    return p.multiProcessorCount > 0 ? p.multiProcessorCount : 1;
+  }();
+  return n;
+}
+}  // namespace detail
+
+}  // namespace sph

@@ -1,0 +1,47 @@
+// CPU backend: kernels are chunked OpenMP loops with the functor body inlined;
+// "device" memory is aligned host memory. Sort through the standard library.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <new>
+#include <string>
+
+#include "core/base/error.h"
+#include "core/exec/backend.h"
+
+namespace sph {
+
+struct CpuExec {
+  static constexpr Backend backend = Backend::Cpu;
+
+  template <class F>
+  static void for_each(const char* /*name*/, int64_t n, const F& f) {
+#pragma omp parallel for schedule(static)
+    for (int64_t i = 0; i < n; ++i) f(static_cast<int>(i));
+  }
+  // Launch over a count that lives in "device" memory (here: host memory).
+  template <class F>
+  static void for_each_dev(const char* name, const int* d_count, int64_t /*capacity*/, const F& f) {
+    for_each(name, *d_count, f);
+  }
+
+  static void* alloc(size_t bytes, const char* what) {
+    if (bytes == 0) bytes = 64;
+    void* p = std::aligned_alloc(64, (bytes + 63) / 64 * 64);
+    if (!p)
+      throw DeviceError(std::string("out of host memory allocating ") + what + " (" +
+                        std::to_string(bytes) + " bytes)");
+    return p;
+  }
+  static void free(void* p) { std::free(p); }
+  static void copy(void* dst, const void* src, size_t bytes) { if (bytes) std::memcpy(dst, src, bytes); }
+  static void to_host(void* h, const void* d, size_t bytes) { copy(h, d, bytes); }
+  static void from_host(void* d, const void* h, size_t bytes) { copy(d, h, bytes); }
+  static void fill_bytes(void* d, int value, size_t bytes) { if (bytes) std::memset(d, value, bytes); }
+  static void sync() {}
+  static void check(const char* /*phase*/) {}
+};
+
+}  // namespace sph

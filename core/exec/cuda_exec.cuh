@@ -1,0 +1,88 @@
+// CUDA backend: the same functor bodies as CpuExec, launched through one generic
+// __global__ template. Only included from .cu files.
+#pragma once
+#include <cuda_runtime.h>
+
+#include <cstdint>
+#include <string>
+
+#include "core/base/error.h"
+#include "core/exec/backend.h"
+
+namespace sph {
+
+namespace detail {
+template <class F>
+__global__ void generic_kernel(int n, F f) {
+  int i = blockIdx.x * blockDim.x + threadIdx.x;
+  if (i < n) f(i);
+}
+// Grid-stride loop up to a count kept on the device: no host round trip to learn it.
+template <class F>
+__global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
+  int n = *count;
+  for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < n; i += gridDim.x * blockDim.x) f(i);
+}
+inline void cuda_check(cudaError_t e, const char* phase, const std::string& detail = {}) {
+  if (e != cudaSuccess) {
+    std::string msg = std::string("CUDA error in ") + phase + ": " + cudaGetErrorString(e);
+    if (!detail.empty()) msg += " (" + detail + ")";
+    throw DeviceError(msg);
+  }
+}
+int sm_count();
+}  // namespace detail
+
+struct CudaExec {
+  static constexpr Backend backend = Backend::Cuda;
+  static constexpr int block = 128;
+
+  template <class F>
+  static void for_each(const char* name, int64_t n, const F& f) {
+    if (n <= 0) return;
+    int grid = static_cast<int>((n + block - 1) / block);
+    detail::generic_kernel<<<grid, block>>>(static_cast<int>(n), f);
+    detail::cuda_check(cudaGetLastError(), name, "launch of " + std::to_string(n) + " threads");
+  }
+  template <class F>
+  static void for_each_dev(const char* name, const int* d_count, int64_t capacity, const F& f) {
+    if (capacity <= 0) return;
+    int64_t want = (capacity + block - 1) / block;
+    int64_t cap = int64_t(detail::sm_count()) * 16;
+    int grid = static_cast<int>(want < cap ? want : cap);
+    detail::generic_kernel_dev<<<grid, block>>>(d_count, f);
+    detail::cuda_check(cudaGetLastError(), name, "launch over capacity " + std::to_string(capacity));
+  }
+
+  static void* alloc(size_t bytes, const char* what) {
+    void* p = nullptr;
+    if (bytes == 0) bytes = 64;
+    cudaError_t e = cudaMalloc(&p, bytes);
+    if (e != cudaSuccess) {
+      size_t free_b = 0, total_b = 0;
+      cudaGetLastError();
+      cudaMemGetInfo(&free_b, &total_b);
+      throw DeviceError(std::string("out of GPU memory allocating ") + what + ": " + std::to_string(bytes) +
+                        " bytes requested, " + std::to_string(free_b) + " of " + std::to_string(total_b) +
+                        " bytes free; reduce the particle count or adaptivity.capacity_factor");
+    }
+    return p;
+  }
+  static void free(void* p) { if (p) cudaFree(p); }
+  static void copy(void* dst, const void* src, size_t bytes) {
+    if (bytes) detail::cuda_check(cudaMemcpyAsync(dst, src, bytes, cudaMemcpyDeviceToDevice), "device copy");
+  }
+  static void to_host(void* h, const void* d, size_t bytes) {
+    if (bytes) detail::cuda_check(cudaMemcpy(h, d, bytes, cudaMemcpyDeviceToHost), "copy to host");
+  }
+  static void from_host(void* d, const void* h, size_t bytes) {
+    if (bytes) detail::cuda_check(cudaMemcpy(d, h, bytes, cudaMemcpyHostToDevice), "copy to device");
+  }
+  static void fill_bytes(void* d, int value, size_t bytes) {
+    if (bytes) detail::cuda_check(cudaMemsetAsync(d, value, bytes), "memset");
+  }
+  static void sync() { detail::cuda_check(cudaDeviceSynchronize(), "device synchronize"); }
+  static void check(const char* phase) { detail::cuda_check(cudaGetLastError(), phase); }
+};
+
+}  // namespace sph

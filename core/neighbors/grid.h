@@ -1,0 +1,73 @@
+// Uniform grids for neighbour search (Green 2008, "CUDA particles"): particles are
+// sorted by cell key; each grid keeps [start, end) ranges of its cells in the sorted
+// order. Both particle scales share one sort: keys of level-1 particles are offset by
+// the cell count of the level-0 grid, so each level's grid covers a contiguous slice.
+#pragma once
+#include <cstdint>
+
+#include "core/base/vec.h"
+
+namespace sph {
+
+constexpr uint32_t kEmptyCell = 0xffffffffu;
+constexpr uint32_t kInvalidKey = 0xffffffffu;  // removed particles sort to the end
+
+struct GridGeom {
+  Vec3 origin;      // lower corner (m)
+  float cell = 0;   // cell size (m)
+  float inv_cell = 0;
+  int nx = 0, ny = 0, nz = 0;
+  uint32_t key_offset = 0;  // first key of this grid in the shared key space
+
+  SPH_HD SPH_INLINE uint32_t ncells() const { return uint32_t(nx) * uint32_t(ny) * uint32_t(nz); }
+  SPH_HD SPH_INLINE int clampi(int v, int n) const { return v < 0 ? 0 : (v >= n ? n - 1 : v); }
+  // Cell coordinates, clamped so that particles outside the grid land in border cells
+  // (the neighbour loop still tests exact distances, so results stay correct).
+  SPH_HD SPH_INLINE Int3 cell_of(Vec3 x) const {
+    Int3 c;
+    c.x = clampi(int(floorf((x.x - origin.x) * inv_cell)), nx);
+    c.y = clampi(int(floorf((x.y - origin.y) * inv_cell)), ny);
+    c.z = clampi(int(floorf((x.z - origin.z) * inv_cell)), nz);
+    return c;
+  }
+  SPH_HD SPH_INLINE uint32_t linear(int cx, int cy, int cz) const {
+    return (uint32_t(cz) * uint32_t(ny) + uint32_t(cy)) * uint32_t(nx) + uint32_t(cx);
+  }
+  SPH_HD SPH_INLINE uint32_t key_of(Vec3 x) const {
+    Int3 c = cell_of(x);
+    return key_offset + linear(c.x, c.y, c.z);
+  }
+};
+
+// Read-only view of one grid's cell ranges (indices into the sorted particle order).
+struct GridView {
+  GridGeom g;
+  const uint32_t* start = nullptr;  // indexed by key (shared key space)
+  const uint32_t* end = nullptr;
+
+  // Calls f(j) for every particle j in the cells overlapping the cube [x-r, x+r].
+  // With r <= cell this is the classic 27-cell loop; larger r visits more cells.
+  template <class F>
+  SPH_HD SPH_INLINE void for_each_candidate(Vec3 x, float r, F&& f) const {
+    Int3 lo = g.cell_of(Vec3{x.x - r, x.y - r, x.z - r});
+    Int3 hi = g.cell_of(Vec3{x.x + r, x.y + r, x.z + r});
+    for (int cz = lo.z; cz <= hi.z; ++cz)
+      for (int cy = lo.y; cy <= hi.y; ++cy) {
+        // cells along x are contiguous in key space: one merged range per row
+        uint32_t k0 = g.key_offset + g.linear(lo.x, cy, cz);
+        uint32_t k1 = g.key_offset + g.linear(hi.x, cy, cz);
+        uint32_t s = kEmptyCell, e = 0;
+        for (uint32_t k = k0; k <= k1; ++k) {
+          uint32_t ks = start[k];
+          if (ks != kEmptyCell) {
+            if (s == kEmptyCell) s = ks;
+            e = end[k];
+          }
+        }
+        if (s == kEmptyCell) continue;
+        for (uint32_t j = s; j < e; ++j) f(j);
+      }
+  }
+};
+
+}  // namespace sph

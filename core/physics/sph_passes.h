@@ -1,0 +1,219 @@
+// The per-particle passes of one WCSPH step (Section 3 of the paper, extended to two
+// scales by Eq. 6 and blended by Eq. 8). Each pass is a trivially copyable functor run
+// by Exec::for_each on either backend: gather formulations only, no atomics.
+#pragma once
+#include <cstdint>
+
+#include "core/base/vec.h"
+#include "core/neighbors/grid.h"
+#include "core/particles/fields.h"
+#include "core/physics/kernels.h"
+
+namespace sph {
+
+struct ParticleView {
+  Vec3* pos;
+  Vec3* vel;
+  float* mass;
+  float* h;
+  float* rho;
+  float* p;
+  int8_t* level;
+  int8_t* state;
+  float* blend;
+  int64_t* id;
+  int* born;
+  int8_t* surface;
+  float* energy;
+  int* nbrs;
+};
+
+struct BoundaryView {
+  const Vec3* pos = nullptr;
+  const float* psi[2] = {nullptr, nullptr};  // Akinci 2012 volume for each level's support
+  const int* object = nullptr;
+  GridView grid;  // cell size h_L
+  int count = 0;
+};
+
+struct SphConsts {
+  float rho0, B, gamma;
+  float mu;         // dynamic viscosity (Pa s), Eq. 3
+  float av_alpha;   // optional Monaghan artificial viscosity
+  float c0;         // speed of sound (m/s)
+  float cohesion;   // Akinci 2013 gamma
+  Vec3 g;
+  float dt;
+  float vel_alpha;  // Eq. 10 (0 = off)
+  float level_h[2];  // support radius of each level
+  int num_levels;
+};
+
+// Visit every fluid neighbour candidate j of a particle at x with support hi, across
+// both scale grids, each searched with the radius max(hi, h_level) that can contain a
+// neighbour (Section 4.1: j is a neighbour when |xi - xj| <= max(hi, hj)).
+template <class F>
+SPH_HD SPH_INLINE void for_each_fluid_candidate(const GridView* grids, const SphConsts& C, Vec3 x, float hi, F&& f) {
+  for (int l = 0; l < C.num_levels; ++l) {
+    float r = hi > C.level_h[l] ? hi : C.level_h[l];
+    grids[l].for_each_candidate(x, r, f);
+  }
+}
+
+struct KeysPass {
+  const Vec3* pos;
+  const int8_t* level;
+  const int8_t* state;
+  const float* blend;
+  uint32_t* keys;
+  uint32_t* vals;
+  GridGeom geom[2];
+  const int* total;     // particles in the buffer (live + appended this step)
+  uint32_t invalid_key;  // sorts after every cell key
+  SPH_HD void operator()(int i) const {
+    uint32_t k = invalid_key;
+    if (i < *total) {
+      bool removed = state[i] == kStateDelete && blend[i] <= 0.f;
+      if (!removed) k = geom[level[i]].key_of(pos[i]);
+    }
+    keys[i] = k;
+    vals[i] = uint32_t(i);
+  }
+};
+
+// Green 2008 cell ranges from sorted keys; also counts the live particles.
+struct CellRangesPass {
+  const uint32_t* keys;
+  uint32_t* start;
+  uint32_t* end;
+  int n;  // entries sorted (capacity)
+  uint32_t invalid_key;
+  int* live;  // out: number of live particles (first invalid key)
+  SPH_HD void operator()(int i) const {
+    uint32_t k = keys[i];
+    uint32_t prev = i > 0 ? keys[i - 1] : invalid_key;
+    if (k != invalid_key) {
+      if (k != prev) start[k] = uint32_t(i);
+      if (i == n - 1 || keys[i + 1] != k) end[k] = uint32_t(i + 1);
+      if (i == n - 1) *live = n;
+    } else if (i == 0 || prev != invalid_key) {
+      *live = i;
+    }
+  }
+};
+
+struct DensityPass {
+  ParticleView P;
+  GridView grids[2];
+  BoundaryView bnd;
+  SphConsts C;
+  SPH_HD void operator()(int i) const {
+    Vec3 xi = P.pos[i];
+    float hi = P.h[i];
+    float rho = 0.f;
+    int nb = 0;
+    for_each_fluid_candidate(grids, C, xi, hi, [&](uint32_t j) {
+      Vec3 d = xi - P.pos[j];
+      float r2 = length2(d);
+      float hj = P.h[j];
+      float hm = hi > hj ? hi : hj;
+      if (r2 < hm * hm) {
+        rho += P.blend[j] * P.mass[j] * w_poly6_avg(r2, hi, hj);  // Eq. 4 with Eqs. 6 and 8
+        ++nb;
+      }
+    });
+    // Akinci et al. 2012, Eq. 6: boundary particles add rho0 * psi_b * W.
+    const float* psi = bnd.psi[P.level[i]];
+    bnd.grid.for_each_candidate(xi, hi, [&](uint32_t b) {
+      float r2 = length2(xi - bnd.pos[b]);
+      if (r2 < hi * hi) rho += C.rho0 * psi[b] * w_poly6(r2, hi);
+    });
+    P.rho[i] = rho;
+    P.p[i] = tait_pressure(rho, C.rho0, C.B, C.gamma);
+    P.nbrs[i] = nb - 1;  // without the particle itself
+  }
+};
+
+struct ForcesPass {
+  ParticleView P;
+  GridView grids[2];
+  BoundaryView bnd;
+  SphConsts C;
+  Vec3* acc;
+  SPH_HD void operator()(int i) const {
+    Vec3 xi = P.pos[i], vi = P.vel[i];
+    float hi = P.h[i], rhoi = P.rho[i], pi = P.p[i];
+    float pri = pi / (rhoi * rhoi);
+    Vec3 a_p{}, a_v{}, a_c{};
+    for_each_fluid_candidate(grids, C, xi, hi, [&](uint32_t j) {
+      Vec3 d = xi - P.pos[j];
+      float r2 = length2(d);
+      float hj = P.h[j];
+      float hm = hi > hj ? hi : hj;
+      if (r2 >= hm * hm || r2 <= 0.f) return;
+      float r = sqrtf(r2);
+      float rhoj = P.rho[j];
+      float wj = P.blend[j] * P.mass[j];
+      Vec3 gw = grad_spiky_avg(d, r, hi, hj);
+      float pij = pri + P.p[j] / (rhoj * rhoj);
+      Vec3 vij = vi - P.vel[j];
+      if (C.av_alpha > 0.f) {  // Monaghan 1992 artificial viscosity (approaching pairs)
+        float vx = dot(vij, d);
+        if (vx < 0.f) {
+          float hbar = 0.5f * (hi + hj);
+          float mu_ij = hbar * vx / (r2 + 0.01f * hbar * hbar);
+          pij += -C.av_alpha * C.c0 * mu_ij / (0.5f * (rhoi + rhoj));
+        }
+      }
+      a_p -= gw * (wj * pij);                                        // Eqs. 2, 6, 8
+      a_v -= vij * (wj / rhoj * lap_visc_avg(r, hi, hj));           // Eq. 3 (times mu/rho_i below)
+      float kij = 2.f * C.rho0 / (rhoi + rhoj);                      // Akinci 2013 correction
+      a_c -= d * (wj * kij * c_cohesion_avg(r, hi, hj) / r);         // cohesion
+    });
+    Vec3 a = a_p + a_v * (C.mu / rhoi) + a_c * C.cohesion + C.g;
+    // Akinci et al. 2012, Eq. 10: pressure of the boundary, and wall friction as Eq. 3
+    // with the boundary volume in place of m_j / rho_j (wall velocity zero).
+    const float* psi = bnd.psi[P.level[i]];
+    Vec3 ab{};
+    float visc_b = 0.f;
+    bnd.grid.for_each_candidate(xi, hi, [&](uint32_t b) {
+      Vec3 d = xi - bnd.pos[b];
+      float r2 = length2(d);
+      if (r2 >= hi * hi || r2 <= 0.f) return;
+      float r = sqrtf(r2);
+      ab -= grad_spiky(d, r, hi) * (C.rho0 * psi[b] * pri);
+      visc_b += psi[b] * lap_visc(r, hi);
+    });
+    a += ab - vi * (C.mu / rhoi * visc_b);
+    acc[i] = a;
+  }
+};
+
+// Symplectic Euler (velocity first), the Eq. 10 velocity limit, and the Eq. 7 blend update.
+struct IntegratePass {
+  ParticleView P;
+  const Vec3* acc;
+  SphConsts C;
+  float delta_lambda;
+  SPH_HD void operator()(int i) const {
+    Vec3 v = P.vel[i] + acc[i] * C.dt;
+    if (C.vel_alpha > 0.f) {
+      float vmax = C.vel_alpha * P.h[i] / C.dt;  // Eq. 9
+      float s = length(v);
+      if (s > vmax) v *= vmax / s;               // Eq. 10
+    }
+    P.vel[i] = v;
+    P.pos[i] += v * C.dt;
+    int8_t s = P.state[i];
+    if (s == kStateInsert) {
+      float b = P.blend[i] + delta_lambda;
+      if (b >= 1.f - 1e-6f) { b = 1.f; P.state[i] = kStateDefault; }
+      P.blend[i] = b;
+    } else if (s == kStateDelete) {
+      float b = P.blend[i] - delta_lambda;
+      P.blend[i] = b <= 1e-6f ? 0.f : b;
+    }
+  }
+};
+
+}  // namespace sph

@@ -1,0 +1,157 @@
+// Initial conditions: fluid lattices, boundary particle sampling of the tank and the
+// obstacles, and the lattice-calibrated particle mass.
+#include <cmath>
+#include <string>
+
+#include "core/base/error.h"
+#include "core/physics/kernels.h"
+#include "core/sim/world.h"
+
+namespace sph {
+
+double lattice_mass(double rho0, double dx, double h) {
+  int n = int(std::ceil(h / dx)) + 1;
+  double sum = 0.0;
+  for (int z = -n; z <= n; ++z)
+    for (int y = -n; y <= n; ++y)
+      for (int x = -n; x <= n; ++x) {
+        double r2 = dx * dx * double(x * x + y * y + z * z);
+        sum += double(w_poly6(float(r2), float(h)));
+      }
+  return rho0 / sum;
+}
+
+namespace {
+
+bool inside_obstacle(const Obstacle& o, const double p[3], int up, double margin) {
+  if (o.type == Obstacle::Type::Box) {
+    for (int a = 0; a < 3; ++a)
+      if (p[a] < o.min[a] - margin || p[a] > o.max[a] + margin) return false;
+    return true;
+  }
+  int a0 = (up + 1) % 3, a1 = (up + 2) % 3;
+  double dx = p[a0] - o.base[a0], dz = p[a1] - o.base[a1];
+  if (p[up] < o.base[up] - margin || p[up] > o.base[up] + o.height + margin) return false;
+  return dx * dx + dz * dz <= (o.radius + margin) * (o.radius + margin);
+}
+
+void push(std::vector<float>& v, const double p[3]) {
+  v.push_back(float(p[0]));
+  v.push_back(float(p[1]));
+  v.push_back(float(p[2]));
+}
+
+// Tank: a shell of `layers` lattice layers of spacing db outside the domain box; the
+// face at the top of the up axis is left open when open_top.
+void sample_tank(const SceneConfig& s, double db, int layers, InitialState& st) {
+  double lo[3], hi[3];
+  int n[3];
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = s.domain_min[a] - layers * db;
+    hi[a] = s.domain_max[a] + (a == s.up_axis && s.open_top ? 0.0 : layers * db);
+    n[a] = int(std::floor((hi[a] - lo[a]) / db + 1e-6));
+  }
+  for (int k = 0; k < n[2]; ++k)
+    for (int j = 0; j < n[1]; ++j)
+      for (int i = 0; i < n[0]; ++i) {
+        double p[3] = {lo[0] + (i + 0.5) * db, lo[1] + (j + 0.5) * db, lo[2] + (k + 0.5) * db};
+        bool in = true;
+        for (int a = 0; a < 3; ++a)
+          if (p[a] < s.domain_min[a] || p[a] > s.domain_max[a]) in = false;
+        if (in) continue;  // inside the tank: not a wall particle
+        push(st.bpos, p);
+        st.bobject.push_back(0);
+      }
+}
+
+void sample_obstacle(const SceneConfig& s, const Obstacle& o, int id, double db, int layers, InitialState& st) {
+  int up = s.up_axis;
+  if (o.type == Obstacle::Type::Box) {
+    int n[3];
+    for (int a = 0; a < 3; ++a) n[a] = std::max(1, int(std::floor((o.max[a] - o.min[a]) / db + 1e-6)));
+    for (int k = 0; k < n[2]; ++k)
+      for (int j = 0; j < n[1]; ++j)
+        for (int i = 0; i < n[0]; ++i) {
+          int idx[3] = {i, j, k};
+          bool shell = false;
+          for (int a = 0; a < 3; ++a)
+            if (idx[a] < layers || idx[a] >= n[a] - layers) shell = true;
+          if (!shell) continue;
+          double p[3];
+          for (int a = 0; a < 3; ++a) {
+            double step = (o.max[a] - o.min[a]) / n[a];
+            p[a] = o.min[a] + (idx[a] + 0.5) * step;
+          }
+          push(st.bpos, p);
+          st.bobject.push_back(id);
+        }
+    return;
+  }
+  // Vertical cylinder: rings of `layers` radii inside the surface, and a filled top cap.
+  int a0 = (up + 1) % 3, a1 = (up + 2) % 3;
+  int ny = std::max(1, int(std::floor(o.height / db + 1e-6)));
+  for (int j = 0; j < ny; ++j) {
+    double y = o.base[up] + (j + 0.5) * o.height / ny;
+    bool cap = j >= ny - layers;
+    for (int k = 0; k < layers || cap; ++k) {
+      double r = o.radius - (k + 0.5) * db;
+      if (r <= 0.25 * db) {
+        double p[3];
+        p[up] = y;
+        p[a0] = o.base[a0];
+        p[a1] = o.base[a1];
+        push(st.bpos, p);
+        st.bobject.push_back(id);
+        break;
+      }
+      int m = std::max(3, int(std::lround(2.0 * kPi * r / db)));
+      for (int q = 0; q < m; ++q) {
+        double t = 2.0 * kPi * (q + 0.5 * (k % 2)) / m;
+        double p[3];
+        p[up] = y;
+        p[a0] = o.base[a0] + r * std::cos(t);
+        p[a1] = o.base[a1] + r * std::sin(t);
+        push(st.bpos, p);
+        st.bobject.push_back(id);
+      }
+    }
+  }
+}
+
+}  // namespace
+
+InitialState build_initial_state(const SceneConfig& s) {
+  InitialState st;
+  const double dx = s.spacing;
+  st.h_low = float(s.h());
+  st.mass_low = float(lattice_mass(s.rho0, dx, s.h()));
+  for (const auto& b : s.fluids) {
+    int n[3];
+    for (int a = 0; a < 3; ++a) n[a] = int(std::floor((b.max[a] - b.min[a]) / dx + 1e-6));
+    for (int k = 0; k < n[2]; ++k)
+      for (int j = 0; j < n[1]; ++j)
+        for (int i = 0; i < n[0]; ++i) {
+          double p[3] = {b.min[0] + (i + 0.5) * dx, b.min[1] + (j + 0.5) * dx, b.min[2] + (k + 0.5) * dx};
+          bool blocked = false;
+          for (const auto& o : s.obstacles)
+            if (inside_obstacle(o, p, s.up_axis, 0.5 * dx)) blocked = true;
+          if (blocked) continue;
+          push(st.pos, p);
+          push(st.vel, b.velocity.data());
+        }
+  }
+  if (st.pos.empty())
+    throw ConfigError(s.file + ": the fluid blocks hold no particle at spacing " + std::to_string(dx) +
+                      " m; enlarge [[fluid]] or lower resolution.spacing");
+  double db = s.boundary_spacing_ratio * dx;
+  const int layers = 2;
+  st.object_names.push_back("tank");
+  sample_tank(s, db, layers, st);
+  for (size_t k = 0; k < s.obstacles.size(); ++k) {
+    st.object_names.push_back(s.obstacles[k].name);
+    sample_obstacle(s, s.obstacles[k], int(k) + 1, db, layers, st);
+  }
+  return st;
+}
+
+}  // namespace sph

@@ -1,0 +1,38 @@
+// The run loop shared by the command-line program and the benchmarks: steps a world
+// to the scene's end time, writes frames, probes and stats, reports progress.
+#pragma once
+#include <cstdint>
+#include <functional>
+#include <string>
+
+#include "core/config/scene.h"
+#include "core/exec/backend.h"
+
+namespace sph {
+
+enum class ProgressMode { Auto, Bar, Lines, None };
+
+struct RunOptions {
+  std::string out_dir = "out";
+  Backend backend = Backend::Cpu;
+  ProgressMode progress = ProgressMode::Auto;
+  bool write_output = true;  // false: no files (benchmarks)
+  bool timing = false;       // per-phase timers
+  double end_time = -1;      // < 0: the scene's
+};
+
+struct RunSummary {
+  int64_t particles_start = 0, particles_end = 0, steps = 0, frames = 0;
+  int64_t per_level_end[2] = {0, 0};
+  int64_t peak_particles = 0;
+  double wall_s = 0, sim_s = 0, ms_per_step = 0, particle_steps_per_s = 0;
+  double max_density_error = 0, mean_density_error = 0, avg_neighbors = 0;
+  std::string device;
+};
+
+// Throws ConfigError (bad scene), SimulationError (blow-up), DeviceError.
+RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_toml, const RunOptions& opt);
+
+std::string format_summary(const RunSummary& s);
+
+}  // namespace sph

@@ -1,0 +1,75 @@
+// The engine facade: one simulated world on one backend. Apps, benchmarks, tests and
+// the C API talk to this; the backend-specific implementation is WorldImpl<Exec>
+// (world_impl.h), compiled once per backend from the same source.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/config/scene.h"
+#include "core/exec/backend.h"
+#include "core/io/output.h"
+
+namespace sph {
+
+struct WorldStats {
+  int64_t count = 0;             // live particles
+  int64_t per_level[2] = {0, 0};
+  int64_t per_state[3] = {0, 0, 0};  // default, insert, delete
+  int64_t splits = 0, merges = 0;    // since the start
+  double max_density_error = 0;  // max over particles of (rho - rho0)/rho0, compression only
+  double mean_density_error = 0; // mean of |rho - rho0|/rho0 over particles with >= 75% of the
+                                 // mean neighbour count (interior), see docs/physics.md
+  double avg_neighbors = 0;
+  double max_speed = 0;
+};
+
+struct PhaseTimes {  // accumulated wall milliseconds (only when timing is enabled)
+  double keys_sort = 0, reorder = 0, cells = 0, density = 0, forces = 0, integrate = 0, adapt = 0;
+  int64_t steps = 0;
+};
+
+class World {
+ public:
+  virtual ~World() = default;
+  // Builds particles, boundary and grids from the scene on the chosen backend.
+  static std::unique_ptr<World> create(const SceneConfig& scene, Backend backend);
+
+  virtual Backend backend() const = 0;
+  virtual const SceneConfig& scene() const = 0;
+  virtual void step() = 0;        // advance by scene.dt (asynchronous on the GPU)
+  virtual void sync() = 0;        // wait for queued device work
+  virtual double time() const = 0;
+  virtual int64_t steps() const = 0;
+  virtual size_t capacity() const = 0;
+  virtual size_t device_bytes() const = 0;
+
+  virtual FrameSnapshot snapshot() = 0;    // host copy of the live fluid particles
+  virtual StaticSnapshot boundary() = 0;   // boundary particles
+  virtual WorldStats stats() = 0;          // synchronises
+  // Force of the fluid on each boundary object (tank = 0, obstacles 1..), xyz per object (N).
+  virtual std::vector<double> object_forces() = 0;
+
+  virtual void set_timing(bool on) = 0;    // per-phase timers (adds synchronisation)
+  virtual PhaseTimes phase_times() const = 0;
+};
+
+// Factory entry points per backend (world_cpu.cpp, world_cuda.cu).
+std::unique_ptr<World> create_world_cpu(const SceneConfig& scene);
+std::unique_ptr<World> create_world_cuda(const SceneConfig& scene);
+
+// Host-side initial conditions shared by both backends.
+struct InitialState {
+  std::vector<float> pos, vel;   // 3N
+  float mass_low = 0, h_low = 0; // level 0 particle mass (kg) and support (m)
+  std::vector<float> bpos;       // 3M boundary positions
+  std::vector<int> bobject;      // M
+  std::vector<std::string> object_names;
+};
+InitialState build_initial_state(const SceneConfig& scene);
+// Mass that gives rest density rho0 to an interior particle of a cubic lattice of
+// spacing dx with support h (poly6): m = rho0 / sum_j W(x_i - x_j, h).
+double lattice_mass(double rho0, double dx, double h);
+
+}  // namespace sph

@@ -1,0 +1,403 @@
+// WorldImpl<Exec>: the whole step of Algorithm 1 written once over an execution
+// backend. Included by world_cpu.cpp (CpuExec) and world_cuda.cu (CudaExec) only.
+#pragma once
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+
+#include "core/algo/sort_scan.h"
+#include "core/base/error.h"
+#include "core/memory/buffer.h"
+#include "core/particles/store.h"
+#include "core/physics/sph_passes.h"
+#include "core/sim/world.h"
+
+namespace sph {
+
+// psi_b = 1 / sum_k W(x_b - x_k, h) over boundary neighbours (Akinci et al. 2012, Eq. 4).
+struct BoundaryVolumePass {
+  const Vec3* pos;
+  GridView grid;
+  float h;
+  float* psi;
+  SPH_HD void operator()(int b) const {
+    Vec3 xb = pos[b];
+    float sum = 0.f;
+    grid.for_each_candidate(xb, h, [&](uint32_t k) { sum += w_poly6(length2(xb - pos[k]), h); });
+    psi[b] = 1.f / sum;
+  }
+};
+
+// Force of the fluid on each boundary particle: the reaction of the pressure and
+// friction terms of ForcesPass (gather over fluid neighbours, no atomics).
+struct BoundaryForcePass {
+  ParticleView P;
+  GridView grids[2];
+  BoundaryView bnd;
+  SphConsts C;
+  Vec3* force;
+  SPH_HD void operator()(int b) const {
+    Vec3 xb = bnd.pos[b];
+    Vec3 f{};
+    for (int l = 0; l < C.num_levels; ++l) {
+      float hl = C.level_h[l];
+      const float psi = bnd.psi[l][b];
+      grids[l].for_each_candidate(xb, hl, [&](uint32_t i) {
+        Vec3 d = P.pos[i] - xb;
+        float r2 = length2(d);
+        float hi = P.h[i];
+        if (r2 >= hi * hi || r2 <= 0.f) return;
+        float r = sqrtf(r2);
+        float m = P.blend[i] * P.mass[i];
+        float rhoi = P.rho[i];
+        f += grad_spiky(d, r, hi) * (m * C.rho0 * psi * P.p[i] / (rhoi * rhoi));
+        f += P.vel[i] * (m * C.mu / rhoi * psi * lap_visc(r, hi));
+      });
+    }
+    force[b] = f;
+  }
+};
+
+template <class Exec>
+class WorldImpl final : public World {
+ public:
+  explicit WorldImpl(const SceneConfig& scene) : m_scene(scene) { init(); }
+
+  Backend backend() const override { return Exec::backend; }
+  const SceneConfig& scene() const override { return m_scene; }
+  double time() const override { return m_time; }
+  int64_t steps() const override { return m_steps; }
+  size_t capacity() const override { return m_capacity; }
+  size_t device_bytes() const override { return m_bytes; }
+  void set_timing(bool on) override { m_timing = on; }
+  PhaseTimes phase_times() const override { return m_times; }
+
+  void step() override {
+    auto t0 = now();
+    // 1. cell keys (removed particles get the invalid key), sort.
+    KeysPass keys{m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL),
+                  m_store.template get<int8_t>(F_STATE), m_store.template get<float>(F_BLEND),
+                  m_keys_in.data(), m_vals_in.data(), {m_geom[0], m_geom[1]}, d_total(), m_invalid_key};
+    Exec::for_each("cell keys", int64_t(m_capacity), keys);
+    m_sorter.sort_pairs(m_keys_in.data(), m_vals_in.data(), m_keys.data(), m_vals.data(), int(m_capacity),
+                        m_key_bits);
+    auto t1 = lap(t0, m_times.keys_sort);
+    // 2. cell ranges of both grids, live count.
+    Exec::fill_bytes(m_cell_start.data(), 0xff, sizeof(uint32_t) * m_num_keys);
+    CellRangesPass ranges{m_keys.data(), m_cell_start.data(), m_cell_end.data(), int(m_capacity), m_invalid_key,
+                          d_live()};
+    Exec::for_each("cell ranges", int64_t(m_capacity), ranges);
+    auto t2 = lap(t1, m_times.cells);
+    // 3. reorder every registered field into cell order (compacts removed particles).
+    m_store.permute(m_vals.data(), int(m_capacity));
+    Exec::copy(d_total(), d_live(), sizeof(int));
+    auto t3 = lap(t2, m_times.reorder);
+    // 4. density and pressure (Eqs. 4-5), 5. forces (Eqs. 1-3, 6, 8), 6. integration.
+    ParticleView P = view();
+    DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts};
+    Exec::for_each_dev("density", d_live(), int64_t(m_capacity), dens);
+    auto t4 = lap(t3, m_times.density);
+    ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data()};
+    Exec::for_each_dev("forces", d_live(), int64_t(m_capacity), forces);
+    auto t5 = lap(t4, m_times.forces);
+    IntegratePass integ{P, m_acc.data(), m_consts, float(m_scene.adaptivity.delta_lambda)};
+    Exec::for_each_dev("integrate", d_live(), int64_t(m_capacity), integ);
+    auto t6 = lap(t5, m_times.integrate);
+    (void)t6;
+    Exec::check("step");
+    ++m_steps;
+    ++m_times.steps;
+    m_time = double(m_steps) * m_scene.dt;
+  }
+
+  void sync() override { Exec::sync(); }
+
+  FrameSnapshot snapshot() override {
+    Exec::sync();
+    int n = live_count();
+    FrameSnapshot f;
+    f.time = m_time;
+    f.step = m_steps;
+    auto pos = download<Vec3>(F_POS, n), vel = download<Vec3>(F_VEL, n);
+    f.position.resize(3 * size_t(n));
+    f.velocity.resize(3 * size_t(n));
+    for (int i = 0; i < n; ++i)
+      for (int a = 0; a < 3; ++a) {
+        f.position[3 * i + a] = pos[i][a];
+        f.velocity[3 * i + a] = vel[i][a];
+      }
+    f.density = download<float>(F_DENSITY, n);
+    f.pressure = download<float>(F_PRESSURE, n);
+    f.mass = download<float>(F_MASS, n);
+    f.h = download<float>(F_H, n);
+    f.level = download<int8_t>(F_LEVEL, n);
+    f.id = download<int64_t>(F_ID, n);
+    f.neighbors = download<int>(F_NBRS, n);
+    if (m_scene.adaptivity.enabled) {
+      f.state = download<int8_t>(F_STATE, n);
+      f.blend = download<float>(F_BLEND, n);
+    }
+    return f;
+  }
+
+  StaticSnapshot boundary() override {
+    StaticSnapshot s;
+    auto pos = m_bpos.download(m_nb);
+    s.position.resize(3 * size_t(m_nb));
+    for (int i = 0; i < m_nb; ++i)
+      for (int a = 0; a < 3; ++a) s.position[3 * i + a] = pos[i][a];
+    s.volume = m_bpsi[0].download(m_nb);
+    s.object = m_bobj.download(m_nb);
+    s.object_names = m_object_names;
+    return s;
+  }
+
+  WorldStats stats() override {
+    Exec::sync();
+    WorldStats st;
+    int n = live_count();
+    st.count = n;
+    auto rho = download<float>(F_DENSITY, n);
+    auto lvl = download<int8_t>(F_LEVEL, n);
+    auto state = download<int8_t>(F_STATE, n);
+    auto nb = download<int>(F_NBRS, n);
+    auto vel = download<Vec3>(F_VEL, n);
+    double nbsum = 0;
+    for (int i = 0; i < n; ++i) nbsum += nb[i];
+    st.avg_neighbors = n ? nbsum / n : 0;
+    double errsum = 0;
+    int64_t nin = 0;
+    for (int i = 0; i < n; ++i) {
+      st.per_level[lvl[i] & 1]++;
+      if (state[i] >= 0 && state[i] < 3) st.per_state[state[i]]++;
+      double e = (rho[i] - m_scene.rho0) / m_scene.rho0;
+      st.max_density_error = std::max(st.max_density_error, e);
+      if (nb[i] >= 0.75 * st.avg_neighbors) {
+        errsum += std::fabs(e);
+        ++nin;
+      }
+      st.max_speed = std::max(st.max_speed, double(length(vel[i])));
+    }
+    st.mean_density_error = nin ? errsum / nin : 0;
+    st.splits = m_splits;
+    st.merges = m_merges;
+    return st;
+  }
+
+  std::vector<double> object_forces() override {
+    BoundaryForcePass k{view(), {grid_view(0), grid_view(1)}, m_bview, m_consts, m_bforce.data()};
+    Exec::for_each("boundary forces", m_nb, k);
+    auto f = m_bforce.download(m_nb);
+    auto obj = m_bobj.download(m_nb);
+    std::vector<double> out(3 * m_object_names.size(), 0.0);
+    for (int b = 0; b < m_nb; ++b)
+      for (int a = 0; a < 3; ++a) out[3 * obj[b] + a] += f[b][a];
+    return out;
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  Clock::time_point now() const { return Clock::now(); }
+  Clock::time_point lap(Clock::time_point t, double& acc) {
+    if (!m_timing) return t;
+    Exec::sync();
+    auto n = Clock::now();
+    acc += std::chrono::duration<double, std::milli>(n - t).count();
+    return n;
+  }
+
+  int* d_total() { return m_counters.data(); }
+  int* d_live() { return m_counters.data() + 1; }
+  int live_count() {
+    int v = 0;
+    Exec::to_host(&v, d_live(), sizeof(int));
+    return v;
+  }
+  template <class T>
+  std::vector<T> download(int field, int n) {
+    std::vector<T> v(n);
+    Exec::to_host(v.data(), m_store.template get<T>(field), sizeof(T) * size_t(n));
+    return v;
+  }
+  template <class T>
+  void upload(int field, const std::vector<T>& v) {
+    Exec::from_host(m_store.template get<T>(field), v.data(), sizeof(T) * v.size());
+  }
+
+  ParticleView view() {
+    auto& s = m_store;
+    return ParticleView{s.template get<Vec3>(F_POS),     s.template get<Vec3>(F_VEL),   s.template get<float>(F_MASS),
+                        s.template get<float>(F_H),      s.template get<float>(F_DENSITY),
+                        s.template get<float>(F_PRESSURE), s.template get<int8_t>(F_LEVEL),
+                        s.template get<int8_t>(F_STATE), s.template get<float>(F_BLEND),
+                        s.template get<int64_t>(F_ID),   s.template get<int>(F_BORN),
+                        s.template get<int8_t>(F_SURFACE), s.template get<float>(F_ENERGY),
+                        s.template get<int>(F_NBRS)};
+  }
+  GridView grid_view(int l) { return GridView{m_geom[l], m_cell_start.data(), m_cell_end.data()}; }
+
+  static GridGeom make_geom(const SceneConfig& s, float cell, float margin, uint32_t offset) {
+    GridGeom g;
+    g.origin = Vec3{float(s.domain_min[0] - margin), float(s.domain_min[1] - margin), float(s.domain_min[2] - margin)};
+    g.cell = cell;
+    g.inv_cell = 1.f / cell;
+    int* n[3] = {&g.nx, &g.ny, &g.nz};
+    for (int a = 0; a < 3; ++a) {
+      double ext = s.domain_max[a] - s.domain_min[a] + 2.0 * margin;
+      if (a == s.up_axis && s.open_top) ext += 2.0 * margin;  // room for splashes above the walls
+      *n[a] = std::max(1, int(std::ceil(ext / cell)));
+    }
+    g.key_offset = offset;
+    return g;
+  }
+
+  void init() {
+    const SceneConfig& s = m_scene;
+    InitialState st = build_initial_state(s);
+    const int n0 = int(st.pos.size() / 3);
+    const int levels = s.adaptivity.enabled ? 2 : 1;
+    double cap = s.adaptivity.enabled ? s.adaptivity.capacity_factor * n0 : n0;
+    m_capacity = size_t(std::ceil(cap));
+
+    float hL = st.h_low;
+    m_consts.rho0 = float(s.rho0);
+    m_consts.B = float(s.B);
+    m_consts.gamma = float(s.gamma);
+    m_consts.mu = float(s.viscosity);
+    m_consts.av_alpha = float(s.artificial_viscosity);
+    m_consts.c0 = float(s.sound_speed);
+    m_consts.cohesion = float(s.cohesion);
+    m_consts.g = Vec3{float(s.gravity[0]), float(s.gravity[1]), float(s.gravity[2])};
+    m_consts.dt = float(s.dt);
+    m_consts.vel_alpha = float(s.velocity_limit_alpha);
+    m_consts.level_h[0] = hL;
+    m_consts.level_h[1] = 0.5f * hL;
+    m_consts.num_levels = levels;
+
+    // Grids: level 0 cells of h_L, level 1 cells of h_H, one shared key space.
+    float margin = 2.f * hL + float(3 * s.boundary_spacing_ratio * s.spacing);
+    m_geom[0] = make_geom(s, hL, margin, 0);
+    m_geom[1] = levels > 1 ? make_geom(s, 0.5f * hL, margin, m_geom[0].ncells()) : GridGeom{};
+    if (levels == 1) {
+      m_geom[1] = m_geom[0];  // unused; keeps views valid
+    }
+    uint64_t nkeys = uint64_t(m_geom[0].ncells()) + (levels > 1 ? m_geom[1].ncells() : 0);
+    if (nkeys >= 0x7fffffffull)
+      throw ConfigError(s.file + ": the domain needs " + std::to_string(nkeys) +
+                        " grid cells; shrink [domain] or raise resolution.spacing");
+    m_num_keys = uint32_t(nkeys);
+    m_invalid_key = m_num_keys;
+    m_key_bits = bits_for(m_invalid_key);
+
+    // Particle store.
+    m_store.allocate(m_capacity);
+    m_keys_in.reserve(m_capacity, "sort keys");
+    m_vals_in.reserve(m_capacity, "sort values");
+    m_keys.reserve(m_capacity, "sorted keys");
+    m_vals.reserve(m_capacity, "sorted values");
+    m_acc.reserve(m_capacity, "acceleration");
+    m_cell_start.reserve(m_num_keys + 1, "cell start");
+    m_cell_end.reserve(m_num_keys + 1, "cell end");
+    m_counters.reserve(8, "counters");
+    m_sorter.reserve(std::max<size_t>(m_capacity, 1));
+
+    std::vector<Vec3> pos(m_capacity), vel(m_capacity);
+    for (int i = 0; i < n0; ++i) {
+      pos[i] = Vec3{st.pos[3 * i], st.pos[3 * i + 1], st.pos[3 * i + 2]};
+      vel[i] = Vec3{st.vel[3 * i], st.vel[3 * i + 1], st.vel[3 * i + 2]};
+    }
+    upload(F_POS, pos);
+    upload(F_VEL, vel);
+    upload(F_MASS, std::vector<float>(m_capacity, st.mass_low));
+    upload(F_H, std::vector<float>(m_capacity, hL));
+    upload(F_DENSITY, std::vector<float>(m_capacity, float(s.rho0)));
+    upload(F_PRESSURE, std::vector<float>(m_capacity, 0.f));
+    upload(F_LEVEL, std::vector<int8_t>(m_capacity, 0));
+    upload(F_STATE, std::vector<int8_t>(m_capacity, kStateDefault));
+    upload(F_BLEND, std::vector<float>(m_capacity, 1.f));
+    std::vector<int64_t> ids(m_capacity);
+    std::iota(ids.begin(), ids.end(), int64_t(0));
+    upload(F_ID, ids);
+    upload(F_BORN, std::vector<int>(m_capacity, 0));
+    upload(F_SURFACE, std::vector<int8_t>(m_capacity, 0));
+    upload(F_ENERGY, std::vector<float>(m_capacity, 0.f));
+    upload(F_NBRS, std::vector<int>(m_capacity, 0));
+    int counts[8] = {n0, n0, 0, 0, 0, 0, 0, 0};
+    Exec::from_host(m_counters.data(), counts, sizeof(counts));
+    m_next_id = n0;
+
+    init_boundary(st);
+    m_bforce.reserve(std::max(m_nb, 1), "boundary forces");
+
+    m_bytes = m_store.bytes_per_particle() * m_capacity + (4 * 4 + 12) * m_capacity +
+              2 * 4 * size_t(m_num_keys) + size_t(m_nb) * (12 + 4 + 8 + 12 + 8);
+    // First density evaluation so that the state at t = 0 is complete.
+    Exec::sync();
+  }
+
+  void init_boundary(const InitialState& st) {
+    m_nb = int(st.bpos.size() / 3);
+    m_object_names = st.object_names;
+    std::vector<Vec3> bp(m_nb);
+    for (int i = 0; i < m_nb; ++i) bp[i] = Vec3{st.bpos[3 * i], st.bpos[3 * i + 1], st.bpos[3 * i + 2]};
+    // Sort boundary particles by level-0 cell once (host sort: setup only).
+    GridGeom g = m_geom[0];
+    std::vector<uint32_t> key(m_nb), order(m_nb);
+    for (int i = 0; i < m_nb; ++i) key[i] = g.key_of(bp[i]);
+    std::iota(order.begin(), order.end(), 0u);
+    std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key[a] < key[b]; });
+    std::vector<Vec3> sp(m_nb);
+    std::vector<int> so(m_nb);
+    std::vector<uint32_t> start(g.ncells() + 1, kEmptyCell), end(g.ncells() + 1, 0);
+    for (int i = 0; i < m_nb; ++i) {
+      sp[i] = bp[order[i]];
+      so[i] = st.bobject[order[i]];
+      uint32_t k = key[order[i]];
+      if (start[k] == kEmptyCell) start[k] = uint32_t(i);
+      end[k] = uint32_t(i + 1);
+    }
+    m_bpos.upload(sp);
+    m_bobj.upload(so);
+    m_bstart.upload(start);
+    m_bend.upload(end);
+    m_bview.pos = m_bpos.data();
+    m_bview.object = m_bobj.data();
+    m_bview.grid = GridView{g, m_bstart.data(), m_bend.data()};
+    m_bview.count = m_nb;
+    for (int l = 0; l < 2; ++l) {
+      m_bpsi[l].reserve(std::max(m_nb, 1), "boundary volumes");
+      BoundaryVolumePass k{m_bpos.data(), m_bview.grid, m_consts.level_h[l], m_bpsi[l].data()};
+      Exec::for_each("boundary volume", m_nb, k);
+      m_bview.psi[l] = m_bpsi[l].data();
+    }
+  }
+
+ protected:
+  SceneConfig m_scene;
+  SphConsts m_consts{};
+  ParticleStore<Exec> m_store;
+  size_t m_capacity = 0, m_bytes = 0;
+  GridGeom m_geom[2];
+  uint32_t m_num_keys = 0, m_invalid_key = 0;
+  int m_key_bits = 32;
+  Buffer<uint32_t, Exec> m_keys_in, m_vals_in, m_keys, m_vals, m_cell_start, m_cell_end;
+  Buffer<Vec3, Exec> m_acc;
+  Buffer<int, Exec> m_counters;
+  RadixSorter<Exec> m_sorter;
+  // boundary
+  int m_nb = 0;
+  Buffer<Vec3, Exec> m_bpos, m_bforce;
+  Buffer<int, Exec> m_bobj;
+  Buffer<float, Exec> m_bpsi[2];
+  Buffer<uint32_t, Exec> m_bstart, m_bend;
+  BoundaryView m_bview;
+  std::vector<std::string> m_object_names;
+
+  double m_time = 0;
+  int64_t m_steps = 0, m_next_id = 0, m_splits = 0, m_merges = 0;
+  bool m_timing = false;
+  PhaseTimes m_times;
+};
+
+}  // namespace sph

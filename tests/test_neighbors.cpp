@@ -1,0 +1,151 @@
+// Uniform-grid neighbour search (keys, CUB/std sort, Green 2008 cell ranges) against
+// brute force, on random and clustered sets, with points on cell borders and outside
+// the grid, and for the two-scale search radius max(h_i, h_j).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+#include <set>
+#include <vector>
+
+#include "core/algo/sort_scan.h"
+#include "core/exec/cpu_exec.h"
+#include "core/physics/sph_passes.h"
+
+using namespace sph;
+
+namespace {
+
+struct Built {
+  std::vector<Vec3> sorted;
+  std::vector<int8_t> level_sorted;
+  std::vector<uint32_t> start, end, perm;
+  GridGeom geom[2];
+  int live = -1;
+};
+
+Built build(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin, int ncell0) {
+  Built b;
+  int n = int(pts.size());
+  b.geom[0] = GridGeom{origin, h0, 1.f / h0, ncell0, ncell0, ncell0, 0};
+  b.geom[1] = GridGeom{origin, 0.5f * h0, 2.f / h0, 2 * ncell0, 2 * ncell0, 2 * ncell0, b.geom[0].ncells()};
+  uint32_t nkeys = b.geom[0].ncells() + b.geom[1].ncells();
+  std::vector<int8_t> state(n, kStateDefault);
+  std::vector<float> blend(n, 1.f);
+  std::vector<uint32_t> keys(n), vals(n), ks(n), vs(n);
+  int total = n;
+  KeysPass kp{pts.data(), level.data(), state.data(), blend.data(), keys.data(), vals.data(),
+              {b.geom[0], b.geom[1]}, &total, nkeys};
+  CpuExec::for_each("keys", n, kp);
+  RadixSorter<CpuExec> sorter;
+  sorter.reserve(n);
+  sorter.sort_pairs(keys.data(), vals.data(), ks.data(), vs.data(), n, bits_for(nkeys));
+  b.start.assign(nkeys + 1, kEmptyCell);
+  b.end.assign(nkeys + 1, 0);
+  CellRangesPass cr{ks.data(), b.start.data(), b.end.data(), n, nkeys, &b.live};
+  CpuExec::for_each("ranges", n, cr);
+  b.perm = vs;
+  for (int i = 0; i < n; ++i) {
+    b.sorted.push_back(pts[vs[i]]);
+    b.level_sorted.push_back(level[vs[i]]);
+  }
+  return b;
+}
+
+void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin,
+                               int ncell) {
+  Built b = build(pts, level, h0, origin, ncell);
+  int n = int(pts.size());
+  ASSERT_EQ(b.live, n);
+  GridView grids[2] = {GridView{b.geom[0], b.start.data(), b.end.data()},
+                       GridView{b.geom[1], b.start.data(), b.end.data()}};
+  SphConsts C{};
+  C.level_h[0] = h0;
+  C.level_h[1] = 0.5f * h0;
+  C.num_levels = 2;
+  int64_t pairs = 0;
+  for (int i = 0; i < n; ++i) {
+    float hi = C.level_h[b.level_sorted[i]];
+    std::set<uint32_t> found, expect;
+    for_each_fluid_candidate(grids, C, b.sorted[i], hi, [&](uint32_t j) {
+      float hj = C.level_h[b.level_sorted[j]];
+      float hm = std::max(hi, hj);
+      if (length2(b.sorted[i] - b.sorted[j]) <= hm * hm) EXPECT_TRUE(found.insert(j).second) << "duplicate " << j;
+    });
+    for (int j = 0; j < n; ++j) {
+      float hj = C.level_h[b.level_sorted[j]];
+      float hm = std::max(hi, hj);
+      if (length2(b.sorted[i] - b.sorted[j]) <= hm * hm) expect.insert(uint32_t(j));
+    }
+    ASSERT_EQ(found, expect) << "particle " << i;
+    pairs += int64_t(found.size());
+  }
+  EXPECT_GT(pairs, n);  // the sets are not trivially just "self"
+}
+
+}  // namespace
+
+TEST(NeighborSearch, RandomPointsMatchBruteForce) {
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  std::vector<Vec3> pts;
+  std::vector<int8_t> lvl;
+  for (int i = 0; i < 1500; ++i) {
+    pts.push_back({u(rng), u(rng), u(rng)});
+    lvl.push_back(int8_t(i % 3 == 0));
+  }
+  check_against_brute_force(pts, lvl, 0.1f, Vec3{0, 0, 0}, 10);
+}
+
+TEST(NeighborSearch, ClusteredPointsMatchBruteForce) {
+  std::mt19937 rng(2);
+  std::normal_distribution<float> g(0.f, 0.03f);
+  std::vector<Vec3> pts;
+  std::vector<int8_t> lvl;
+  Vec3 centres[3] = {{0.2f, 0.2f, 0.2f}, {0.5f, 0.7f, 0.4f}, {0.8f, 0.3f, 0.9f}};
+  for (int i = 0; i < 1500; ++i) {
+    Vec3 c = centres[i % 3];
+    pts.push_back({c.x + g(rng), c.y + g(rng), c.z + g(rng)});
+    lvl.push_back(int8_t(i % 2));
+  }
+  check_against_brute_force(pts, lvl, 0.08f, Vec3{0, 0, 0}, 13);
+}
+
+TEST(NeighborSearch, CellBordersAndDomainEdges) {
+  // A lattice exactly on cell borders (spacing = h/2), plus points outside the grid on
+  // every side: clamped into border cells, still found.
+  std::vector<Vec3> pts;
+  std::vector<int8_t> lvl;
+  const float h = 0.1f;
+  for (int z = 0; z <= 10; ++z)
+    for (int y = 0; y <= 10; ++y)
+      for (int x = 0; x <= 10; ++x) {
+        pts.push_back({x * 0.05f, y * 0.05f, z * 0.05f});
+        lvl.push_back(int8_t((x + y + z) % 2));
+      }
+  for (float o : {-0.03f, 0.53f, 1.5f, -2.f}) {
+    pts.push_back({o, 0.25f, 0.25f});
+    pts.push_back({0.25f, o, 0.25f});
+    pts.push_back({0.25f, 0.25f, o});
+    for (int k = 0; k < 3; ++k) lvl.push_back(0);
+  }
+  check_against_brute_force(pts, lvl, h, Vec3{0, 0, 0}, 5);
+}
+
+TEST(NeighborSearch, RemovedParticlesSortToTheEndAndAreCounted) {
+  std::vector<Vec3> pts = {{0.1f, 0.1f, 0.1f}, {0.2f, 0.2f, 0.2f}, {0.3f, 0.3f, 0.3f}, {0.4f, 0.4f, 0.4f}};
+  std::vector<int8_t> lvl(4, 0), state = {kStateDefault, kStateDelete, kStateDelete, kStateInsert};
+  std::vector<float> blend = {1.f, 0.f, 0.5f, 0.f};  // only particle 1 is gone (delete, Lambda = 0)
+  GridGeom g{Vec3{0, 0, 0}, 0.1f, 10.f, 10, 10, 10, 0};
+  uint32_t nkeys = g.ncells();
+  std::vector<uint32_t> keys(4), vals(4), ks(4), vs(4), start(nkeys + 1, kEmptyCell), end(nkeys + 1);
+  int total = 4, live = -1;
+  KeysPass kp{pts.data(), lvl.data(), state.data(), blend.data(), keys.data(), vals.data(), {g, g}, &total, nkeys};
+  CpuExec::for_each("keys", 4, kp);
+  RadixSorter<CpuExec> s;
+  s.sort_pairs(keys.data(), vals.data(), ks.data(), vs.data(), 4, bits_for(nkeys));
+  CellRangesPass cr{ks.data(), start.data(), end.data(), 4, nkeys, &live};
+  CpuExec::for_each("ranges", 4, cr);
+  EXPECT_EQ(live, 3);
+  EXPECT_EQ(vs[3], 1u);
+}
