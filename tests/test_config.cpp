@@ -271,7 +271,8 @@ TEST(SceneConfig, FinishListsEveryUnknownKey) {
   text += "\n[adaptivty]\nenabled = true\n\n[totally_unrelated]\nx = 1\n";
   std::string msg = finish_error(text);
   EXPECT_NE(msg.find("4 unknown keys"), npos) << msg;
-  EXPECT_NE(msg.find(at_line(line_of(text, "velocty")) + "1: unknown key 'fluid[0].velocty' (did you mean 'velocity'?)"),
+  EXPECT_NE(msg.find(at_line(line_of(text, "velocty")) +
+                     "1: unknown key 'fluid[0].velocty' (did you mean 'velocity'?)"),
             npos)
       << msg;
   EXPECT_NE(msg.find("'time.cfl'"), npos) << msg;

@@ -546,7 +546,8 @@ std::vector<double> Params::get_vec(const std::string& key, size_t n,
     const ParamNode& e = *(*arr)[i];
     e.used = true;
     if (auto* d = std::get_if<double>(&e.value)) {
-      if (!std::isfinite(*d)) fail(key, "element " + std::to_string(i) + " is " + num_str(*d) + ", expected a finite number");
+      if (!std::isfinite(*d))
+        fail(key, "element " + std::to_string(i) + " is " + num_str(*d) + ", expected a finite number");
       out.push_back(*d);
     } else if (auto* iv = std::get_if<int64_t>(&e.value)) {
       out.push_back(static_cast<double>(*iv));

@@ -89,6 +89,7 @@ struct SceneConfig {
   double sound_speed = 0.0;  // c0 (m/s)
   double viscosity = 5.0e-3; // mu (Pa s), Eq. 3
   double artificial_viscosity = 0.0;  // optional Monaghan alpha (0 = off)
+  int density_kernel = 0;    // 0 "spiky" (default, energy-consistent), 1 "poly6" (Mueller 2003)
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};
 

@@ -19,6 +19,26 @@ SPH_HD SPH_INLINE float w_poly6(float r2, float h) {
   return 315.f / (64.f * kPi * h3 * h3 * h3) * d * d * d;
 }
 
+// Spiky kernel itself: W(r,h) = 15 / (pi h^6) (h - r)^3 for r <= h. Used as the default
+// density kernel so that density and pressure gradient come from one kernel: with
+// poly6 density and the spiky gradient, the pressure force is not the gradient of the
+// internal energy and a stiff Tait fluid gains energy at every compression (see
+// docs/physics.md for the measurement).
+SPH_HD SPH_INLINE float w_spiky(float r2, float h) {
+  if (r2 >= h * h) return 0.f;
+  float d = h - sqrtf(r2);
+  float h3 = h * h * h;
+  return 15.f / (kPi * h3 * h3) * d * d * d;
+}
+
+enum DensityKernel : int { kDensitySpiky = 0, kDensityPoly6 = 1 };
+SPH_HD SPH_INLINE float w_density(float r2, float h, int kind) {
+  return kind == kDensityPoly6 ? w_poly6(r2, h) : w_spiky(r2, h);
+}
+SPH_HD SPH_INLINE float w_density_avg(float r2, float hi, float hj, int kind) {
+  return hi == hj ? w_density(r2, hi, kind) : 0.5f * (w_density(r2, hi, kind) + w_density(r2, hj, kind));
+}
+
 // Spiky gradient: grad W(r,h) = -45 / (pi h^6) (h - r)^2 r/|r| for 0 < r <= h.
 SPH_HD SPH_INLINE Vec3 grad_spiky(Vec3 r, float rlen, float h) {
   if (rlen >= h || rlen <= 1e-12f) return Vec3{};

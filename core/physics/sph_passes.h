@@ -30,7 +30,7 @@ struct ParticleView {
 
 struct BoundaryView {
   const Vec3* pos = nullptr;
-  const float* psi[2] = {nullptr, nullptr};  // Akinci 2012 volume for each level's support
+  const float* psi[2] = {nullptr, nullptr};  // boundary volume per level (Akinci et al. 2012)
   const int* object = nullptr;
   GridView grid;  // cell size h_L
   int count = 0;
@@ -47,6 +47,7 @@ struct SphConsts {
   float vel_alpha;  // Eq. 10 (0 = off)
   float level_h[2];  // support radius of each level
   int num_levels;
+  int density_kernel;  // DensityKernel
 };
 
 // Visit every fluid neighbour candidate j of a particle at x with support hi, across
@@ -118,7 +119,7 @@ struct DensityPass {
       float hj = P.h[j];
       float hm = hi > hj ? hi : hj;
       if (r2 < hm * hm) {
-        rho += P.blend[j] * P.mass[j] * w_poly6_avg(r2, hi, hj);  // Eq. 4 with Eqs. 6 and 8
+        rho += P.blend[j] * P.mass[j] * w_density_avg(r2, hi, hj, C.density_kernel);  // Eq. 4, 6, 8
         ++nb;
       }
     });
@@ -126,7 +127,7 @@ struct DensityPass {
     const float* psi = bnd.psi[P.level[i]];
     bnd.grid.for_each_candidate(xi, hi, [&](uint32_t b) {
       float r2 = length2(xi - bnd.pos[b]);
-      if (r2 < hi * hi) rho += C.rho0 * psi[b] * w_poly6(r2, hi);
+      if (r2 < hi * hi) rho += C.rho0 * psi[b] * w_density(r2, hi, C.density_kernel);
     });
     P.rho[i] = rho;
     P.p[i] = tait_pressure(rho, C.rho0, C.B, C.gamma);
@@ -171,7 +172,7 @@ struct ForcesPass {
       a_c -= d * (wj * kij * c_cohesion_avg(r, hi, hj) / r);         // cohesion
     });
     Vec3 a = a_p + a_v * (C.mu / rhoi) + a_c * C.cohesion + C.g;
-    // Akinci et al. 2012, Eq. 10: pressure of the boundary, and wall friction as Eq. 3
+    // Akinci et al. 2012, Eq. 10: boundary pressure force; wall friction as Eq. 3
     // with the boundary volume in place of m_j / rho_j (wall velocity zero).
     const float* psi = bnd.psi[P.level[i]];
     Vec3 ab{};
@@ -181,6 +182,8 @@ struct ForcesPass {
       float r2 = length2(d);
       if (r2 >= hi * hi || r2 <= 0.f) return;
       float r = sqrtf(r2);
+      // Exactly the derivative of the boundary's density term (the spiky kernel is the
+      // density kernel), so the wall does no net work over a compression cycle.
       ab -= grad_spiky(d, r, hi) * (C.rho0 * psi[b] * pri);
       visc_b += psi[b] * lap_visc(r, hi);
     });

@@ -9,16 +9,35 @@
 
 namespace sph {
 
-double lattice_mass(double rho0, double dx, double h) {
+double lattice_mass(double rho0, double dx, double h, int kernel) {
   int n = int(std::ceil(h / dx)) + 1;
   double sum = 0.0;
   for (int z = -n; z <= n; ++z)
     for (int y = -n; y <= n; ++y)
       for (int x = -n; x <= n; ++x) {
         double r2 = dx * dx * double(x * x + y * y + z * z);
-        sum += double(w_poly6(float(r2), float(h)));
+        sum += double(w_density(float(r2), float(h), kernel));
       }
   return rho0 / sum;
+}
+
+double wall_volume(double dx, double h, double db, int kernel) {
+  // Fluid lattice of spacing dx filling y > 0 (first layer at dx/2), wall lattice of
+  // spacing db filling y < 0 (first layer at db/2); the probe is the fluid particle at dx/2.
+  const double m = lattice_mass(1.0, dx, h, kernel);
+  int nf = int(std::ceil(h / dx)) + 1, nb = int(std::ceil(h / db)) + 1;
+  double fluid = 0, wall = 0;
+  for (int k = 0; k <= nf; ++k)
+    for (int z = -nf; z <= nf; ++z)
+      for (int x = -nf; x <= nf; ++x)
+        fluid += m * double(w_density(float(dx * dx * (x * x + z * z + k * k)), float(h), kernel));
+  for (int k = 0; k <= nb; ++k)
+    for (int z = -nb; z <= nb; ++z)
+      for (int x = -nb; x <= nb; ++x) {
+        double y = 0.5 * dx + (k + 0.5) * db;
+        wall += double(w_density(float(db * db * (x * x + z * z) + y * y), float(h), kernel));
+      }
+  return wall > 0 ? std::max(0.0, 1.0 - fluid) / wall : 0.0;
 }
 
 namespace {
@@ -124,7 +143,7 @@ InitialState build_initial_state(const SceneConfig& s) {
   InitialState st;
   const double dx = s.spacing;
   st.h_low = float(s.h());
-  st.mass_low = float(lattice_mass(s.rho0, dx, s.h()));
+  st.mass_low = float(lattice_mass(s.rho0, dx, s.h(), s.density_kernel));
   for (const auto& b : s.fluids) {
     int n[3];
     for (int a = 0; a < 3; ++a) n[a] = int(std::floor((b.max[a] - b.min[a]) / dx + 1e-6));
@@ -144,7 +163,9 @@ InitialState build_initial_state(const SceneConfig& s) {
     throw ConfigError(s.file + ": the fluid blocks hold no particle at spacing " + std::to_string(dx) +
                       " m; enlarge [[fluid]] or lower resolution.spacing");
   double db = s.boundary_spacing_ratio * dx;
-  const int layers = 2;
+  // Walls at least one low-resolution support thick, so that a fluid particle next to
+  // a wall sees a full kernel of fluid-plus-boundary volume.
+  const int layers = std::max(1, int(std::ceil(s.h() / db - 1e-6)));
   st.object_names.push_back("tank");
   sample_tank(s, db, layers, st);
   for (size_t k = 0; k < s.obstacles.size(); ++k) {

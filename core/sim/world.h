@@ -69,7 +69,10 @@ struct InitialState {
 };
 InitialState build_initial_state(const SceneConfig& scene);
 // Mass that gives rest density rho0 to an interior particle of a cubic lattice of
-// spacing dx with support h (poly6): m = rho0 / sum_j W(x_i - x_j, h).
-double lattice_mass(double rho0, double dx, double h);
+// spacing dx with support h and the density kernel: m = rho0 / sum_j W(x_i - x_j, h).
+double lattice_mass(double rho0, double dx, double h, int density_kernel);
+// Boundary volume psi calibrated on a fluid lattice of spacing dx (support h) lying
+// dx/2 from a planar wall sampled with spacing db, so that its density is rho0.
+double wall_volume(double dx, double h, double db, int density_kernel);
 
 }  // namespace sph

@@ -15,20 +15,6 @@
 
 namespace sph {
 
-// psi_b = 1 / sum_k W(x_b - x_k, h) over boundary neighbours (Akinci et al. 2012, Eq. 4).
-struct BoundaryVolumePass {
-  const Vec3* pos;
-  GridView grid;
-  float h;
-  float* psi;
-  SPH_HD void operator()(int b) const {
-    Vec3 xb = pos[b];
-    float sum = 0.f;
-    grid.for_each_candidate(xb, h, [&](uint32_t k) { sum += w_poly6(length2(xb - pos[k]), h); });
-    psi[b] = 1.f / sum;
-  }
-};
-
 // Force of the fluid on each boundary particle: the reaction of the pressure and
 // friction terms of ForcesPass (gather over fluid neighbours, no atomics).
 struct BoundaryForcePass {
@@ -274,6 +260,7 @@ class WorldImpl final : public World {
     m_consts.level_h[0] = hL;
     m_consts.level_h[1] = 0.5f * hL;
     m_consts.num_levels = levels;
+    m_consts.density_kernel = s.density_kernel;
 
     // Grids: level 0 cells of h_L, level 1 cells of h_H, one shared key space.
     float margin = 2.f * hL + float(3 * s.boundary_spacing_ratio * s.spacing);
@@ -365,10 +352,17 @@ class WorldImpl final : public World {
     m_bview.object = m_bobj.data();
     m_bview.grid = GridView{g, m_bstart.data(), m_bend.data()};
     m_bview.count = m_nb;
+    // Boundary volumes. Akinci et al. 2012 set psi_b = 1 / sum_k W_bk over boundary
+    // neighbours; walls here are lattices at least h_L thick, for which that sum is the
+    // same for every interior wall particle, but Akinci's per-particle sum over-estimates
+    // the outermost layers (their neighbourhood is cut off) and over-counts density near
+    // walls and in corners. So psi is one number per level, calibrated so that a resting
+    // fluid lattice next to a planar wall has exactly rest density (docs/physics.md).
+    const double db = m_scene.boundary_spacing_ratio * m_scene.spacing;
     for (int l = 0; l < 2; ++l) {
-      m_bpsi[l].reserve(std::max(m_nb, 1), "boundary volumes");
-      BoundaryVolumePass k{m_bpos.data(), m_bview.grid, m_consts.level_h[l], m_bpsi[l].data()};
-      Exec::for_each("boundary volume", m_nb, k);
+      double dx_l = m_scene.spacing * (l == 0 ? 1.0 : 0.5);
+      const float v = float(wall_volume(dx_l, m_consts.level_h[l], db, m_consts.density_kernel));
+      m_bpsi[l].upload(std::vector<float>(std::max(m_nb, 1), v));
       m_bview.psi[l] = m_bpsi[l].data();
     }
   }
