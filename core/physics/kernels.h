@@ -32,6 +32,13 @@ SPH_HD SPH_INLINE float w_spiky(float r2, float h) {
 }
 
 enum DensityKernel : int { kDensitySpiky = 0, kDensityPoly6 = 1 };
+
+// Gradient of poly6: -6 * 315 / (64 pi h^9) (h^2 - r^2)^2 r.
+SPH_HD SPH_INLINE Vec3 grad_poly6(Vec3 r, float rlen, float h) {
+  if (rlen >= h) return Vec3{};
+  float h2 = h * h, d = h2 - rlen * rlen, h3 = h2 * h;
+  return r * (-6.f * 315.f / (64.f * kPi * h3 * h3 * h3) * d * d);
+}
 SPH_HD SPH_INLINE float w_density(float r2, float h, int kind) {
   return kind == kDensityPoly6 ? w_poly6(r2, h) : w_spiky(r2, h);
 }
@@ -71,6 +78,15 @@ SPH_HD SPH_INLINE float w_poly6_avg(float r2, float hi, float hj) {
 }
 SPH_HD SPH_INLINE Vec3 grad_spiky_avg(Vec3 r, float rlen, float hi, float hj) {
   return hi == hj ? grad_spiky(r, rlen, hi) : (grad_spiky(r, rlen, hi) + grad_spiky(r, rlen, hj)) * 0.5f;
+}
+// Pressure-gradient kernel: always the gradient of the density kernel, so that the
+// pressure force is the exact derivative of the internal energy (no energy pumping).
+SPH_HD SPH_INLINE Vec3 grad_pressure(Vec3 r, float rlen, float h, int kind) {
+  return kind == kDensityPoly6 ? grad_poly6(r, rlen, h) : grad_spiky(r, rlen, h);
+}
+SPH_HD SPH_INLINE Vec3 grad_pressure_avg(Vec3 r, float rlen, float hi, float hj, int kind) {
+  return hi == hj ? grad_pressure(r, rlen, hi, kind)
+                  : (grad_pressure(r, rlen, hi, kind) + grad_pressure(r, rlen, hj, kind)) * 0.5f;
 }
 SPH_HD SPH_INLINE float lap_visc_avg(float rlen, float hi, float hj) {
   return hi == hj ? lap_visc(rlen, hi) : 0.5f * (lap_visc(rlen, hi) + lap_visc(rlen, hj));

@@ -36,6 +36,66 @@ struct BoundaryView {
   int count = 0;
 };
 
+// Solid geometry for the collision safeguard after integration (Mueller et al. 2003
+// treat container walls the same way): boundary particles carry the physics, this only
+// keeps a particle that was driven through a wall from leaving the tank or entering an
+// obstacle. Count of correction events is not tracked; tests check that it stays rare.
+constexpr int kMaxSolids = 8;
+struct SolidShape {
+  int type;  // 0 box, 1 vertical cylinder
+  Vec3 lo, hi;      // box corners / cylinder bounding box
+  Vec3 base;        // cylinder base centre
+  float radius, height;
+};
+struct SolidSet {
+  Vec3 tank_lo, tank_hi;
+  int open_top;
+  int up;
+  int count;
+  SolidShape s[kMaxSolids];
+};
+
+// Pushes x out of every solid and into the tank; removes the velocity component that
+// points into the surface it was pushed out of.
+SPH_HD SPH_INLINE void collide(const SolidSet& S, Vec3& x, Vec3& v) {
+  for (int a = 0; a < 3; ++a) {
+    if (x[a] < S.tank_lo[a]) { x[a] = S.tank_lo[a]; if (v[a] < 0.f) v[a] = 0.f; }
+    if (x[a] > S.tank_hi[a] && !(S.open_top && a == S.up)) { x[a] = S.tank_hi[a]; if (v[a] > 0.f) v[a] = 0.f; }
+  }
+  for (int k = 0; k < S.count; ++k) {
+    const SolidShape& o = S.s[k];
+    if (x.x <= o.lo.x || x.x >= o.hi.x || x.y <= o.lo.y || x.y >= o.hi.y || x.z <= o.lo.z || x.z >= o.hi.z) continue;
+    if (o.type == 0) {
+      // nearest face of the box
+      int best_a = 0, best_s = 0;
+      float best = 1e30f;
+      for (int a = 0; a < 3; ++a) {
+        float dl = x[a] - o.lo[a], dh = o.hi[a] - x[a];
+        if (dl < best) { best = dl; best_a = a; best_s = -1; }
+        if (dh < best) { best = dh; best_a = a; best_s = 1; }
+      }
+      x[best_a] = best_s < 0 ? o.lo[best_a] : o.hi[best_a];
+      if (v[best_a] * float(best_s) < 0.f) v[best_a] = 0.f;
+    } else {
+      int a0 = (S.up + 1) % 3, a1 = (S.up + 2) % 3;
+      float dx = x[a0] - o.base[a0], dz = x[a1] - o.base[a1];
+      float r = sqrtf(dx * dx + dz * dz);
+      float top = o.base[S.up] + o.height;
+      if (r >= o.radius) continue;
+      if (top - x[S.up] < o.radius - r) {  // closer to the top cap
+        x[S.up] = top;
+        if (v[S.up] < 0.f) v[S.up] = 0.f;
+      } else {
+        float nx = r > 1e-9f ? dx / r : 1.f, nz = r > 1e-9f ? dz / r : 0.f;
+        x[a0] = o.base[a0] + nx * o.radius;
+        x[a1] = o.base[a1] + nz * o.radius;
+        float vn = v[a0] * nx + v[a1] * nz;
+        if (vn < 0.f) { v[a0] -= vn * nx; v[a1] -= vn * nz; }
+      }
+    }
+  }
+}
+
 struct SphConsts {
   float rho0, B, gamma;
   float mu;         // dynamic viscosity (Pa s), Eq. 3
@@ -48,6 +108,7 @@ struct SphConsts {
   float level_h[2];  // support radius of each level
   int num_levels;
   int density_kernel;  // DensityKernel
+  SolidSet solids;
 };
 
 // Visit every fluid neighbour candidate j of a particle at x with support hi, across
@@ -155,7 +216,7 @@ struct ForcesPass {
       float r = sqrtf(r2);
       float rhoj = P.rho[j];
       float wj = P.blend[j] * P.mass[j];
-      Vec3 gw = grad_spiky_avg(d, r, hi, hj);
+      Vec3 gw = grad_pressure_avg(d, r, hi, hj, C.density_kernel);
       float pij = pri + P.p[j] / (rhoj * rhoj);
       Vec3 vij = vi - P.vel[j];
       if (C.av_alpha > 0.f) {  // Monaghan 1992 artificial viscosity (approaching pairs)
@@ -184,7 +245,7 @@ struct ForcesPass {
       float r = sqrtf(r2);
       // Exactly the derivative of the boundary's density term (the spiky kernel is the
       // density kernel), so the wall does no net work over a compression cycle.
-      ab -= grad_spiky(d, r, hi) * (C.rho0 * psi[b] * pri);
+      ab -= grad_pressure(d, r, hi, C.density_kernel) * (C.rho0 * psi[b] * pri);
       visc_b += psi[b] * lap_visc(r, hi);
     });
     a += ab - vi * (C.mu / rhoi * visc_b);
@@ -205,8 +266,10 @@ struct IntegratePass {
       float s = length(v);
       if (s > vmax) v *= vmax / s;               // Eq. 10
     }
+    Vec3 x = P.pos[i] + v * C.dt;
+    collide(C.solids, x, v);
     P.vel[i] = v;
-    P.pos[i] += v * C.dt;
+    P.pos[i] = x;
     int8_t s = P.state[i];
     if (s == kStateInsert) {
       float b = P.blend[i] + delta_lambda;

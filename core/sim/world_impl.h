@@ -37,7 +37,7 @@ struct BoundaryForcePass {
         float r = sqrtf(r2);
         float m = P.blend[i] * P.mass[i];
         float rhoi = P.rho[i];
-        f += grad_spiky(d, r, hi) * (m * C.rho0 * psi * P.p[i] / (rhoi * rhoi));
+        f += grad_pressure(d, r, hi, C.density_kernel) * (m * C.rho0 * psi * P.p[i] / (rhoi * rhoi));
         f += P.vel[i] * (m * C.mu / rhoi * psi * lap_visc(r, hi));
       });
     }
@@ -261,6 +261,20 @@ class WorldImpl final : public World {
     m_consts.level_h[1] = 0.5f * hL;
     m_consts.num_levels = levels;
     m_consts.density_kernel = s.density_kernel;
+    SolidSet& S = m_consts.solids;
+    auto v3 = [](const Vec3d& a) { return Vec3{float(a[0]), float(a[1]), float(a[2])}; };
+    S.tank_lo = v3(s.domain_min);
+    S.tank_hi = v3(s.domain_max);
+    S.open_top = s.open_top ? 1 : 0;
+    S.up = s.up_axis;
+    if (s.obstacles.size() > size_t(kMaxSolids))
+      throw ConfigError(s.file + ": at most " + std::to_string(kMaxSolids) + " [[obstacle]] entries are supported");
+    S.count = int(s.obstacles.size());
+    for (size_t k = 0; k < s.obstacles.size(); ++k) {
+      const Obstacle& o = s.obstacles[k];
+      S.s[k] = SolidShape{o.type == Obstacle::Type::Box ? 0 : 1, v3(o.min), v3(o.max), v3(o.base), float(o.radius),
+                          float(o.height)};
+    }
 
     // Grids: level 0 cells of h_L, level 1 cells of h_H, one shared key space.
     float margin = 2.f * hL + float(3 * s.boundary_spacing_ratio * s.spacing);
