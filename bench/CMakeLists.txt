@@ -1,1 +1,2 @@
-# benchmarks
+add_executable(scene_bench scene_bench.cpp)
+target_link_libraries(scene_bench PRIVATE spindrift_core)

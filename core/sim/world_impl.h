@@ -56,10 +56,33 @@ class WorldImpl final : public World {
   int64_t steps() const override { return m_steps; }
   size_t capacity() const override { return m_capacity; }
   size_t device_bytes() const override { return m_bytes; }
-  void set_timing(bool on) override { m_timing = on; }
+  void set_timing(bool on) override {
+    m_timing = on;
+    m_times = PhaseTimes{};
+  }
   PhaseTimes phase_times() const override { return m_times; }
 
   void step() override {
+    auto t3 = rebuild();
+    // 4. density and pressure (Eqs. 4-5), 5. forces (Eqs. 1-3, 6, 8), 6. integration.
+    ParticleView P = view();
+    DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts};
+    Exec::for_each_dev("density", d_live(), int64_t(m_capacity), dens);
+    auto t4 = lap(t3, m_times.density);
+    ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data()};
+    Exec::for_each_dev("forces", d_live(), int64_t(m_capacity), forces);
+    auto t5 = lap(t4, m_times.forces);
+    IntegratePass integ{P, m_acc.data(), m_consts, float(m_scene.adaptivity.delta_lambda)};
+    Exec::for_each_dev("integrate", d_live(), int64_t(m_capacity), integ);
+    lap(t5, m_times.integrate);
+    Exec::check("step");
+    ++m_steps;
+    ++m_times.steps;
+    m_time = double(m_steps) * m_scene.dt;
+  }
+
+  // Steps 1-3 of a step: cell keys, sort, cell ranges, reorder of every field.
+  std::chrono::steady_clock::time_point rebuild() {
     auto t0 = now();
     // 1. cell keys (removed particles get the invalid key), sort.
     KeysPass keys{m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL),
@@ -78,23 +101,7 @@ class WorldImpl final : public World {
     // 3. reorder every registered field into cell order (compacts removed particles).
     m_store.permute(m_vals.data(), int(m_capacity));
     Exec::copy(d_total(), d_live(), sizeof(int));
-    auto t3 = lap(t2, m_times.reorder);
-    // 4. density and pressure (Eqs. 4-5), 5. forces (Eqs. 1-3, 6, 8), 6. integration.
-    ParticleView P = view();
-    DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts};
-    Exec::for_each_dev("density", d_live(), int64_t(m_capacity), dens);
-    auto t4 = lap(t3, m_times.density);
-    ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data()};
-    Exec::for_each_dev("forces", d_live(), int64_t(m_capacity), forces);
-    auto t5 = lap(t4, m_times.forces);
-    IntegratePass integ{P, m_acc.data(), m_consts, float(m_scene.adaptivity.delta_lambda)};
-    Exec::for_each_dev("integrate", d_live(), int64_t(m_capacity), integ);
-    auto t6 = lap(t5, m_times.integrate);
-    (void)t6;
-    Exec::check("step");
-    ++m_steps;
-    ++m_times.steps;
-    m_time = double(m_steps) * m_scene.dt;
+    return lap(t2, m_times.reorder);
   }
 
   void sync() override { Exec::sync(); }
@@ -333,8 +340,12 @@ class WorldImpl final : public World {
 
     m_bytes = m_store.bytes_per_particle() * m_capacity + (4 * 4 + 12) * m_capacity +
               2 * 4 * size_t(m_num_keys) + size_t(m_nb) * (12 + 4 + 8 + 12 + 8);
-    // First density evaluation so that the state at t = 0 is complete.
+    // Grids and a first density evaluation, so that the state at t = 0 is complete.
+    rebuild();
+    DensityPass dens{view(), {grid_view(0), grid_view(1)}, m_bview, m_consts};
+    Exec::for_each_dev("density", d_live(), int64_t(m_capacity), dens);
     Exec::sync();
+    m_times = PhaseTimes{};
   }
 
   void init_boundary(const InitialState& st) {

@@ -1,0 +1,68 @@
+// Scene benchmark: ms/step, particle-steps/s and per-phase times for a scene on one
+// backend. Usage: scene_bench SCENE.toml [--backend cpu|cuda] [--steps N] [--set k=v]...
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "core/base/error.h"
+#include "core/config/scene.h"
+#include "core/exec/backend.h"
+#include "core/sim/world.h"
+
+using namespace sph;
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: scene_bench SCENE.toml [--backend cpu|cuda|auto] [--steps N] [--set k=v]...\n");
+    return 2;
+  }
+  std::string scene_path = argv[1], backend = "auto";
+  int steps = 200;
+  std::vector<std::string> sets;
+  for (int a = 2; a < argc; ++a) {
+    std::string s = argv[a];
+    if (s == "--backend" && a + 1 < argc) backend = argv[++a];
+    else if (s == "--steps" && a + 1 < argc) steps = std::atoi(argv[++a]);
+    else if (s == "--set" && a + 1 < argc) sets.push_back(argv[++a]);
+    else { std::fprintf(stderr, "unknown argument %s\n", s.c_str()); return 2; }
+  }
+  try {
+    SceneConfig sc = load_scene(scene_path, sets);
+    Backend b = resolve_backend(backend);
+    auto w = World::create(sc, b);
+    std::string dev = b == Backend::Cuda ? cuda_device_name() : "cpu";
+    for (int k = 0; k < 20; ++k) w->step();  // warm-up
+    w->sync();
+    // Whole steps, no per-phase synchronisation.
+    auto t0 = std::chrono::steady_clock::now();
+    for (int k = 0; k < steps; ++k) w->step();
+    w->sync();
+    double total = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    WorldStats st = w->stats();
+    // Per-phase, with a synchronisation after each phase.
+    w->set_timing(true);
+    int phase_steps = std::max(10, steps / 4);
+    for (int k = 0; k < phase_steps; ++k) w->step();
+    PhaseTimes p = w->phase_times();
+    double ms = total / steps;
+    std::printf("scene %s  backend %s  device %s\n", scene_path.c_str(), backend_name(b), dev.c_str());
+    std::printf("particles %lld  boundary+grid bytes ~%zu MB  avg neighbours %.1f  dt %.3g s\n",
+                (long long)st.count, w->device_bytes() >> 20, st.avg_neighbors, sc.dt);
+    std::printf("ms/step %.4f  particle-steps/s %.3e  (%d steps)\n", ms, st.count / (ms * 1e-3), steps);
+    double n = double(p.steps);
+    std::printf("phases ms/step: keys+sort %.4f  cells %.4f  reorder %.4f  density %.4f  forces %.4f  integrate %.4f\n",
+                p.keys_sort / n, p.cells / n, p.reorder / n, p.density / n, p.forces / n, p.integrate / n);
+    std::printf("RESULT,%s,%s,%lld,%.5f,%.4e,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f\n", sc.name.c_str(), dev.c_str(),
+                (long long)st.count, ms, st.count / (ms * 1e-3), p.keys_sort / n, p.cells / n, p.reorder / n,
+                p.density / n, p.forces / n, p.integrate / n);
+    return 0;
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "failure: %s\n", e.what());
+    return 3;
+  }
+}

@@ -1,0 +1,101 @@
+// The command-line program on bad input: exit code 2 and a message naming the key,
+// never a crash; --version and a good run exit 0.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+namespace {
+struct Result {
+  int code;
+  std::string out;
+};
+Result run(const std::string& args) {
+  std::string cmd = std::string(SPINDRIFT_BIN) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[4096];
+  size_t k;
+  while ((k = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, k);
+  int st = pclose(p);
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st), out};
+}
+std::string scene(const std::string& rel) { return std::string(SPINDRIFT_SOURCE_DIR) + "/" + rel; }
+std::string write_tmp(const std::string& name, const std::string& text) {
+  auto p = std::filesystem::temp_directory_path() / ("spindrift_cli_" + name + ".toml");
+  std::ofstream(p) << text;
+  return p.string();
+}
+const char* kMinimal = R"([domain]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.2, 0.2]
+[resolution]
+spacing = 0.02
+[[fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.1, 0.1]
+)";
+}  // namespace
+
+TEST(Cli, VersionAndHelp) {
+  auto r = run("--version");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("spindrift"), std::string::npos);
+  EXPECT_EQ(run("run --help").code, 0);
+}
+
+TEST(Cli, UnknownKeyIsExitCode2WithSuggestion) {
+  std::string p = write_tmp("unknown", std::string(kMinimal) + "[physics]\nrho00 = 1000.0\n");
+  auto r = run("run " + p + " --backend cpu --out /tmp/spindrift_cli_out --progress none");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("rho00"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("rho0"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(":10"), std::string::npos) << "line number expected: " << r.out;
+}
+
+TEST(Cli, WrongTypeAndImpossibleValues) {
+  std::string p = write_tmp("type", std::string(kMinimal) + "[time]\nend = \"long\"\n");
+  auto r = run("run " + p + " --backend cpu --out /tmp/spindrift_cli_out --progress none");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("time.end"), std::string::npos) << r.out;
+  r = run("run " + scene("scenes/tests/dam_break_small.toml") +
+          " --backend cpu --out /tmp/spindrift_cli_out --progress none --set resolution.spacing=-1");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("resolution.spacing"), std::string::npos) << r.out;
+  r = run("run " + scene("scenes/tests/dam_break_small.toml") +
+          " --backend cpu --out /tmp/spindrift_cli_out --progress none --set time.dt=0.01");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("time.dt"), std::string::npos) << r.out;
+  r = run("run " + scene("scenes/tests/dam_break_small.toml") +
+          " --backend cpu --out /tmp/spindrift_cli_out --progress none --set fluid[0].max=[2.0,0.2,0.1]");
+  EXPECT_EQ(r.code, 2) << r.out;
+}
+
+TEST(Cli, MissingFileBadOptionsAndMalformedToml) {
+  auto r = run("run /nonexistent/scene.toml --backend cpu");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("/nonexistent/scene.toml"), std::string::npos) << r.out;
+  EXPECT_EQ(run("run " + scene("scenes/tests/dam_break_small.toml") + " --backend gpu").code, 2);
+  std::string p = write_tmp("syntax", "[domain\nmin = [0,0,0]\n");
+  r = run("run " + p + " --backend cpu");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find(p), std::string::npos) << r.out;
+}
+
+TEST(Cli, ShortRunWritesOutput) {
+  std::string out = (std::filesystem::temp_directory_path() / "spindrift_cli_run").string();
+  std::filesystem::remove_all(out);
+  auto r = run("run " + scene("scenes/tests/dam_break_small.toml") + " --backend cpu --out " + out +
+               " --progress lines --end 0.02");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("ms/step"), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(out + "/fluid.xdmf"));
+  EXPECT_TRUE(std::filesystem::exists(out + "/frames/000000.h5"));
+  EXPECT_TRUE(std::filesystem::exists(out + "/static.h5"));
+  EXPECT_TRUE(std::filesystem::exists(out + "/scene.resolved.toml"));
+  EXPECT_TRUE(std::filesystem::exists(out + "/probes.csv"));
+  EXPECT_TRUE(std::filesystem::exists(out + "/stats.csv"));
+}

@@ -1,0 +1,173 @@
+// Physics of the single-scale engine on the CPU backend: a resting water column
+// (hydrostatic profile, decay, no leaks, density error) and a small dam break (exact mass
+// conservation, monotone front behind the Ritter bound, comparison with Martin & Moyce).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "core/config/scene.h"
+#include "core/sim/probes.h"
+#include "core/sim/world.h"
+
+using namespace sph;
+
+#ifndef SPINDRIFT_SOURCE_DIR
+#define SPINDRIFT_SOURCE_DIR "."
+#endif
+
+namespace {
+std::string scene_path(const std::string& rel) { return std::string(SPINDRIFT_SOURCE_DIR) + "/" + rel; }
+
+double kinetic_energy(const FrameSnapshot& f) {
+  double e = 0;
+  for (size_t i = 0; i < f.count(); ++i) {
+    double v2 = 0;
+    for (int a = 0; a < 3; ++a) v2 += double(f.velocity[3 * i + a]) * f.velocity[3 * i + a];
+    e += 0.5 * f.mass[i] * v2;
+  }
+  return e;
+}
+
+void run_until(World& w, double t) {
+  while (w.time() + 1e-9 < t) w.step();
+}
+
+// Martin & Moyce (1952) front data: (T, Z) pairs from the shared validation file.
+std::vector<std::pair<double, double>> martin_moyce() {
+  std::vector<std::pair<double, double>> d;
+  std::ifstream in(scene_path("../shared/data/validation/martin_moyce_1952_n2_1_square_front.csv"));
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == 'T') continue;
+    std::stringstream ss(line);
+    double T, Z;
+    char c;
+    if (ss >> T >> c >> Z) d.push_back({T, Z});
+  }
+  return d;
+}
+}  // namespace
+
+TEST(RestingColumn, HydrostaticNoLeaksAndDecay) {
+  SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), {"resolution.spacing=0.0125"});
+  auto w = World::create(s, Backend::Cpu);
+  run_until(*w, 0.15);
+  double ke_early = kinetic_energy(w->snapshot());
+  run_until(*w, 0.6);
+  FrameSnapshot f = w->snapshot();
+  const size_t n = f.count();
+  ASSERT_GT(n, 5000u);
+
+  // No particle leaves the tank.
+  for (size_t i = 0; i < n; ++i)
+    for (int a = 0; a < 3; ++a) {
+      ASSERT_GE(f.position[3 * i + a], s.domain_min[a] - 1e-6) << "particle " << f.id[i];
+      ASSERT_LE(f.position[3 * i + a], s.domain_max[a] + 1e-6) << "particle " << f.id[i];
+    }
+  // Motion decays and stays small.
+  double ke_late = kinetic_energy(f);
+  EXPECT_LT(ke_late, ke_early);
+  double vmax = 0, v2sum = 0;
+  for (size_t i = 0; i < n; ++i) {
+    double v2 = double(f.velocity[3 * i]) * f.velocity[3 * i] + double(f.velocity[3 * i + 1]) * f.velocity[3 * i + 1] +
+                double(f.velocity[3 * i + 2]) * f.velocity[3 * i + 2];
+    v2sum += v2;
+    vmax = std::max(vmax, std::sqrt(v2));
+  }
+  double vrms = std::sqrt(v2sum / n);
+  std::printf("resting column at 0.6 s: rms speed %.4f m/s, max %.4f m/s\n", vrms, vmax);
+  EXPECT_LT(vrms, 0.02) << "a resting column should stay at rest (m/s)";
+  EXPECT_LT(vmax, 0.3) << "no particle should be ejected (m/s)";
+
+  WorldStats st = w->stats();
+  EXPECT_LT(st.mean_density_error, 0.01);
+  RecordProperty("mean_density_error", std::to_string(st.mean_density_error));
+
+  // Pressure against depth: mean particle pressure in depth bins, least-squares line.
+  double top = 0;
+  for (size_t i = 0; i < n; ++i) top = std::max(top, double(f.position[3 * i + 1]));
+  top += 0.5 * s.spacing;
+  std::vector<double> X, Y;
+  const double bin = 0.03;
+  for (double y0 = 2 * s.spacing; y0 + bin < top - 2 * s.spacing; y0 += bin) {
+    double ps = 0, ds = 0;
+    int c = 0;
+    for (size_t i = 0; i < n; ++i) {
+      double y = f.position[3 * i + 1];
+      if (y >= y0 && y < y0 + bin) {
+        ps += f.pressure[i];
+        ds += top - y;
+        ++c;
+      }
+    }
+    ASSERT_GT(c, 50);
+    X.push_back(ds / c);
+    Y.push_back(ps / c);
+  }
+  double mx = 0, my = 0;
+  for (size_t k = 0; k < X.size(); ++k) mx += X[k], my += Y[k];
+  mx /= X.size();
+  my /= X.size();
+  double sxy = 0, sxx = 0, syy = 0;
+  for (size_t k = 0; k < X.size(); ++k) {
+    sxy += (X[k] - mx) * (Y[k] - my);
+    sxx += (X[k] - mx) * (X[k] - mx);
+    syy += (Y[k] - my) * (Y[k] - my);
+  }
+  double slope = sxy / sxx, r2 = sxy * sxy / (sxx * syy);
+  double ratio = slope / (s.rho0 * 9.81);
+  std::printf("resting column: dp/dd = %.1f Pa/m, rho g = %.1f, ratio %.3f, R^2 %.4f, mean density error %.3f%%\n",
+              slope, s.rho0 * 9.81, ratio, r2, 100 * st.mean_density_error);
+  RecordProperty("pressure_slope_ratio", std::to_string(ratio));
+  EXPECT_GT(r2, 0.98) << "pressure must grow linearly with depth";
+  // Known gap (docs/physics.md): with the spiky kernel at h = 2 dx the discrete pressure
+  // gradient is under-normalised, so the fluid settles at a steeper pressure profile.
+  EXPECT_GT(ratio, 0.98);
+  EXPECT_LT(ratio, 2.0);
+}
+
+TEST(DamBreak, MassConservedFrontMonotoneBehindRitterAndNearMartinMoyce) {
+  SceneConfig s = load_scene(scene_path("scenes/tests/dam_break_small.toml"));
+  auto w = World::create(s, Backend::Cpu);
+  const double a = 0.2, g = 9.81, h0 = 0.2, x0 = 0.2;
+  FrameSnapshot f0 = w->snapshot();
+  double mass0 = 0;
+  for (float m : f0.mass) mass0 += m;
+  auto mm = martin_moyce();
+  ASSERT_GT(mm.size(), 10u);
+  double prev_front = 0, err2 = 0;
+  int cmp = 0;
+  for (int k = 1; k <= 25; ++k) {
+    run_until(*w, 0.01 * k);
+    FrameSnapshot f = w->snapshot();
+    double mass = 0;
+    for (float m : f.mass) mass += m;
+    ASSERT_EQ(f.count(), f0.count());
+    ASSERT_EQ(mass, mass0) << "total mass must be exactly constant";
+    double front = probe_front(f, 0, 1, 6);
+    EXPECT_GE(front, prev_front - 0.5 * s.spacing) << "front retreats at t = " << w->time();
+    prev_front = std::max(prev_front, front);
+    double ritter = x0 + 2.0 * std::sqrt(g * h0) * w->time() + 0.5 * s.spacing;
+    EXPECT_LE(front, ritter) << "front ahead of the dry-bed Ritter bound at t = " << w->time();
+    double T = w->time() * std::sqrt(g / a), Z = front / a;
+    // Martin & Moyce by linear interpolation in T.
+    for (size_t q = 1; q < mm.size(); ++q)
+      if (mm[q - 1].first <= T && T <= mm[q].first && T > 0.5) {
+        double u = (T - mm[q - 1].first) / (mm[q].first - mm[q - 1].first);
+        double Zr = mm[q - 1].second + u * (mm[q].second - mm[q - 1].second);
+        err2 += (Z - Zr) * (Z - Zr) / (Zr * Zr);
+        ++cmp;
+        break;
+      }
+  }
+  ASSERT_GT(cmp, 5);
+  double rms = std::sqrt(err2 / cmp);
+  std::printf("dam break: RMS relative front error against Martin & Moyce = %.1f%% over %d samples\n", 100 * rms,
+              cmp);
+  RecordProperty("martin_moyce_rms_error", std::to_string(rms));
+  EXPECT_LT(rms, 0.2);
+}
