@@ -40,7 +40,7 @@ class Progress {
       std::fflush(stderr);
     } else {
       int decile = int(frac * 10 + 1e-9);
-      if (decile > m_last_decile || final) {
+      if (decile > m_last_decile || (final && m_last_decile < 10)) {
         m_last_decile = decile;
         std::fprintf(stderr, "progress %3.0f%%  t=%.3f/%.3f s  step %lld  %lld particles  elapsed %s  ETA %s\n",
                      100 * frac, t, m_end, (long long)step, (long long)n, fmt_time(wall).c_str(),
