@@ -655,11 +655,11 @@ std::shared_ptr<ParamNode> parse_toml(const std::string& text, const std::string
   }
 }
 
-std::shared_ptr<ParamNode> parse_toml_file(const std::string& path) {
+std::string read_text_file(const std::string& path, const std::string& what) {
   // stdio rather than ifstream: errno then tells why (ENOENT, EACCES, EISDIR).
   errno = 0;
   std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) throw ConfigError("cannot open TOML file '" + path + "': " + std::strerror(errno));
+  if (!f) throw ConfigError("cannot open " + what + " '" + path + "': " + std::strerror(errno));
   std::string text;
   char buf[65536];
   size_t n;
@@ -667,8 +667,13 @@ std::shared_ptr<ParamNode> parse_toml_file(const std::string& path) {
   bool bad = std::ferror(f);
   int err = errno;
   std::fclose(f);
-  if (bad) throw ConfigError("cannot read TOML file '" + path + "': " + std::strerror(err));
-  return parse_toml(text, path);
+  // A directory opens fine and only fails on read (EISDIR).
+  if (bad) throw ConfigError("cannot open " + what + " '" + path + "': " + std::strerror(err));
+  return text;
+}
+
+std::shared_ptr<ParamNode> parse_toml_file(const std::string& path) {
+  return parse_toml(read_text_file(path, "TOML file"), path);
 }
 
 // --- overrides ------------------------------------------------------------------------

@@ -94,6 +94,8 @@ class Params {
 // Parse TOML text (file name used in messages). Throws ConfigError with file:line:col.
 std::shared_ptr<ParamNode> parse_toml(const std::string& text, const std::string& file);
 std::shared_ptr<ParamNode> parse_toml_file(const std::string& path);
+// Whole file as text; ConfigError "cannot open <what> 'path': <reason>".
+std::string read_text_file(const std::string& path, const std::string& what);
 
 // Apply "a.b.c=value" (value in TOML syntax: 1.5, true, "str", [1,2,3]; a bare word is
 // taken as a string). Creates missing tables. Errors name the --set argument.

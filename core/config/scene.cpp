@@ -485,18 +485,7 @@ SceneConfig scene_from_params(const Params& root) {
 }
 
 SceneConfig load_scene(const std::string& path, const std::vector<std::string>& overrides) {
-  errno = 0;
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) throw ConfigError("cannot open scene file '" + path + "': " + std::strerror(errno));
-  std::string text;
-  char buf[65536];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof(buf), f)) > 0) text.append(buf, n);
-  bool bad = std::ferror(f);
-  int err = errno;
-  std::fclose(f);
-  // A directory opens fine and only fails on read (EISDIR).
-  if (bad) throw ConfigError("cannot open scene file '" + path + "': " + std::strerror(err));
+  std::string text = read_text_file(path, "scene file");
   return load_from_node(parse_toml(text, path), path, overrides);
 }
 
