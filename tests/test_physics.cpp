@@ -142,10 +142,7 @@ TEST(RestingColumn, HydrostaticNoLeaksAndDecay) {
               slope, s.rho0 * 9.81, ratio, r2, 100 * st.mean_density_error);
   RecordProperty("pressure_slope_ratio", std::to_string(ratio));
   EXPECT_GT(r2, 0.98) << "pressure must grow linearly with depth";
-  // Known gap (docs/physics.md): with the spiky kernel at h = 2 dx the discrete pressure
-  // gradient is under-normalised, so the fluid settles at a steeper pressure profile.
-  EXPECT_GT(ratio, 0.98);
-  EXPECT_LT(ratio, 2.0);
+  EXPECT_NEAR(ratio, 1.0, 0.02) << "pressure must match rho g d within 2%";
 }
 
 TEST(DamBreak, MassConservedFrontMonotoneBehindRitterAndNearMartinMoyce) {

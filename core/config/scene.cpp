@@ -143,6 +143,7 @@ void read_physics(const Params& ph, SceneConfig& sc) {
   sc.viscosity = ph.get_double_in("viscosity", 5.0e-3, 0.0, kInf);
   sc.artificial_viscosity = ph.get_double_in("artificial_viscosity", 0.0, 0.0, 1.0);
   sc.cohesion = ph.get_double_in("cohesion", 0.0, 0.0, kInf);
+  sc.gradient_correction = ph.get_bool("gradient_correction", true);
   sc.density_kernel = ph.get_enum("density_kernel", {"spiky", "poly6"}, std::string("spiky")) == "poly6" ? 1 : 0;
   sc.gravity = vec3(ph, "gravity", {0.0, -9.81, 0.0});
   sc.up_axis = 1;

@@ -90,6 +90,7 @@ struct SceneConfig {
   double viscosity = 5.0e-3; // mu (Pa s), Eq. 3
   double artificial_viscosity = 0.0;  // optional Monaghan alpha (0 = off)
   int density_kernel = 0;    // 0 "spiky" (default, energy-consistent), 1 "poly6" (Mueller 2003)
+  bool gradient_correction = true;  // scalar kernel-gradient normalisation of pressure forces
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};
 

@@ -108,6 +108,7 @@ struct SphConsts {
   float level_h[2];  // support radius of each level
   int num_levels;
   int density_kernel;  // DensityKernel
+  int grad_correction; // scalar kernel-gradient normalisation of pressure forces
   SolidSet solids;
 };
 
@@ -164,15 +165,23 @@ struct CellRangesPass {
   }
 };
 
+// Scalar kernel-gradient normalisation, the trace of Bonet and Lok's (1999) correction
+// matrix: F_i = 1/3 sum_j V_j (x_i - x_j) . (-grad W_ij), which is 1 for a continuum
+// and about 0.56 for a settled fluid with the spiky kernel at h = 2 dx. Pressure forces
+// are divided by it (symmetrically per pair, so momentum is still conserved); without
+// it the fluid settles at a pressure profile 1.8 times rho g d (docs/physics.md).
+SPH_HD SPH_INLINE float clamp_norm(float f) { return f < 0.25f ? 0.25f : (f > 4.f ? 4.f : f); }
+
 struct DensityPass {
   ParticleView P;
   GridView grids[2];
   BoundaryView bnd;
   SphConsts C;
+  float* gnorm;  // out: 1 / F_i (gradient normalisation), or 1 when disabled
   SPH_HD void operator()(int i) const {
     Vec3 xi = P.pos[i];
     float hi = P.h[i];
-    float rho = 0.f;
+    float rho = 0.f, tr = 0.f;
     int nb = 0;
     for_each_fluid_candidate(grids, C, xi, hi, [&](uint32_t j) {
       Vec3 d = xi - P.pos[j];
@@ -180,16 +189,25 @@ struct DensityPass {
       float hj = P.h[j];
       float hm = hi > hj ? hi : hj;
       if (r2 < hm * hm) {
-        rho += P.blend[j] * P.mass[j] * w_density_avg(r2, hi, hj, C.density_kernel);  // Eq. 4, 6, 8
+        float mj = P.blend[j] * P.mass[j];
+        rho += mj * w_density_avg(r2, hi, hj, C.density_kernel);  // Eq. 4, 6, 8
+        if (C.grad_correction && r2 > 0.f)
+          tr -= mj * dot(d, grad_pressure_avg(d, sqrtf(r2), hi, hj, C.density_kernel));
         ++nb;
       }
     });
     // Akinci et al. 2012, Eq. 6: boundary particles add rho0 * psi_b * W.
     const float* psi = bnd.psi[P.level[i]];
+    float trb = 0.f;
     bnd.grid.for_each_candidate(xi, hi, [&](uint32_t b) {
-      float r2 = length2(xi - bnd.pos[b]);
-      if (r2 < hi * hi) rho += C.rho0 * psi[b] * w_density(r2, hi, C.density_kernel);
+      Vec3 d = xi - bnd.pos[b];
+      float r2 = length2(d);
+      if (r2 < hi * hi) {
+        rho += C.rho0 * psi[b] * w_density(r2, hi, C.density_kernel);
+        if (C.grad_correction && r2 > 0.f) trb -= psi[b] * dot(d, grad_pressure(d, sqrtf(r2), hi, C.density_kernel));
+      }
     });
+    gnorm[i] = C.grad_correction ? 1.f / clamp_norm((tr / C.rho0 + trb) / 3.f) : 1.f;
     P.rho[i] = rho;
     P.p[i] = tait_pressure(rho, C.rho0, C.B, C.gamma);
     P.nbrs[i] = nb - 1;  // without the particle itself
@@ -202,10 +220,12 @@ struct ForcesPass {
   BoundaryView bnd;
   SphConsts C;
   Vec3* acc;
+  const float* gnorm;
   SPH_HD void operator()(int i) const {
     Vec3 xi = P.pos[i], vi = P.vel[i];
     float hi = P.h[i], rhoi = P.rho[i], pi = P.p[i];
     float pri = pi / (rhoi * rhoi);
+    const float gni = gnorm[i];
     Vec3 a_p{}, a_v{}, a_c{};
     for_each_fluid_candidate(grids, C, xi, hi, [&](uint32_t j) {
       Vec3 d = xi - P.pos[j];
@@ -227,7 +247,7 @@ struct ForcesPass {
           pij += -C.av_alpha * C.c0 * mu_ij / (0.5f * (rhoi + rhoj));
         }
       }
-      a_p -= gw * (wj * pij);                                        // Eqs. 2, 6, 8
+      a_p -= gw * (wj * pij * 0.5f * (gni + gnorm[j]));              // Eqs. 2, 6, 8
       a_v -= vij * (wj / rhoj * lap_visc_avg(r, hi, hj));           // Eq. 3 (times mu/rho_i below)
       float kij = 2.f * C.rho0 / (rhoi + rhoj);                      // Akinci 2013 correction
       a_c -= d * (wj * kij * c_cohesion_avg(r, hi, hj) / r);         // cohesion
@@ -245,7 +265,7 @@ struct ForcesPass {
       float r = sqrtf(r2);
       // Exactly the derivative of the boundary's density term (the spiky kernel is the
       // density kernel), so the wall does no net work over a compression cycle.
-      ab -= grad_pressure(d, r, hi, C.density_kernel) * (C.rho0 * psi[b] * pri);
+      ab -= grad_pressure(d, r, hi, C.density_kernel) * (C.rho0 * psi[b] * pri * gni);
       visc_b += psi[b] * lap_visc(r, hi);
     });
     a += ab - vi * (C.mu / rhoi * visc_b);

@@ -22,6 +22,7 @@ struct BoundaryForcePass {
   GridView grids[2];
   BoundaryView bnd;
   SphConsts C;
+  const float* gnorm;  // the gradient normalisation of the last density pass
   Vec3* force;
   SPH_HD void operator()(int b) const {
     Vec3 xb = bnd.pos[b];
@@ -37,7 +38,7 @@ struct BoundaryForcePass {
         float r = sqrtf(r2);
         float m = P.blend[i] * P.mass[i];
         float rhoi = P.rho[i];
-        f += grad_pressure(d, r, hi, C.density_kernel) * (m * C.rho0 * psi * P.p[i] / (rhoi * rhoi));
+        f += grad_pressure(d, r, hi, C.density_kernel) * (m * C.rho0 * psi * P.p[i] / (rhoi * rhoi) * gnorm[i]);
         f += P.vel[i] * (m * C.mu / rhoi * psi * lap_visc(r, hi));
       });
     }
@@ -66,10 +67,10 @@ class WorldImpl final : public World {
     auto t3 = rebuild();
     // 4. density and pressure (Eqs. 4-5), 5. forces (Eqs. 1-3, 6, 8), 6. integration.
     ParticleView P = view();
-    DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts};
+    DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data()};
     Exec::for_each_dev("density", d_live(), int64_t(m_capacity), dens);
     auto t4 = lap(t3, m_times.density);
-    ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data()};
+    ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data()};
     Exec::for_each_dev("forces", d_live(), int64_t(m_capacity), forces);
     auto t5 = lap(t4, m_times.forces);
     IntegratePass integ{P, m_acc.data(), m_consts, float(m_scene.adaptivity.delta_lambda)};
@@ -179,7 +180,7 @@ class WorldImpl final : public World {
   }
 
   std::vector<double> object_forces() override {
-    BoundaryForcePass k{view(), {grid_view(0), grid_view(1)}, m_bview, m_consts, m_bforce.data()};
+    BoundaryForcePass k{view(), {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), m_bforce.data()};
     Exec::for_each("boundary forces", m_nb, k);
     auto f = m_bforce.download(m_nb);
     auto obj = m_bobj.download(m_nb);
@@ -268,6 +269,7 @@ class WorldImpl final : public World {
     m_consts.level_h[1] = 0.5f * hL;
     m_consts.num_levels = levels;
     m_consts.density_kernel = s.density_kernel;
+    m_consts.grad_correction = s.gradient_correction ? 1 : 0;
     SolidSet& S = m_consts.solids;
     auto v3 = [](const Vec3d& a) { return Vec3{float(a[0]), float(a[1]), float(a[2])}; };
     S.tank_lo = v3(s.domain_min);
@@ -305,6 +307,7 @@ class WorldImpl final : public World {
     m_keys.reserve(m_capacity, "sorted keys");
     m_vals.reserve(m_capacity, "sorted values");
     m_acc.reserve(m_capacity, "acceleration");
+    m_gnorm.reserve(m_capacity, "gradient normalisation");
     m_cell_start.reserve(m_num_keys + 1, "cell start");
     m_cell_end.reserve(m_num_keys + 1, "cell end");
     m_counters.reserve(8, "counters");
@@ -342,7 +345,7 @@ class WorldImpl final : public World {
               2 * 4 * size_t(m_num_keys) + size_t(m_nb) * (12 + 4 + 8 + 12 + 8);
     // Grids and a first density evaluation, so that the state at t = 0 is complete.
     rebuild();
-    DensityPass dens{view(), {grid_view(0), grid_view(1)}, m_bview, m_consts};
+    DensityPass dens{view(), {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data()};
     Exec::for_each_dev("density", d_live(), int64_t(m_capacity), dens);
     Exec::sync();
     m_times = PhaseTimes{};
@@ -402,6 +405,7 @@ class WorldImpl final : public World {
   int m_key_bits = 32;
   Buffer<uint32_t, Exec> m_keys_in, m_vals_in, m_keys, m_vals, m_cell_start, m_cell_end;
   Buffer<Vec3, Exec> m_acc;
+  Buffer<float, Exec> m_gnorm;
   Buffer<int, Exec> m_counters;
   RadixSorter<Exec> m_sorter;
   // boundary
