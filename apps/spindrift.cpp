@@ -9,12 +9,15 @@
 #include "core/config/scene.h"
 #include "core/exec/backend.h"
 #include "core/sim/run.h"
+#include "core/strategy/registry.h"
+#include "strategies/builtin.h"
 
 #ifndef SPINDRIFT_VERSION
 #define SPINDRIFT_VERSION "0.0.0"
 #endif
 
 int main(int argc, char** argv) {
+  sph::register_builtin_strategies(sph::StrategyRegistry::global());
   CLI::App app{"Spindrift: adaptive two-scale SPH fluids on the GPU and CPU"};
   app.set_version_flag("--version", std::string("spindrift ") + SPINDRIFT_VERSION);
   app.require_subcommand(1);
@@ -42,7 +45,6 @@ int main(int argc, char** argv) {
 
   try {
     sph::SceneConfig scene = sph::load_scene(scene_path, sets);
-    scene.root.finish();  // unknown keys are errors (strategies read theirs first)
     sph::RunOptions opt;
     opt.backend = sph::resolve_backend(backend);
     opt.out_dir = out_dir;

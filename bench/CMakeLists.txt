@@ -1,2 +1,2 @@
 add_executable(scene_bench scene_bench.cpp)
-target_link_libraries(scene_bench PRIVATE spindrift_core)
+target_link_libraries(scene_bench PRIVATE spindrift_strategies spindrift_core)

@@ -10,10 +10,13 @@
 #include "core/config/scene.h"
 #include "core/exec/backend.h"
 #include "core/sim/world.h"
+#include "core/strategy/registry.h"
+#include "strategies/builtin.h"
 
 using namespace sph;
 
 int main(int argc, char** argv) {
+  register_builtin_strategies(StrategyRegistry::global());
   if (argc < 2) {
     std::fprintf(stderr, "usage: scene_bench SCENE.toml [--backend cpu|cuda|auto] [--steps N] [--set k=v]...\n");
     return 2;

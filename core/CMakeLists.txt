@@ -7,6 +7,7 @@ add_library(spindrift_core
   sim/world.cpp
   sim/world_cpu.cpp
   sim/probes.cpp
+  strategy/registry.cpp
   sim/run.cpp
 )
 target_include_directories(spindrift_core PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)

@@ -8,6 +8,8 @@
 #include "core/config/scene.h"
 #include "core/exec/backend.h"
 #include "core/sim/world.h"
+#include "core/strategy/registry.h"
+#include "strategies/builtin.h"
 
 using namespace sph;
 
@@ -44,4 +46,28 @@ TEST(GpuParity, DamBreakSmallSameStateAfterSteps) {
   // steps every particle is within 5% of a spacing and densities within 0.5%.
   EXPECT_LT(max_dx, 0.05 * s.spacing);
   EXPECT_LT(max_drho, 0.005);
+}
+
+// The paper's split-and-merge scenario, reduced to about 4,000 starting particles: the
+// CPU and CUDA runs agree on particle counts per level. Tolerance: 5% of the high-level
+// count (split decisions near the energy threshold may flip on rounding differences).
+TEST(GpuParity, SplitMergeCountsPerLevelAgree) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml",
+                             {"resolution.target_count=4000"});
+  auto cpu = World::create(s, Backend::Cpu);
+  auto gpu = World::create(s, Backend::Cuda);
+  for (int k = 0; k < 400; ++k) {
+    cpu->step();
+    gpu->step();
+  }
+  WorldStats a = cpu->stats(), b = gpu->stats();
+  std::printf("split_merge after 400 steps: cpu %lld low / %lld high (%lld splits, %lld merges), "
+              "gpu %lld low / %lld high (%lld splits, %lld merges)\n",
+              (long long)a.per_level[0], (long long)a.per_level[1], (long long)a.splits, (long long)a.merges,
+              (long long)b.per_level[0], (long long)b.per_level[1], (long long)b.splits, (long long)b.merges);
+  EXPECT_GT(a.per_level[1], 0);
+  EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8);
+  EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1);
 }

@@ -47,8 +47,12 @@ enum CoreField : int {
   F_SURFACE,    // I8 surface flag written by the SurfaceDetector
   F_ENERGY,     // F32 turbulence energy / split score written by the SplitCriterion
   F_NBRS,       // I32 number of neighbours found in the last density pass
+  F_DECISION,   // I8 split/merge decision written by the SplitCriterion
   kNumCoreFields
 };
+
+// Values of the decision field written by a SplitCriterion.
+enum : int8_t { kDecideNone = 0, kDecideSplit = 1, kDecideMerge = 2 };
 
 enum ParticleState : int8_t { kStateDefault = 0, kStateInsert = 1, kStateDelete = 2 };
 

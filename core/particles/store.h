@@ -45,6 +45,7 @@ class ParticleStore {
         {"surface", FieldType::I8, SplitPolicy::Copy, MergePolicy::Zero},
         {"energy", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average},
         {"neighbors", FieldType::I32, SplitPolicy::Copy, MergePolicy::Average},
+        {"decision", FieldType::I8, SplitPolicy::Zero, MergePolicy::Zero},
     };
     for (const auto& d : core) m_desc.push_back(d);
     m_data.resize(m_desc.size());

@@ -112,6 +112,9 @@ struct SphConsts {
   SolidSet solids;
 };
 
+// Weight of neighbour j's contribution to particle i: Lambda_j (Eq. 8), for every pair.
+SPH_HD SPH_INLINE float blend_weight(int8_t /*si*/, int8_t /*sj*/, float lambda_j) { return lambda_j; }
+
 // Visit every fluid neighbour candidate j of a particle at x with support hi, across
 // both scale grids, each searched with the radius max(hi, h_level) that can contain a
 // neighbour (Section 4.1: j is a neighbour when |xi - xj| <= max(hi, hj)).
@@ -181,6 +184,7 @@ struct DensityPass {
   SPH_HD void operator()(int i) const {
     Vec3 xi = P.pos[i];
     float hi = P.h[i];
+    const int8_t si = P.state[i];
     float rho = 0.f, tr = 0.f;
     int nb = 0;
     for_each_fluid_candidate(grids, C, xi, hi, [&](uint32_t j) {
@@ -189,7 +193,7 @@ struct DensityPass {
       float hj = P.h[j];
       float hm = hi > hj ? hi : hj;
       if (r2 < hm * hm) {
-        float mj = P.blend[j] * P.mass[j];
+        float mj = blend_weight(si, P.state[j], P.blend[j]) * P.mass[j];
         rho += mj * w_density_avg(r2, hi, hj, C.density_kernel);  // Eq. 4, 6, 8
         if (C.grad_correction && r2 > 0.f)
           tr -= mj * dot(d, grad_pressure_avg(d, sqrtf(r2), hi, hj, C.density_kernel));
@@ -208,6 +212,9 @@ struct DensityPass {
       }
     });
     gnorm[i] = C.grad_correction ? 1.f / clamp_norm((tr / C.rho0 + trb) / 3.f) : 1.f;
+    // A particle inserted this step (Lambda = 0) with no weighted neighbour yet has no
+    // density; the floor keeps p / rho^2 finite (its pressure is zero there anyway).
+    rho = rho > 1e-3f * C.rho0 ? rho : 1e-3f * C.rho0;
     P.rho[i] = rho;
     P.p[i] = tait_pressure(rho, C.rho0, C.B, C.gamma);
     P.nbrs[i] = nb - 1;  // without the particle itself
@@ -224,6 +231,7 @@ struct ForcesPass {
   SPH_HD void operator()(int i) const {
     Vec3 xi = P.pos[i], vi = P.vel[i];
     float hi = P.h[i], rhoi = P.rho[i], pi = P.p[i];
+    const int8_t si = P.state[i];
     float pri = pi / (rhoi * rhoi);
     const float gni = gnorm[i];
     Vec3 a_p{}, a_v{}, a_c{};
@@ -235,7 +243,7 @@ struct ForcesPass {
       if (r2 >= hm * hm || r2 <= 0.f) return;
       float r = sqrtf(r2);
       float rhoj = P.rho[j];
-      float wj = P.blend[j] * P.mass[j];
+      float wj = blend_weight(si, P.state[j], P.blend[j]) * P.mass[j];
       Vec3 gw = grad_pressure_avg(d, r, hi, hj, C.density_kernel);
       float pij = pri + P.p[j] / (rhoj * rhoj);
       Vec3 vij = vi - P.vel[j];

@@ -83,6 +83,7 @@ void check_finite(const FrameSnapshot& f) {
 RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_toml, const RunOptions& opt) {
   const double end = opt.end_time >= 0 ? opt.end_time : scene.end_time;
   auto world = World::create(scene, opt.backend);
+  scene.root.finish();  // unknown keys are errors; the strategies have read theirs now
   world->set_timing(opt.timing);
   std::unique_ptr<OutputWriter> out;
   const auto probe_cols = probe_columns(scene);

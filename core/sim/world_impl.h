@@ -5,8 +5,11 @@
 #include <chrono>
 #include <cmath>
 #include <numeric>
+#include <optional>
 
+#include "core/adaptivity/split_merge.h"
 #include "core/algo/sort_scan.h"
+#include "core/strategy/registry.h"
 #include "core/base/error.h"
 #include "core/memory/buffer.h"
 #include "core/particles/store.h"
@@ -65,7 +68,9 @@ class WorldImpl final : public World {
 
   void step() override {
     auto t3 = rebuild();
-    // 4. density and pressure (Eqs. 4-5), 5. forces (Eqs. 1-3, 6, 8), 6. integration.
+    // Algorithm 1: density and pressure (Eqs. 4-5, 8), forces (Eqs. 1-3, 6, 8), the
+    // resampling criteria (Section 4.3), integration with blending (Eqs. 7, 10), then
+    // splitting and merging (Sections 5.1, 5.2).
     ParticleView P = view();
     DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data()};
     Exec::for_each_dev("density", d_live(), int64_t(m_capacity), dens);
@@ -73,13 +78,96 @@ class WorldImpl final : public World {
     ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data()};
     Exec::for_each_dev("forces", d_live(), int64_t(m_capacity), forces);
     auto t5 = lap(t4, m_times.forces);
-    IntegratePass integ{P, m_acc.data(), m_consts, float(m_scene.adaptivity.delta_lambda)};
+    const bool decide = m_adaptive && m_steps % m_scene.adaptivity.decide_interval == 0;
+    if (decide) {
+      StrategyContext ctx = context();
+      if (m_criterion->needs_surface()) m_detector->detect(ctx);
+      m_criterion->decide(ctx);
+    }
+    if (m_adaptive) m_blending->on_step(context());
+    auto t5b = lap(t5, m_times.adapt);
+    IntegratePass integ{P, m_acc.data(), m_consts, m_delta_lambda};
     Exec::for_each_dev("integrate", d_live(), int64_t(m_capacity), integ);
-    lap(t5, m_times.integrate);
+    auto t6 = lap(t5b, m_times.integrate);
+    if (decide) {
+      split();
+      if (m_scene.adaptivity.merge) merge();
+    }
+    lap(t6, m_times.adapt);
     Exec::check("step");
     ++m_steps;
     ++m_times.steps;
     m_time = double(m_steps) * m_scene.dt;
+  }
+
+  StrategyContext context() {
+    StrategyContext c;
+    c.P = view();
+    c.decision = m_store.template get<int8_t>(F_DECISION);
+    c.grids[0] = grid_view(0);
+    c.grids[1] = grid_view(1);
+    c.bnd = m_bview;
+    c.C = m_consts;
+    c.live = d_live();
+    c.capacity = int64_t(m_capacity);
+    c.step = m_steps;
+    c.time = m_time;
+    c.scene = &m_scene;
+    return c;
+  }
+
+  // Section 5.1: every flagged low-resolution particle becomes eight children.
+  void split() {
+    const int cap = int(m_capacity);
+    ParticleView P = view();
+    int* cnt = m_counters.data();
+    SplitFlagPass flag{P, m_store.template get<int8_t>(F_DECISION), m_flags.data(), cnt};
+    Exec::for_each("split flags", cap, flag);
+    m_scanner.exclusive_sum(m_flags.data(), m_offsets.data(), cap, cnt + C_NSPLIT);
+    // Copy/Zero-policy fields first (they read the parent before anything changes).
+    for (size_t f = 0; f < m_store.num_fields(); ++f) {
+      const FieldDesc& d = m_store.desc(int(f));
+      if (d.split == SplitPolicy::Core) continue;
+      bool zero = d.split == SplitPolicy::Zero;
+      unsigned char* data = static_cast<unsigned char*>(m_store.raw(int(f)));
+      switch (field_type_bytes(d.type)) {
+        case 1: Exec::for_each("split copy", cap, SplitCopyField<1>{data, m_flags.data(), m_offsets.data(), cnt, cap, zero}); break;
+        case 4: Exec::for_each("split copy", cap, SplitCopyField<4>{data, m_flags.data(), m_offsets.data(), cnt, cap, zero}); break;
+        case 8: Exec::for_each("split copy", cap, SplitCopyField<8>{data, m_flags.data(), m_offsets.data(), cnt, cap, zero}); break;
+        default: Exec::for_each("split copy", cap, SplitCopyField<12>{data, m_flags.data(), m_offsets.data(), cnt, cap, zero}); break;
+      }
+    }
+    float off = float(m_scene.adaptivity.split_offset * m_scene.spacing);
+    SplitPass sp{P, m_flags.data(), m_offsets.data(), cnt, m_next_id.data(), cap, off, int(m_steps)};
+    Exec::for_each("split", cap, sp);
+    Exec::for_each("split commit", 1, SplitCommit{cnt, m_next_id.data(), cap});
+  }
+
+  // Section 5.2 / Fig. 3: merging by grid cells with numParticles, cellOwner, newLowID.
+  void merge() {
+    const int cap = int(m_capacity);
+    const uint32_t ncells = m_geom[1].ncells();
+    ParticleView P = view();
+    int* cnt = m_counters.data();
+    Exec::fill_bytes(m_num_particles.data(), 0, sizeof(int) * ncells);
+    Exec::fill_bytes(m_cell_owner.data(), 0x7f, sizeof(int) * ncells);
+    Exec::fill_bytes(m_octants.data(), 0, sizeof(int) * ncells);
+    Exec::fill_bytes(m_new_low_id.data(), 0xff, sizeof(int) * ncells);
+    MergeCountPass count{P, m_store.template get<int8_t>(F_DECISION), m_keys.data(), m_geom[1], m_num_particles.data(),
+                         m_cell_owner.data(), m_octants.data(), m_eligible.data(), cnt, int(m_steps),
+                         int(m_scene.adaptivity.hysteresis_steps)};
+    Exec::for_each("merge count", cap, count);
+    MergeOwnerFlagPass own{m_eligible.data(), m_keys.data(), m_geom[1], m_num_particles.data(), m_cell_owner.data(),
+                           m_octants.data(), m_flags.data()};
+    Exec::for_each("merge owners", cap, own);
+    m_scanner.exclusive_sum(m_flags.data(), m_offsets.data(), cap, cnt + C_NMERGE);
+    MergeInitPass init{P, m_flags.data(), m_offsets.data(), m_eligible.data(), m_keys.data(), m_cell_start.data(),
+                       m_cell_end.data(), m_geom[1], m_new_low_id.data(), cnt, m_next_id.data(), cap,
+                       m_consts.level_h[0], int(m_steps)};
+    Exec::for_each("merge init", cap, init);
+    MergeMarkPass mark{P, m_eligible.data(), m_keys.data(), m_geom[1], m_new_low_id.data()};
+    Exec::for_each("merge mark", cap, mark);
+    Exec::for_each("merge commit", 1, MergeCommit{cnt, m_next_id.data(), cap});
   }
 
   // Steps 1-3 of a step: cell keys, sort, cell ranges, reorder of every field.
@@ -109,7 +197,7 @@ class WorldImpl final : public World {
 
   FrameSnapshot snapshot() override {
     Exec::sync();
-    int n = live_count();
+    int n = total_count();
     FrameSnapshot f;
     f.time = m_time;
     f.step = m_steps;
@@ -131,6 +219,7 @@ class WorldImpl final : public World {
     if (m_scene.adaptivity.enabled) {
       f.state = download<int8_t>(F_STATE, n);
       f.blend = download<float>(F_BLEND, n);
+      drop_removed(f);
     }
     return f;
   }
@@ -150,13 +239,34 @@ class WorldImpl final : public World {
   WorldStats stats() override {
     Exec::sync();
     WorldStats st;
-    int n = live_count();
-    st.count = n;
+    int n = total_count();
     auto rho = download<float>(F_DENSITY, n);
     auto lvl = download<int8_t>(F_LEVEL, n);
     auto state = download<int8_t>(F_STATE, n);
     auto nb = download<int>(F_NBRS, n);
     auto vel = download<Vec3>(F_VEL, n);
+    auto blend = download<float>(F_BLEND, n);
+    // Particles appended this step (split children, merged particles) have no density
+    // yet; removed ones (delete state, Lambda 0) leave at the next sort: skip both.
+    const int live = live_count();
+    int kept = 0;
+    for (int i = 0; i < n; ++i) {
+      if (state[i] == kStateDelete && blend[i] <= 0.f) continue;
+      if (i >= live) {
+        st.per_level[lvl[i] & 1]++;
+        if (state[i] >= 0 && state[i] < 3) st.per_state[state[i]]++;
+        ++st.count;
+        continue;
+      }
+      rho[kept] = rho[i];
+      lvl[kept] = lvl[i];
+      state[kept] = state[i];
+      nb[kept] = nb[i];
+      vel[kept] = vel[i];
+      ++kept;
+    }
+    st.count += kept;
+    n = kept;
     double nbsum = 0;
     for (int i = 0; i < n; ++i) nbsum += nb[i];
     st.avg_neighbors = n ? nbsum / n : 0;
@@ -174,8 +284,15 @@ class WorldImpl final : public World {
       st.max_speed = std::max(st.max_speed, double(length(vel[i])));
     }
     st.mean_density_error = nin ? errsum / nin : 0;
-    st.splits = m_splits;
-    st.merges = m_merges;
+    int counters[kNumCounters];
+    Exec::to_host(counters, m_counters.data(), sizeof(counters));
+    st.splits = counters[C_SPLITS];
+    st.merges = counters[C_MERGES];
+    if (counters[C_OVERFLOW])
+      throw SimulationError("particle capacity " + std::to_string(m_capacity) +
+                            " exceeded by splitting or merging at t = " + std::to_string(m_time) +
+                            " s; raise adaptivity.capacity_factor (now " +
+                            std::to_string(m_scene.adaptivity.capacity_factor) + ")");
     return st;
   }
 
@@ -207,6 +324,41 @@ class WorldImpl final : public World {
     int v = 0;
     Exec::to_host(&v, d_live(), sizeof(int));
     return v;
+  }
+  int total_count() {
+    int v = 0;
+    Exec::to_host(&v, d_total(), sizeof(int));
+    return v;
+  }
+  // Removes particles in delete state whose Lambda reached 0 (gone at the next sort).
+  static void drop_removed(FrameSnapshot& f) {
+    size_t k = 0;
+    for (size_t i = 0; i < f.count(); ++i) {
+      if (f.state[i] == kStateDelete && f.blend[i] <= 0.f) continue;
+      if (k != i) {
+        for (int a = 0; a < 3; ++a) {
+          f.position[3 * k + a] = f.position[3 * i + a];
+          f.velocity[3 * k + a] = f.velocity[3 * i + a];
+        }
+        f.density[k] = f.density[i];
+        f.pressure[k] = f.pressure[i];
+        f.mass[k] = f.mass[i];
+        f.h[k] = f.h[i];
+        f.level[k] = f.level[i];
+        f.id[k] = f.id[i];
+        f.neighbors[k] = f.neighbors[i];
+        f.state[k] = f.state[i];
+        f.blend[k] = f.blend[i];
+      }
+      ++k;
+    }
+    f.position.resize(3 * k);
+    f.velocity.resize(3 * k);
+    for (auto* v : {&f.density, &f.pressure, &f.mass, &f.h, &f.blend}) v->resize(k);
+    f.level.resize(k);
+    f.state.resize(k);
+    f.id.resize(k);
+    f.neighbors.resize(k);
   }
   template <class T>
   std::vector<T> download(int field, int n) {
@@ -286,7 +438,10 @@ class WorldImpl final : public World {
     }
 
     // Grids: level 0 cells of h_L, level 1 cells of h_H, one shared key space.
-    float margin = 2.f * hL + float(3 * s.boundary_spacing_ratio * s.spacing);
+    // A whole number of low-resolution cells, so that level-1 cell faces fall on the
+    // fluid lattice planes: a split parent then sits at the centre of a level-1 cell and
+    // its eight children one in each octant (the merge cells of Fig. 3).
+    float margin = hL * std::ceil((2.f * hL + float(3 * s.boundary_spacing_ratio * s.spacing)) / hL);
     m_geom[0] = make_geom(s, hL, margin, 0);
     m_geom[1] = levels > 1 ? make_geom(s, 0.5f * hL, margin, m_geom[0].ncells()) : GridGeom{};
     if (levels == 1) {
@@ -310,7 +465,7 @@ class WorldImpl final : public World {
     m_gnorm.reserve(m_capacity, "gradient normalisation");
     m_cell_start.reserve(m_num_keys + 1, "cell start");
     m_cell_end.reserve(m_num_keys + 1, "cell end");
-    m_counters.reserve(8, "counters");
+    m_counters.reserve(kNumCounters, "counters");
     m_sorter.reserve(std::max<size_t>(m_capacity, 1));
 
     std::vector<Vec3> pos(m_capacity), vel(m_capacity);
@@ -334,14 +489,20 @@ class WorldImpl final : public World {
     upload(F_SURFACE, std::vector<int8_t>(m_capacity, 0));
     upload(F_ENERGY, std::vector<float>(m_capacity, 0.f));
     upload(F_NBRS, std::vector<int>(m_capacity, 0));
-    int counts[8] = {n0, n0, 0, 0, 0, 0, 0, 0};
+    upload(F_DECISION, std::vector<int8_t>(m_capacity, kDecideNone));
+    int counts[kNumCounters] = {n0, n0, 0, 0, 0, 0, 0, 0};
     Exec::from_host(m_counters.data(), counts, sizeof(counts));
-    m_next_id = n0;
+    m_next_id.upload(std::vector<int64_t>{int64_t(n0)});
+    m_adaptive = s.adaptivity.enabled;
+    m_delta_lambda = float(s.adaptivity.delta_lambda);
+    // Strategies are built (and their parameters validated) whenever [strategies] is
+    // present, also with adaptivity off, so that a typo there is never silently ignored.
+    if (m_adaptive || m_scene.root.has("strategies")) init_adaptivity();
 
     init_boundary(st);
     m_bforce.reserve(std::max(m_nb, 1), "boundary forces");
 
-    m_bytes = m_store.bytes_per_particle() * m_capacity + (4 * 4 + 12) * m_capacity +
+    m_bytes += m_store.bytes_per_particle() * m_capacity + (4 * 4 + 12) * m_capacity +
               2 * 4 * size_t(m_num_keys) + size_t(m_nb) * (12 + 4 + 8 + 12 + 8);
     // Grids and a first density evaluation, so that the state at t = 0 is complete.
     rebuild();
@@ -349,6 +510,49 @@ class WorldImpl final : public World {
     Exec::for_each_dev("density", d_live(), int64_t(m_capacity), dens);
     Exec::sync();
     m_times = PhaseTimes{};
+  }
+
+  // The strategies named in [strategies] (defaults: the paper's combination) and the
+  // work arrays of splitting and merging, all sized once at capacity.
+  void init_adaptivity() {
+    const StrategyRegistry& reg = StrategyRegistry::global();
+    Params root = m_scene.root;
+    auto table = [&](const char* kind, const char* def) {
+      std::optional<Params> st = root.opt_table("strategies");
+      std::optional<Params> t = st ? st->opt_table(kind) : std::nullopt;
+      if (t) return *t;
+      // A missing table means the default strategy with its default parameters.
+      auto node = std::make_shared<ParamNode>();
+      ParamTable tt;
+      auto v = std::make_shared<ParamNode>();
+      v->value = std::string(def);
+      v->loc = SourceLoc{m_scene.file + " (default)", 0, 0};
+      tt["type"] = v;
+      node->value = tt;
+      node->loc = v->loc;
+      return Params(node, std::string("strategies.") + kind, m_scene.file);
+    };
+    if (reg.ids(StrategyKind::Blending).empty())
+      throw ConfigError("no strategies are registered: the program must call register_builtin_strategies()");
+    m_detector = reg.make_surface(table("surface", "center_of_mass"), Exec::backend);
+    m_criterion = reg.make_split(table("split", "combined"), Exec::backend);
+    m_blending = reg.make_blending(table("blending", "cfl_simplified"), Exec::backend);
+    m_blending->configure(m_consts, m_delta_lambda);
+    if (!m_adaptive) {
+      m_consts.vel_alpha = float(m_scene.velocity_limit_alpha);  // single scale: no blending
+      return;
+    }
+    const size_t cap = m_capacity;
+    m_flags.reserve(cap, "split/merge flags");
+    m_offsets.reserve(cap, "split/merge offsets");
+    m_eligible.reserve(cap, "merge eligibility");
+    const uint32_t nc = m_geom[1].ncells();
+    m_num_particles.reserve(nc, "merge numParticles");
+    m_cell_owner.reserve(nc, "merge cellOwner");
+    m_octants.reserve(nc, "merge octants");
+    m_new_low_id.reserve(nc, "merge newLowID");
+    m_scanner.reserve(cap);
+    m_bytes += cap * 12 + size_t(nc) * 16;
   }
 
   void init_boundary(const InitialState& st) {
@@ -408,6 +612,15 @@ class WorldImpl final : public World {
   Buffer<float, Exec> m_gnorm;
   Buffer<int, Exec> m_counters;
   RadixSorter<Exec> m_sorter;
+  Scanner<Exec> m_scanner;
+  // adaptivity
+  bool m_adaptive = false;
+  float m_delta_lambda = 0.02f;
+  std::unique_ptr<SurfaceDetector> m_detector;
+  std::unique_ptr<SplitCriterion> m_criterion;
+  std::unique_ptr<BlendingScheme> m_blending;
+  Buffer<int, Exec> m_flags, m_offsets, m_eligible, m_num_particles, m_cell_owner, m_octants, m_new_low_id;
+  Buffer<int64_t, Exec> m_next_id;
   // boundary
   int m_nb = 0;
   Buffer<Vec3, Exec> m_bpos, m_bforce;
@@ -418,7 +631,7 @@ class WorldImpl final : public World {
   std::vector<std::string> m_object_names;
 
   double m_time = 0;
-  int64_t m_steps = 0, m_next_id = 0, m_splits = 0, m_merges = 0;
+  int64_t m_steps = 0;
   bool m_timing = false;
   PhaseTimes m_times;
 };

@@ -1,0 +1,245 @@
+// Splitting and merging (Sections 4.2.2, 4.2.3, 5.1 and 5.2 of the paper), as functors
+// run by Exec on either backend. Allocation of new particles is by an exclusive scan of
+// per-particle flags (deterministic indices and ids); merge candidates are counted per
+// grid cell with integer atomics into the three per-cell arrays of Fig. 3.
+#pragma once
+#include <cstdint>
+
+#include "core/base/atomic.h"
+#include "core/particles/fields.h"
+#include "core/physics/sph_passes.h"
+
+namespace sph {
+
+// Device-side counters (one int array).
+enum Counter : int {
+  C_TOTAL = 0,     // particles in the buffer: live + appended this step
+  C_LIVE = 1,      // live particles after the last sort
+  C_NSPLIT = 2,    // split requests this step (scan total)
+  C_NMERGE = 3,    // merges this step (scan total)
+  C_OVERFLOW = 4,  // set when a split or merge did not fit into the capacity
+  C_SPLITS = 5,    // cumulative splits (parents) since the start
+  C_MERGES = 6,    // cumulative merges (new low-resolution particles)
+  kNumCounters = 8
+};
+
+struct SplitFlagPass {
+  ParticleView P;
+  const int8_t* decision;
+  int* flags;
+  const int* counters;
+  SPH_HD void operator()(int i) const {
+    int live = counters[C_LIVE];
+    flags[i] = (i < live && P.level[i] == 0 && P.state[i] == kStateDefault && decision[i] == kDecideSplit) ? 1 : 0;
+  }
+};
+
+// Eq. 11 / Fig. 2: eight children on an axis-aligned cube around the parent, offset
+// +-offset per axis (default dx_L / 4: the children then sit on the fine lattice),
+// velocity inherited, Lambda = 0 and state insert; the parent goes to state delete.
+struct SplitPass {
+  ParticleView P;
+  const int* flags;
+  const int* offsets;
+  int* counters;
+  int64_t* next_id;  // ids of the children: next_id + 8 * offset + k
+  int capacity;
+  float offset;      // metres per axis
+  int step;
+  SPH_HD void operator()(int i) const {
+    if (!flags[i]) return;
+    int base = counters[C_TOTAL] + 8 * offsets[i];
+    if (base + 8 > capacity) {
+      counters[C_OVERFLOW] = 1;
+      return;
+    }
+    Vec3 x = P.pos[i];
+    float m = P.mass[i] * 0.125f, h = P.h[i] * 0.5f;
+    for (int k = 0; k < 8; ++k) {
+      int c = base + k;
+      Vec3 o{(k & 1) ? offset : -offset, (k & 2) ? offset : -offset, (k & 4) ? offset : -offset};
+      P.pos[c] = x + o;
+      P.mass[c] = m;
+      P.h[c] = h;
+      P.level[c] = 1;
+      P.state[c] = kStateInsert;
+      P.blend[c] = 0.f;
+      P.id[c] = *next_id + 8 * int64_t(offsets[i]) + k;
+      P.born[c] = step;
+    }
+    P.state[i] = kStateDelete;
+  }
+};
+
+// Copies a Copy-policy field from each split parent to its eight children (or zeroes a
+// Zero-policy field), for every registered field of the given element size.
+template <int B>
+struct SplitCopyField {
+  unsigned char* data;
+  const int* flags;
+  const int* offsets;
+  const int* counters;
+  int capacity;
+  bool zero;
+  SPH_HD void operator()(int i) const {
+    if (!flags[i]) return;
+    int base = counters[C_TOTAL] + 8 * offsets[i];
+    if (base + 8 > capacity) return;
+    for (int k = 0; k < 8; ++k)
+      for (int b = 0; b < B; ++b) data[size_t(base + k) * B + b] = zero ? 0 : data[size_t(i) * B + b];
+  }
+};
+
+// Advances the append cursor by the children that fitted (a prefix of the requests).
+struct SplitCommit {
+  int* counters;
+  int64_t* next_id;
+  int capacity;
+  SPH_HD void operator()(int) const {
+    int req = counters[C_NSPLIT];
+    int room = (capacity - counters[C_TOTAL]) / 8;
+    int made = req < room ? req : room;
+    counters[C_TOTAL] += 8 * made;
+    counters[C_SPLITS] += made;
+    *next_id += 8 * int64_t(req);
+  }
+};
+
+// Fig. 3, step (1): count the eligible high-resolution particles per merge cell, record
+// which octants of the cell they occupy, and elect the lowest index as the cell owner.
+// Merge cells are the level-1 grid cells (size h_H = dx_L = (8 V_H)^(1/3)).
+struct MergeCountPass {
+  ParticleView P;
+  const int8_t* decision;
+  const uint32_t* keys;  // sorted cell keys (cell of each particle at the last sort)
+  GridGeom geom;         // level-1 grid
+  int* num_particles;
+  int* cell_owner;
+  int* octants;
+  int* eligible;  // out per particle: 1 if counted
+  const int* counters;
+  int step, hysteresis;
+  SPH_HD void operator()(int i) const {
+    int e = 0;
+    if (i < counters[C_LIVE] && P.level[i] == 1 && P.state[i] == kStateDefault && decision[i] == kDecideMerge &&
+        step - P.born[i] >= hysteresis) {
+      uint32_t cell = keys[i] - geom.key_offset;
+      Vec3 x = P.pos[i];
+      int cz = int(cell / (uint32_t(geom.nx) * uint32_t(geom.ny)));
+      int rem = int(cell - uint32_t(cz) * uint32_t(geom.nx) * uint32_t(geom.ny));
+      int cy = rem / geom.nx, cx = rem - cy * geom.nx;
+      float hx = geom.origin.x + (cx + 0.5f) * geom.cell, hy = geom.origin.y + (cy + 0.5f) * geom.cell,
+            hz = geom.origin.z + (cz + 0.5f) * geom.cell;
+      int oct = (x.x >= hx ? 1 : 0) | (x.y >= hy ? 2 : 0) | (x.z >= hz ? 4 : 0);
+      atomic_add_i(&num_particles[cell], 1);
+      atomic_or_i(&octants[cell], 1 << oct);
+      atomic_min_i(&cell_owner[cell], i);
+      e = 1;
+    }
+    eligible[i] = e;
+  }
+};
+
+// Fig. 2 (b) versus (c): a cell merges only with exactly eight eligible particles, one in
+// each octant. The owner raises a flag; a scan of the flags allocates the new indices.
+struct MergeOwnerFlagPass {
+  const int* eligible;
+  const uint32_t* keys;
+  GridGeom geom;
+  const int* num_particles;
+  const int* cell_owner;
+  const int* octants;
+  int* flags;
+  SPH_HD void operator()(int i) const {
+    int f = 0;
+    if (eligible[i]) {
+      uint32_t cell = keys[i] - geom.key_offset;
+      f = (cell_owner[cell] == i && num_particles[cell] == 8 && octants[cell] == 0xff) ? 1 : 0;
+    }
+    flags[i] = f;
+  }
+};
+
+// Fig. 3, steps (2) and (3): the owner creates the low-resolution particle at its index
+// (newLowID), with the average position and the mass-weighted velocity of the eight.
+struct MergeInitPass {
+  ParticleView P;
+  const int* flags;
+  const int* offsets;
+  const int* eligible;
+  const uint32_t* keys;
+  const uint32_t* start;
+  const uint32_t* end;
+  GridGeom geom;
+  int* new_low_id;
+  int* counters;
+  int64_t* next_id;
+  int capacity;
+  float h_low;
+  int step;
+  SPH_HD void operator()(int i) const {
+    if (!flags[i]) return;
+    int idx = counters[C_TOTAL] + offsets[i];
+    if (idx >= capacity) {
+      counters[C_OVERFLOW] = 1;
+      return;
+    }
+    uint32_t key = keys[i];
+    Vec3 xs{}, mv{};
+    float ms = 0.f, rho = 0.f, p = 0.f;
+    int n = 0;
+    for (uint32_t j = start[key]; j < end[key]; ++j) {
+      if (!eligible[j]) continue;
+      float m = P.mass[j];
+      xs += P.pos[j];
+      mv += P.vel[j] * m;
+      ms += m;
+      rho += P.rho[j];
+      p += P.p[j];
+      ++n;
+    }
+    P.pos[idx] = xs / float(n);
+    P.vel[idx] = mv / ms;
+    P.mass[idx] = ms;
+    P.h[idx] = h_low;
+    P.rho[idx] = rho / float(n);
+    P.p[idx] = p / float(n);
+    P.level[idx] = 0;
+    P.state[idx] = kStateInsert;
+    P.blend[idx] = 0.f;
+    P.id[idx] = *next_id + offsets[i];
+    P.born[idx] = step;
+    P.surface[idx] = 0;
+    P.energy[idx] = 0.f;
+    P.nbrs[idx] = 0;
+    new_low_id[key - geom.key_offset] = idx;
+  }
+};
+
+// The eight merged particles go to state delete (they fade out over 1/dLambda steps).
+struct MergeMarkPass {
+  ParticleView P;
+  const int* eligible;
+  const uint32_t* keys;
+  GridGeom geom;
+  const int* new_low_id;
+  SPH_HD void operator()(int i) const {
+    if (eligible[i] && new_low_id[keys[i] - geom.key_offset] >= 0) P.state[i] = kStateDelete;
+  }
+};
+
+struct MergeCommit {
+  int* counters;
+  int64_t* next_id;
+  int capacity;
+  SPH_HD void operator()(int) const {
+    int req = counters[C_NMERGE];
+    int room = capacity - counters[C_TOTAL];
+    int made = req < room ? req : room;
+    counters[C_TOTAL] += made;
+    counters[C_MERGES] += made;
+    *next_id += int64_t(req);
+  }
+};
+
+}  // namespace sph

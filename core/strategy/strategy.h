@@ -1,0 +1,61 @@
+// The three strategy interfaces of the design card. Strategies are host objects called
+// about once per step; they read particle views and write into arrays the core owns
+// (the surface flag, the split score and the split/merge decision fields). Inside, work is
+// launched as concrete functors on the strategy's backend (see strategies/). The core
+// never calls a strategy per particle.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "core/config/params.h"
+#include "core/config/scene.h"
+#include "core/physics/sph_passes.h"
+
+namespace sph {
+
+// Everything a strategy may read or write in one call. All pointers are in the memory
+// space of the world's backend. Live particles are [0, *live) (device counter); launch
+// with Exec::for_each_dev(name, live, capacity, functor).
+struct StrategyContext {
+  ParticleView P;           // core fields; P.surface, P.energy and decision are outputs
+  int8_t* decision;         // per particle: kDecideSplit, kDecideMerge or kDecideNone
+  GridView grids[2];        // level 0 (cells h_L) and level 1 (cells h_H)
+  BoundaryView bnd;
+  SphConsts C;
+  const int* live;          // device counter of live particles
+  int64_t capacity;
+  int64_t step;
+  double time;
+  const SceneConfig* scene;
+};
+
+// Marks surface particles: writes P.surface[i] = 1 (surface) or 0.
+class SurfaceDetector {
+ public:
+  virtual ~SurfaceDetector() = default;
+  virtual const char* id() const = 0;
+  virtual void detect(const StrategyContext& ctx) = 0;
+};
+
+// Decides which low-resolution particles split and which high-resolution particles may
+// merge: writes decision[i] (and a score into P.energy[i]). Runs after the detector.
+class SplitCriterion {
+ public:
+  virtual ~SplitCriterion() = default;
+  virtual const char* id() const = 0;
+  virtual bool needs_surface() const = 0;  // false: the detector is not run
+  virtual void decide(const StrategyContext& ctx) = 0;
+};
+
+// How particles fade in and out (Section 4.2.1). configure() sets the blend increment and
+// the velocity limit used by the core passes; on_step() may do extra per-step work.
+class BlendingScheme {
+ public:
+  virtual ~BlendingScheme() = default;
+  virtual const char* id() const = 0;
+  virtual void configure(SphConsts& C, float& delta_lambda) = 0;
+  virtual void on_step(const StrategyContext& /*ctx*/) {}
+};
+
+}  // namespace sph

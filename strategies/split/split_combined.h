@@ -1,0 +1,64 @@
+// Split criterion "combined": what the paper does (Section 4.3). Surface regions are
+// kept at high resolution, but "splitting operations are restricted by the turbulent
+// energy of a particle, while merging is enforced for particles with low turbulent
+// energy":
+//   level 0, default: split  if surface_i and E_i > E^theta
+//   level 1, default: merge  if not surface_i or E_i < E^theta
+// with E_i the wavelet turbulence energy of split_turbulence_energy.h (same parameters
+// threshold and scale_factor, same defaults). Needs the surface detector.
+#pragma once
+#include <cstdint>
+
+#include "core/config/params.h"
+#include "core/physics/sph_passes.h"
+#include "core/strategy/strategy.h"
+#include "strategies/split/split_turbulence_energy.h"
+
+namespace sph {
+
+struct CombinedSplitPass {
+  TurbulenceEnergyPass e;
+  int8_t* decision;
+  float threshold;  // E^theta (J/kg)
+
+  SPH_HD void operator()(int i) const {
+    float E = e.energy(i);
+    e.P.energy[i] = E;
+    int8_t d = kDecideNone;
+    if (e.P.state[i] == kStateDefault) {
+      bool surf = e.P.surface[i] != 0;
+      int8_t lv = e.P.level[i];
+      if (lv == 0 && surf && E > threshold) d = kDecideSplit;
+      else if (lv == 1 && (!surf || E < threshold)) d = kDecideMerge;
+    }
+    decision[i] = d;
+  }
+};
+
+template <class Exec>
+class CombinedSplit final : public SplitCriterion {
+ public:
+  static constexpr const char* kId = "combined";
+
+  explicit CombinedSplit(const Params& p)
+      : m_threshold(float(p.get_double_in("threshold", 0.02, 0.0, 1e6, true, true))),
+        m_scale_factor(float(p.get_double_in("scale_factor", 0.5, 0.05, 2.0, true, false))) {}
+
+  const char* id() const override { return kId; }
+  bool needs_surface() const override { return true; }
+
+  void decide(const StrategyContext& ctx) override {
+    TurbulenceEnergyPass e{ctx.P, {ctx.grids[0], ctx.grids[1]}, ctx.C, turbulence_inv_scale(ctx.C, m_scale_factor)};
+    CombinedSplitPass f{e, ctx.decision, m_threshold};
+    Exec::for_each_dev("split_combined", ctx.live, ctx.capacity, f);
+  }
+
+  float threshold() const { return m_threshold; }
+  float scale_factor() const { return m_scale_factor; }
+
+ private:
+  float m_threshold;
+  float m_scale_factor;
+};
+
+}  // namespace sph
