@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One call on the GPU machine: build, GPU tests, scene benchmarks. Usage (device):
+# One call on the GPU machine: build, GPU tests, scene benchmarks, paper scenarios.
 #   source .device/prelude.sh && bash bench/gpu_run.sh
 set -uo pipefail
 OUTD=${OUT:-/tmp/out}
@@ -7,13 +7,12 @@ mkdir -p "$OUTD"
 cmake -S . -B build-gpu $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -30 "$OUTD/cmake.log"; exit 1; }
 cmake --build build-gpu -j 16 > "$OUTD/build.log" 2>&1 || { grep -E "error" -A3 "$OUTD/build.log" | head -40; exit 1; }
 echo "== ctest -L gpu"
-ctest --test-dir build-gpu -L gpu --output-on-failure 2>&1 | tee "$OUTD/ctest_gpu.log" | tail -15
+ctest --test-dir build-gpu -L gpu -V 2>&1 | tee "$OUTD/ctest_gpu.log" | grep -E "parity|split_merge after|Passed|Failed|tests passed"
 echo "== bench"
 B=build-gpu/bench/scene_bench
 {
   $B scenes/dam_break_pillar.toml --backend cuda --steps 500
-  $B scenes/dam_break_pillar.toml --backend cuda --steps 300 --set resolution.target_count=280000
-  $B scenes/dam_break_pillar.toml --backend cpu --steps 30
-} 2>&1 | tee "$OUTD/bench.log" | grep -E "RESULT|ms/step|phases|particles|error|failure"
-echo "== end-to-end run (CLI, 35k, 2 s simulated)"
-build-gpu/apps/spindrift run scenes/dam_break_pillar.toml --backend cuda --out /tmp/run35 --progress lines 2>&1 | tail -4
+  $B scenes/dam_break_pillar.toml --backend cuda --steps 2000 --set resolution.target_count=280000
+} 2>&1 | tee "$OUTD/bench.log" | grep -E "RESULT|ms/step|phases"
+echo "== paper scenarios (2 s simulated, H100)"
+bash bench/paper_runs.sh build-gpu cuda 2>&1 | tee "$OUTD/paper.log"
