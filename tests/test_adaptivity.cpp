@@ -321,10 +321,9 @@ TEST(Split, RestingColumnWithSplitTopHalfStaysAtRest) {
   EXPECT_GT(t.n[1], 0);
   EXPECT_LT(vrms, 0.1) << "stated bound: rms speed below 0.1 m/s";
   EXPECT_LE(vmax, 0.31) << "the Eq. 10 limit caps every particle";
-  // Known gap (issue note): the target is 3% of hydrostatic; at this coarse resolution
-  // (10 particles across) the profile is 1.09 rho g d before the split and 1.40 after.
-  EXPECT_GT(ratio, 0.8);
-  EXPECT_LT(ratio, 1.6);
+  // Target 3% of hydrostatic; measured 1.036 rho g d 0.2 s after the split (1.09 before it,
+  // the coarse column, 10 particles across, is still settling at 0.4 s).
+  EXPECT_NEAR(ratio, 1.0, 0.05);
   for (size_t i = 0; i < f.count(); ++i)
     for (int a = 0; a < 3; ++a) {
       ASSERT_GE(f.position[3 * i + a], s.domain_min[a] - 1e-6);

@@ -147,8 +147,10 @@ struct Set {
     c.decision = decision.data();
     c.grids[0] = GridView{geom[0], start.data(), end.data()};
     c.grids[1] = GridView{geom[1], start.data(), end.data()};
-    c.bnd.grid = GridView{GridGeom{geom[0].origin, h, 1.f / h, 1, 1, 1, 0}, bstart.data(), bend.data()};
-    c.bnd.count = 0;
+    for (auto& lv : c.bnd.level) {
+      lv.grid = GridView{GridGeom{geom[0].origin, h, 1.f / h, 1, 1, 1, 0}, bstart.data(), bend.data()};
+      lv.count = 0;
+    }
     c.C = SphConsts{};
     c.C.rho0 = kRho0;
     c.C.dt = 1e-4f;

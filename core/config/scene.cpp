@@ -272,7 +272,7 @@ void read_resolution(const Params& root, SceneConfig& sc) {
     sc.spacing = std::cbrt(volume / static_cast<double>(sc.target_count));
   }
   sc.h_ratio = r.get_double_in("h_ratio", 2.0, 1.2, 4.0, true, false);
-  sc.boundary_spacing_ratio = r.get_double_in("boundary_spacing_ratio", 0.5, 0.0, 1.0, true, false);
+  sc.boundary_spacing_ratio = r.get_double_in("boundary_spacing_ratio", 1.0, 0.0, 1.0, true, false);
 
   double smallest = kInf;
   for (int a = 0; a < 3; ++a) smallest = std::min(smallest, sc.domain_max[a] - sc.domain_min[a]);

@@ -77,7 +77,7 @@ struct SceneConfig {
   double spacing = 0.0;
   int64_t target_count = 0;  // if > 0 in the file, spacing was derived from it
   double h_ratio = 2.0;
-  double boundary_spacing_ratio = 0.5;  // boundary sampling dx_b = ratio * dx (<= dx_H)
+  double boundary_spacing_ratio = 1.0;  // boundary sampling of level l: dx_b = ratio * dx_l
 
   std::vector<FluidBlock> fluids;
   std::vector<Obstacle> obstacles;

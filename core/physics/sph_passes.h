@@ -28,12 +28,19 @@ struct ParticleView {
   int* nbrs;
 };
 
-struct BoundaryView {
+// Boundary particles, one sampling per particle level: level l walls are sampled at the
+// spacing of level-l fluid (times resolution.boundary_spacing_ratio) on a grid of cell
+// h_l, and fluid particles of level l see only those. Coarse particles then never loop
+// over the fine wall sampling that only the fine particles need.
+struct BoundaryLevel {
   const Vec3* pos = nullptr;
-  const float* psi[2] = {nullptr, nullptr};  // boundary volume per level (Akinci et al. 2012)
   const int* object = nullptr;
-  GridView grid;  // cell size h_L
+  GridView grid;     // cells of h_l
+  float psi = 0.f;   // boundary volume (Akinci et al. 2012), one value per level
   int count = 0;
+};
+struct BoundaryView {
+  BoundaryLevel level[2];
 };
 
 // Solid geometry for the collision safeguard after integration (Mueller et al. 2003
@@ -201,14 +208,15 @@ struct DensityPass {
       }
     });
     // Akinci et al. 2012, Eq. 6: boundary particles add rho0 * psi_b * W.
-    const float* psi = bnd.psi[P.level[i]];
+    const BoundaryLevel& B = bnd.level[P.level[i]];
+    const float psi = B.psi;
     float trb = 0.f;
-    bnd.grid.for_each_candidate(xi, hi, [&](uint32_t b) {
-      Vec3 d = xi - bnd.pos[b];
+    B.grid.for_each_candidate(xi, hi, [&](uint32_t b) {
+      Vec3 d = xi - B.pos[b];
       float r2 = length2(d);
       if (r2 < hi * hi) {
-        rho += C.rho0 * psi[b] * w_density(r2, hi, C.density_kernel);
-        if (C.grad_correction && r2 > 0.f) trb -= psi[b] * dot(d, grad_pressure(d, sqrtf(r2), hi, C.density_kernel));
+        rho += C.rho0 * psi * w_density(r2, hi, C.density_kernel);
+        if (C.grad_correction && r2 > 0.f) trb -= psi * dot(d, grad_pressure(d, sqrtf(r2), hi, C.density_kernel));
       }
     });
     gnorm[i] = C.grad_correction ? 1.f / clamp_norm((tr / C.rho0 + trb) / 3.f) : 1.f;
@@ -263,18 +271,19 @@ struct ForcesPass {
     Vec3 a = a_p + a_v * (C.mu / rhoi) + a_c * C.cohesion + C.g;
     // Akinci et al. 2012, Eq. 10: boundary pressure force; wall friction as Eq. 3
     // with the boundary volume in place of m_j / rho_j (wall velocity zero).
-    const float* psi = bnd.psi[P.level[i]];
+    const BoundaryLevel& B = bnd.level[P.level[i]];
+    const float psi = B.psi;
     Vec3 ab{};
     float visc_b = 0.f;
-    bnd.grid.for_each_candidate(xi, hi, [&](uint32_t b) {
-      Vec3 d = xi - bnd.pos[b];
+    B.grid.for_each_candidate(xi, hi, [&](uint32_t b) {
+      Vec3 d = xi - B.pos[b];
       float r2 = length2(d);
       if (r2 >= hi * hi || r2 <= 0.f) return;
       float r = sqrtf(r2);
       // Exactly the derivative of the boundary's density term (the spiky kernel is the
       // density kernel), so the wall does no net work over a compression cycle.
-      ab -= grad_pressure(d, r, hi, C.density_kernel) * (C.rho0 * psi[b] * pri * gni);
-      visc_b += psi[b] * lap_visc(r, hi);
+      ab -= grad_pressure(d, r, hi, C.density_kernel) * (C.rho0 * psi * pri * gni);
+      visc_b += psi * lap_visc(r, hi);
     });
     a += ab - vi * (C.mu / rhoi * visc_b);
     acc[i] = a;

@@ -62,7 +62,7 @@ void push(std::vector<float>& v, const double p[3]) {
 
 // Tank: a shell of `layers` lattice layers of spacing db outside the domain box; the
 // face at the top of the up axis is left open when open_top.
-void sample_tank(const SceneConfig& s, double db, int layers, InitialState& st) {
+void sample_tank(const SceneConfig& s, double db, int layers, std::vector<float>& bpos, std::vector<int>& bobj) {
   double lo[3], hi[3];
   int n[3];
   for (int a = 0; a < 3; ++a) {
@@ -78,12 +78,13 @@ void sample_tank(const SceneConfig& s, double db, int layers, InitialState& st) 
         for (int a = 0; a < 3; ++a)
           if (p[a] < s.domain_min[a] || p[a] > s.domain_max[a]) in = false;
         if (in) continue;  // inside the tank: not a wall particle
-        push(st.bpos, p);
-        st.bobject.push_back(0);
+        push(bpos, p);
+        bobj.push_back(0);
       }
 }
 
-void sample_obstacle(const SceneConfig& s, const Obstacle& o, int id, double db, int layers, InitialState& st) {
+void sample_obstacle(const SceneConfig& s, const Obstacle& o, int id, double db, int layers, std::vector<float>& bpos,
+                     std::vector<int>& bobj) {
   int up = s.up_axis;
   if (o.type == Obstacle::Type::Box) {
     int n[3];
@@ -101,8 +102,8 @@ void sample_obstacle(const SceneConfig& s, const Obstacle& o, int id, double db,
             double step = (o.max[a] - o.min[a]) / n[a];
             p[a] = o.min[a] + (idx[a] + 0.5) * step;
           }
-          push(st.bpos, p);
-          st.bobject.push_back(id);
+          push(bpos, p);
+          bobj.push_back(id);
         }
     return;
   }
@@ -119,8 +120,8 @@ void sample_obstacle(const SceneConfig& s, const Obstacle& o, int id, double db,
         p[up] = y;
         p[a0] = o.base[a0];
         p[a1] = o.base[a1];
-        push(st.bpos, p);
-        st.bobject.push_back(id);
+        push(bpos, p);
+        bobj.push_back(id);
         break;
       }
       int m = std::max(3, int(std::lround(2.0 * kPi * r / db)));
@@ -130,8 +131,8 @@ void sample_obstacle(const SceneConfig& s, const Obstacle& o, int id, double db,
         p[up] = y;
         p[a0] = o.base[a0] + r * std::cos(t);
         p[a1] = o.base[a1] + r * std::sin(t);
-        push(st.bpos, p);
-        st.bobject.push_back(id);
+        push(bpos, p);
+        bobj.push_back(id);
       }
     }
   }
@@ -162,15 +163,18 @@ InitialState build_initial_state(const SceneConfig& s) {
   if (st.pos.empty())
     throw ConfigError(s.file + ": the fluid blocks hold no particle at spacing " + std::to_string(dx) +
                       " m; enlarge [[fluid]] or lower resolution.spacing");
-  double db = s.boundary_spacing_ratio * dx;
-  // Walls at least one low-resolution support thick, so that a fluid particle next to
-  // a wall sees a full kernel of fluid-plus-boundary volume.
-  const int layers = std::max(1, int(std::ceil(s.h() / db - 1e-6)));
   st.object_names.push_back("tank");
-  sample_tank(s, db, layers, st);
-  for (size_t k = 0; k < s.obstacles.size(); ++k) {
-    st.object_names.push_back(s.obstacles[k].name);
-    sample_obstacle(s, s.obstacles[k], int(k) + 1, db, layers, st);
+  for (const auto& o : s.obstacles) st.object_names.push_back(o.name);
+  // One boundary sampling per level, at that level's spacing, at least one support of
+  // that level thick, so that a fluid particle next to a wall sees a full kernel of
+  // fluid-plus-boundary volume.
+  for (int l = 0; l < (s.adaptivity.enabled ? 2 : 1); ++l) {
+    const double dx_l = l == 0 ? dx : 0.5 * dx, h_l = l == 0 ? s.h() : 0.5 * s.h();
+    const double db = s.boundary_spacing_ratio * dx_l;
+    const int layers = std::max(1, int(std::ceil(h_l / db - 1e-6)));
+    sample_tank(s, db, layers, st.bpos[l], st.bobject[l]);
+    for (size_t k = 0; k < s.obstacles.size(); ++k)
+      sample_obstacle(s, s.obstacles[k], int(k) + 1, db, layers, st.bpos[l], st.bobject[l]);
   }
   return st;
 }

@@ -63,8 +63,8 @@ std::unique_ptr<World> create_world_cuda(const SceneConfig& scene);
 struct InitialState {
   std::vector<float> pos, vel;   // 3N
   float mass_low = 0, h_low = 0; // level 0 particle mass (kg) and support (m)
-  std::vector<float> bpos;       // 3M boundary positions
-  std::vector<int> bobject;      // M
+  std::vector<float> bpos[2];    // 3M boundary positions, per level
+  std::vector<int> bobject[2];   // M, per level
   std::vector<std::string> object_names;
 };
 InitialState build_initial_state(const SceneConfig& scene);

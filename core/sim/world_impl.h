@@ -22,29 +22,27 @@ namespace sph {
 // friction terms of ForcesPass (gather over fluid neighbours, no atomics).
 struct BoundaryForcePass {
   ParticleView P;
-  GridView grids[2];
-  BoundaryView bnd;
+  GridView grid;       // the fluid grid of this boundary set's level
+  BoundaryLevel bnd;   // one level's boundary set
   SphConsts C;
+  float h;             // support of this level
   const float* gnorm;  // the gradient normalisation of the last density pass
   Vec3* force;
   SPH_HD void operator()(int b) const {
     Vec3 xb = bnd.pos[b];
     Vec3 f{};
-    for (int l = 0; l < C.num_levels; ++l) {
-      float hl = C.level_h[l];
-      const float psi = bnd.psi[l][b];
-      grids[l].for_each_candidate(xb, hl, [&](uint32_t i) {
-        Vec3 d = P.pos[i] - xb;
-        float r2 = length2(d);
-        float hi = P.h[i];
-        if (r2 >= hi * hi || r2 <= 0.f) return;
-        float r = sqrtf(r2);
-        float m = P.blend[i] * P.mass[i];
-        float rhoi = P.rho[i];
-        f += grad_pressure(d, r, hi, C.density_kernel) * (m * C.rho0 * psi * P.p[i] / (rhoi * rhoi) * gnorm[i]);
-        f += P.vel[i] * (m * C.mu / rhoi * psi * lap_visc(r, hi));
-      });
-    }
+    const float psi = bnd.psi;
+    grid.for_each_candidate(xb, h, [&](uint32_t i) {
+      Vec3 d = P.pos[i] - xb;
+      float r2 = length2(d);
+      float hi = P.h[i];
+      if (r2 >= hi * hi || r2 <= 0.f) return;
+      float r = sqrtf(r2);
+      float m = P.blend[i] * P.mass[i];
+      float rhoi = P.rho[i];
+      f += grad_pressure(d, r, hi, C.density_kernel) * (m * C.rho0 * psi * P.p[i] / (rhoi * rhoi) * gnorm[i]);
+      f += P.vel[i] * (m * C.mu / rhoi * psi * lap_visc(r, hi));
+    });
     force[b] = f;
   }
 };
@@ -226,12 +224,16 @@ class WorldImpl final : public World {
 
   StaticSnapshot boundary() override {
     StaticSnapshot s;
-    auto pos = m_bpos.download(m_nb);
-    s.position.resize(3 * size_t(m_nb));
-    for (int i = 0; i < m_nb; ++i)
-      for (int a = 0; a < 3; ++a) s.position[3 * i + a] = pos[i][a];
-    s.volume = m_bpsi[0].download(m_nb);
-    s.object = m_bobj.download(m_nb);
+    for (int l = 0; l < m_consts.num_levels; ++l) {
+      const BoundarySet& B = m_bnd[l];
+      auto pos = B.pos.download(B.count);
+      auto obj = B.obj.download(B.count);
+      for (int i = 0; i < B.count; ++i) {
+        for (int a = 0; a < 3; ++a) s.position.push_back(pos[i][a]);
+        s.volume.push_back(m_bview.level[l].psi);
+        s.object.push_back(obj[i]);
+      }
+    }
     s.object_names = m_object_names;
     return s;
   }
@@ -297,15 +299,21 @@ class WorldImpl final : public World {
   }
 
   std::vector<double> object_forces() override {
-    BoundaryForcePass k{view(), {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), m_bforce.data()};
-    Exec::for_each("boundary forces", m_nb, k);
-    auto f = m_bforce.download(m_nb);
-    auto obj = m_bobj.download(m_nb);
     std::vector<double> out(3 * m_object_names.size(), 0.0);
-    for (int b = 0; b < m_nb; ++b)
-      for (int a = 0; a < 3; ++a) out[3 * obj[b] + a] += f[b][a];
+    for (int l = 0; l < m_consts.num_levels; ++l) {
+      BoundarySet& B = m_bnd[l];
+      if (B.count == 0) continue;
+      BoundaryForcePass k{view(), grid_view(l), m_bview.level[l], m_consts, m_consts.level_h[l], m_gnorm.data(),
+                          B.force.data()};
+      Exec::for_each("boundary forces", B.count, k);
+      auto f = B.force.download(B.count);
+      auto obj = B.obj.download(B.count);
+      for (int b = 0; b < B.count; ++b)
+        for (int a = 0; a < 3; ++a) out[3 * obj[b] + a] += f[b][a];
+    }
     return out;
   }
+
 
  private:
   using Clock = std::chrono::steady_clock;
@@ -442,6 +450,7 @@ class WorldImpl final : public World {
     // fluid lattice planes: a split parent then sits at the centre of a level-1 cell and
     // its eight children one in each octant (the merge cells of Fig. 3).
     float margin = hL * std::ceil((2.f * hL + float(3 * s.boundary_spacing_ratio * s.spacing)) / hL);
+    m_margin = margin;
     m_geom[0] = make_geom(s, hL, margin, 0);
     m_geom[1] = levels > 1 ? make_geom(s, 0.5f * hL, margin, m_geom[0].ncells()) : GridGeom{};
     if (levels == 1) {
@@ -500,10 +509,9 @@ class WorldImpl final : public World {
     if (m_adaptive || m_scene.root.has("strategies")) init_adaptivity();
 
     init_boundary(st);
-    m_bforce.reserve(std::max(m_nb, 1), "boundary forces");
 
     m_bytes += m_store.bytes_per_particle() * m_capacity + (4 * 4 + 12) * m_capacity +
-              2 * 4 * size_t(m_num_keys) + size_t(m_nb) * (12 + 4 + 8 + 12 + 8);
+              2 * 4 * size_t(m_num_keys);
     // Grids and a first density evaluation, so that the state at t = 0 is complete.
     rebuild();
     DensityPass dens{view(), {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data()};
@@ -555,48 +563,53 @@ class WorldImpl final : public World {
     m_bytes += cap * 12 + size_t(nc) * 16;
   }
 
+  // Boundary sets, one per level, each sorted once into its own grid (cells h_l).
   void init_boundary(const InitialState& st) {
-    m_nb = int(st.bpos.size() / 3);
     m_object_names = st.object_names;
-    std::vector<Vec3> bp(m_nb);
-    for (int i = 0; i < m_nb; ++i) bp[i] = Vec3{st.bpos[3 * i], st.bpos[3 * i + 1], st.bpos[3 * i + 2]};
-    // Sort boundary particles by level-0 cell once (host sort: setup only).
-    GridGeom g = m_geom[0];
-    std::vector<uint32_t> key(m_nb), order(m_nb);
-    for (int i = 0; i < m_nb; ++i) key[i] = g.key_of(bp[i]);
-    std::iota(order.begin(), order.end(), 0u);
-    std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key[a] < key[b]; });
-    std::vector<Vec3> sp(m_nb);
-    std::vector<int> so(m_nb);
-    std::vector<uint32_t> start(g.ncells() + 1, kEmptyCell), end(g.ncells() + 1, 0);
-    for (int i = 0; i < m_nb; ++i) {
-      sp[i] = bp[order[i]];
-      so[i] = st.bobject[order[i]];
-      uint32_t k = key[order[i]];
-      if (start[k] == kEmptyCell) start[k] = uint32_t(i);
-      end[k] = uint32_t(i + 1);
+    for (int l = 0; l < m_consts.num_levels; ++l) {
+      BoundarySet& B = m_bnd[l];
+      const int n = int(st.bpos[l].size() / 3);
+      B.count = n;
+      B.geom = make_geom(m_scene, m_consts.level_h[l], m_margin, 0);
+      const GridGeom& g = B.geom;
+      std::vector<Vec3> bp(n);
+      for (int i = 0; i < n; ++i) bp[i] = Vec3{st.bpos[l][3 * i], st.bpos[l][3 * i + 1], st.bpos[l][3 * i + 2]};
+      std::vector<uint32_t> key(n), order(n);
+      for (int i = 0; i < n; ++i) key[i] = g.key_of(bp[i]);
+      std::iota(order.begin(), order.end(), 0u);
+      std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key[a] < key[b]; });
+      std::vector<Vec3> sp(n);
+      std::vector<int> so(n);
+      std::vector<uint32_t> start(g.ncells() + 1, kEmptyCell), end(g.ncells() + 1, 0);
+      for (int i = 0; i < n; ++i) {
+        sp[i] = bp[order[i]];
+        so[i] = st.bobject[l][order[i]];
+        uint32_t k = key[order[i]];
+        if (start[k] == kEmptyCell) start[k] = uint32_t(i);
+        end[k] = uint32_t(i + 1);
+      }
+      B.pos.upload(sp);
+      B.obj.upload(so);
+      B.start.upload(start);
+      B.end.upload(end);
+      B.force.reserve(std::max(n, 1), "boundary forces");
+      BoundaryLevel& V = m_bview.level[l];
+      V.pos = B.pos.data();
+      V.object = B.obj.data();
+      V.grid = GridView{g, B.start.data(), B.end.data()};
+      V.count = n;
+      // Boundary volume. Akinci et al. 2012 set psi_b = 1 / sum_k W_bk over boundary
+      // neighbours; walls here are lattices at least h_l thick, for which that sum is the
+      // same for every interior wall particle, but Akinci's per-particle sum over-estimates
+      // the outermost layers (their neighbourhood is cut off) and over-counts density near
+      // walls and in corners. So psi is one number per level, calibrated so that a resting
+      // fluid lattice next to a planar wall has exactly rest density (docs/physics.md).
+      const double dx_l = m_scene.spacing * (l == 0 ? 1.0 : 0.5);
+      V.psi = float(wall_volume(dx_l, m_consts.level_h[l], m_scene.boundary_spacing_ratio * dx_l,
+                                m_consts.density_kernel));
+      m_bytes += size_t(n) * (12 + 4 + 12) + 8 * size_t(g.ncells());
     }
-    m_bpos.upload(sp);
-    m_bobj.upload(so);
-    m_bstart.upload(start);
-    m_bend.upload(end);
-    m_bview.pos = m_bpos.data();
-    m_bview.object = m_bobj.data();
-    m_bview.grid = GridView{g, m_bstart.data(), m_bend.data()};
-    m_bview.count = m_nb;
-    // Boundary volumes. Akinci et al. 2012 set psi_b = 1 / sum_k W_bk over boundary
-    // neighbours; walls here are lattices at least h_L thick, for which that sum is the
-    // same for every interior wall particle, but Akinci's per-particle sum over-estimates
-    // the outermost layers (their neighbourhood is cut off) and over-counts density near
-    // walls and in corners. So psi is one number per level, calibrated so that a resting
-    // fluid lattice next to a planar wall has exactly rest density (docs/physics.md).
-    const double db = m_scene.boundary_spacing_ratio * m_scene.spacing;
-    for (int l = 0; l < 2; ++l) {
-      double dx_l = m_scene.spacing * (l == 0 ? 1.0 : 0.5);
-      const float v = float(wall_volume(dx_l, m_consts.level_h[l], db, m_consts.density_kernel));
-      m_bpsi[l].upload(std::vector<float>(std::max(m_nb, 1), v));
-      m_bview.psi[l] = m_bpsi[l].data();
-    }
+    if (m_consts.num_levels == 1) m_bview.level[1] = m_bview.level[0];  // unused; keeps views valid
   }
 
  protected:
@@ -622,12 +635,16 @@ class WorldImpl final : public World {
   Buffer<int, Exec> m_flags, m_offsets, m_eligible, m_num_particles, m_cell_owner, m_octants, m_new_low_id;
   Buffer<int64_t, Exec> m_next_id;
   // boundary
-  int m_nb = 0;
-  Buffer<Vec3, Exec> m_bpos, m_bforce;
-  Buffer<int, Exec> m_bobj;
-  Buffer<float, Exec> m_bpsi[2];
-  Buffer<uint32_t, Exec> m_bstart, m_bend;
+  struct BoundarySet {
+    int count = 0;
+    GridGeom geom;
+    Buffer<Vec3, Exec> pos, force;
+    Buffer<int, Exec> obj;
+    Buffer<uint32_t, Exec> start, end;
+  };
+  BoundarySet m_bnd[2];
   BoundaryView m_bview;
+  float m_margin = 0;
   std::vector<std::string> m_object_names;
 
   double m_time = 0;
