@@ -7,4 +7,6 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/deps.sh
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build
-exec ctest --test-dir build -L cpu --output-on-failure -j2
+# One test at a time: each test already uses every core through OpenMP, and two
+# OpenMP programs sharing two cores slow each other down many times over.
+exec ctest --test-dir build -L cpu --output-on-failure
