@@ -116,6 +116,10 @@ struct SphConsts {
   int num_levels;
   int density_kernel;  // DensityKernel
   int grad_correction; // scalar kernel-gradient normalisation of pressure forces
+  // Per level-0 cell: 1 if a level-1 particle lies in it or in one of its 26 neighbours.
+  // A level-0 particle skips the level-1 grid (125 cells of h_H) where this is 0.
+  const uint8_t* level1_near;
+  GridGeom level0_geom;
   SolidSet solids;
 };
 
@@ -129,9 +133,32 @@ template <class F>
 SPH_HD SPH_INLINE void for_each_fluid_candidate(const GridView* grids, const SphConsts& C, Vec3 x, float hi, F&& f) {
   for (int l = 0; l < C.num_levels; ++l) {
     float r = hi > C.level_h[l] ? hi : C.level_h[l];
+    if (l == 1 && C.level1_near && hi > C.level_h[1]) {
+      Int3 c = C.level0_geom.cell_of(x);
+      if (!C.level1_near[C.level0_geom.linear(c.x, c.y, c.z)]) continue;
+    }
     grids[l].for_each_candidate(x, r, f);
   }
 }
+
+// Marks the level-0 cells around every level-1 particle (see SphConsts::level1_near).
+struct MarkLevel1Pass {
+  const Vec3* pos;
+  const int8_t* level;
+  GridGeom g0;
+  uint8_t* near;
+  SPH_HD void operator()(int i) const {
+    if (level[i] != 1) return;
+    Int3 c = g0.cell_of(pos[i]);
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          int x = c.x + dx, y = c.y + dy, z = c.z + dz;
+          if (x < 0 || y < 0 || z < 0 || x >= g0.nx || y >= g0.ny || z >= g0.nz) continue;
+          near[g0.linear(x, y, z)] = 1;  // benign race: every writer stores 1
+        }
+  }
+};
 
 struct KeysPass {
   const Vec3* pos;

@@ -188,6 +188,12 @@ class WorldImpl final : public World {
     // 3. reorder every registered field into cell order (compacts removed particles).
     m_store.permute(m_vals.data(), int(m_capacity));
     Exec::copy(d_total(), d_live(), sizeof(int));
+    if (m_adaptive) {
+      Exec::fill_bytes(m_level1_near.data(), 0, m_geom[0].ncells());
+      MarkLevel1Pass mark{m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL), m_geom[0],
+                          m_level1_near.data()};
+      Exec::for_each_dev("mark level 1", d_live(), int64_t(m_capacity), mark);
+    }
     return lap(t2, m_times.reorder);
   }
 
@@ -428,6 +434,7 @@ class WorldImpl final : public World {
     m_consts.level_h[0] = hL;
     m_consts.level_h[1] = 0.5f * hL;
     m_consts.num_levels = levels;
+    m_consts.level1_near = nullptr;
     m_consts.density_kernel = s.density_kernel;
     m_consts.grad_correction = s.gradient_correction ? 1 : 0;
     SolidSet& S = m_consts.solids;
@@ -452,6 +459,7 @@ class WorldImpl final : public World {
     float margin = hL * std::ceil((2.f * hL + float(3 * s.boundary_spacing_ratio * s.spacing)) / hL);
     m_margin = margin;
     m_geom[0] = make_geom(s, hL, margin, 0);
+    m_consts.level0_geom = m_geom[0];
     m_geom[1] = levels > 1 ? make_geom(s, 0.5f * hL, margin, m_geom[0].ncells()) : GridGeom{};
     if (levels == 1) {
       m_geom[1] = m_geom[0];  // unused; keeps views valid
@@ -560,7 +568,9 @@ class WorldImpl final : public World {
     m_octants.reserve(nc, "merge octants");
     m_new_low_id.reserve(nc, "merge newLowID");
     m_scanner.reserve(cap);
-    m_bytes += cap * 12 + size_t(nc) * 16;
+    m_level1_near.reserve(m_geom[0].ncells(), "level-1 occupancy");
+    m_consts.level1_near = m_level1_near.data();
+    m_bytes += cap * 12 + size_t(nc) * 16 + m_geom[0].ncells();
   }
 
   // Boundary sets, one per level, each sorted once into its own grid (cells h_l).
@@ -634,6 +644,7 @@ class WorldImpl final : public World {
   std::unique_ptr<BlendingScheme> m_blending;
   Buffer<int, Exec> m_flags, m_offsets, m_eligible, m_num_particles, m_cell_owner, m_octants, m_new_low_id;
   Buffer<int64_t, Exec> m_next_id;
+  Buffer<uint8_t, Exec> m_level1_near;
   // boundary
   struct BoundarySet {
     int count = 0;
