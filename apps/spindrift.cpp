@@ -21,7 +21,8 @@ int main(int argc, char** argv) {
   CLI::App app{"Spindrift: adaptive two-scale SPH fluids on the GPU and CPU"};
   app.set_version_flag("--version", std::string("spindrift ") + SPINDRIFT_VERSION);
   app.require_subcommand(1);
-  app.footer("Exit codes: 0 success, 2 bad input (scene or options), 3 simulation or device failure.");
+  app.footer("Exit codes: 0 success, 2 bad input (scene or options), 3 simulation or device failure, "
+             "130 interrupted (Ctrl-C stops after the current frame; press it twice to kill).");
 
   auto* run = app.add_subcommand("run", "Run a scene and write its output");
   std::string scene_path, backend = "auto", out_dir = "out", progress = "auto";
@@ -59,6 +60,11 @@ int main(int argc, char** argv) {
                  out_dir.c_str());
     sph::RunSummary s = sph::run_simulation(scene, sph::to_toml(*scene.root.node()), opt);
     std::printf("%s\n", sph::format_summary(s).c_str());
+    if (s.interrupted) {
+      std::fprintf(stderr, "interrupted: stopped after frame %lld at t = %.4f s; every frame written so far in %s is "
+                           "complete\n", (long long)s.frames - 1, s.sim_s, out_dir.c_str());
+      return 130;
+    }
     return 0;
   } catch (const sph::ConfigError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

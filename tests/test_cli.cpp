@@ -99,3 +99,28 @@ TEST(Cli, ShortRunWritesOutput) {
   EXPECT_TRUE(std::filesystem::exists(out + "/probes.csv"));
   EXPECT_TRUE(std::filesystem::exists(out + "/stats.csv"));
 }
+
+TEST(Cli, CtrlCStopsAfterTheCurrentFrameWithExitCode130) {
+  std::string out = (std::filesystem::temp_directory_path() / "spindrift_cli_sigint").string();
+  std::filesystem::remove_all(out);
+  // timeout sends SIGINT after 3 s and, with --preserve-status, returns the program's code.
+  std::string cmd = "timeout --preserve-status -s INT 3 " + std::string(SPINDRIFT_BIN) + " run " +
+                    scene("scenes/tests/dam_break_small.toml") + " --backend cpu --progress none --end 60 --out " + out +
+                    " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string text;
+  char buf[4096];
+  size_t k;
+  while ((k = fread(buf, 1, sizeof buf, p)) > 0) text.append(buf, k);
+  int st = pclose(p);
+  ASSERT_TRUE(WIFEXITED(st)) << text;
+  EXPECT_EQ(WEXITSTATUS(st), 130) << text;
+  EXPECT_NE(text.find("interrupted"), std::string::npos) << text;
+  // Every frame listed in the XDMF index exists.
+  std::ifstream x(out + "/fluid.xdmf");
+  std::string xml((std::istreambuf_iterator<char>(x)), std::istreambuf_iterator<char>());
+  EXPECT_NE(xml.find("</Xdmf>"), std::string::npos);
+  size_t frames = 0;
+  for (const auto& e : std::filesystem::directory_iterator(out + "/frames")) frames += e.path().extension() == ".h5";
+  EXPECT_GT(frames, 1u);
+}

@@ -1,5 +1,6 @@
 #include "core/sim/run.h"
 
+#include <signal.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -16,6 +17,22 @@
 namespace sph {
 
 namespace {
+
+// SIGINT: finish the current frame, then stop. SA_RESETHAND: a second Ctrl-C kills.
+volatile sig_atomic_t g_interrupted = 0;
+extern "C" void on_sigint(int) { g_interrupted = 1; }
+struct SigintGuard {
+  struct sigaction old {};
+  SigintGuard() {
+    g_interrupted = 0;
+    struct sigaction sa {};
+    sa.sa_handler = on_sigint;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = SA_RESETHAND;
+    sigaction(SIGINT, &sa, &old);
+  }
+  ~SigintGuard() { sigaction(SIGINT, &old, nullptr); }
+};
 
 class Progress {
  public:
@@ -92,7 +109,7 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
     out->write_static(world->boundary());
     out->set_probe_columns(probe_cols);
     out->set_stats_columns({"time", "step", "particles", "level0", "level1", "state_insert", "state_delete",
-                            "splits", "merges", "wall_s", "max_density_error", "mean_density_error",
+                            "splits", "merges", "splits_frame", "merges_frame", "wall_s", "max_density_error", "mean_density_error",
                             "avg_neighbors", "max_speed"});
   }
 
@@ -106,6 +123,7 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
 
   int64_t frame = 0;
   double io_wall = 0;  // wall time spent on output and statistics, not in steps
+  int64_t prev_splits = 0, prev_merges = 0;
   auto emit = [&](bool force_write) {
     world->sync();
     auto te = std::chrono::steady_clock::now();
@@ -126,8 +144,11 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
       if (!probe_cols.empty()) out->append_probes(snap.time, evaluate_probes(scene, snap, world->object_forces()));
       out->append_stats({world->time(), double(world->steps()), double(st.count), double(st.per_level[0]),
                          double(st.per_level[1]), double(st.per_state[1]), double(st.per_state[2]),
-                         double(st.splits), double(st.merges), wall(), st.max_density_error,
+                         double(st.splits), double(st.merges), double(st.splits - prev_splits),
+                         double(st.merges - prev_merges), wall(), st.max_density_error,
                          st.mean_density_error, st.avg_neighbors, st.max_speed});
+      prev_splits = st.splits;
+      prev_merges = st.merges;
     } else if (!std::isfinite(st.max_speed)) {
       throw SimulationError(fmt::format("simulation blew up at t = {:.4f} s: non-finite velocity", world->time()));
     }
@@ -136,11 +157,18 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
     io_wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - te).count();
   };
 
+  SigintGuard sigint;
   emit(false);
   for (int64_t s = 0; s < total_steps; ++s) {
     world->step();
     double t = world->time();
-    if (t + 1e-9 >= frame * frame_dt || s + 1 == total_steps) emit(s + 1 == total_steps);
+    if (t + 1e-9 >= frame * frame_dt || s + 1 == total_steps) {
+      emit(s + 1 == total_steps);
+      if (g_interrupted) {
+        sum.interrupted = true;
+        break;
+      }
+    }
   }
   WorldStats st = world->stats();  // synchronises: all device work is included in the wall time
   progress.update(world->time(), world->steps(), st.count, true);

@@ -28,6 +28,7 @@ struct RunSummary {
   double wall_s = 0, sim_s = 0, ms_per_step = 0, particle_steps_per_s = 0;
   double max_density_error = 0, mean_density_error = 0, avg_neighbors = 0;
   std::string device;
+  bool interrupted = false;  // SIGINT: stopped cleanly after the last written frame
 };
 
 // Throws ConfigError (bad scene), SimulationError (blow-up), DeviceError.
