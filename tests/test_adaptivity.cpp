@@ -47,6 +47,38 @@ class RegionSplit final : public SplitCriterion {
   int64_t m_merge_after, m_skip_id, m_split_after;
 };
 
+// Registers its own field "tag": level-0 particles get tag = id + 1 once; the core must
+// carry it through every sort and copy it to split children (Copy policy).
+class TaggingSplit final : public SplitCriterion {
+ public:
+  explicit TaggingSplit(const Params& p) : m_y(p.get_double("y_split", 1e9)) {}
+  const char* id() const override { return "test_tagging"; }
+  bool needs_surface() const override { return false; }
+  void register_fields(FieldRegistrar& r) override {
+    m_tag = r.add(FieldDesc{"tag", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average});
+  }
+  void decide(const StrategyContext& c) override {
+    float* tag = c.field<float>(m_tag);
+    int n = *c.live;
+    for (int i = 0; i < n; ++i) {
+      if (c.P.level[i] == 0) {
+        if (tag[i] == 0.f) tag[i] = float(c.P.id[i] + 1);
+        if (tag[i] != float(c.P.id[i] + 1)) ++bad_order;
+      } else {
+        if (tag[i] == 0.f) ++untagged_children;
+        ++children_seen;
+      }
+      c.decision[i] = (c.P.level[i] == 0 && c.P.state[i] == kStateDefault && c.P.pos[i].y > m_y) ? kDecideSplit
+                                                                                                : kDecideNone;
+    }
+  }
+  static inline int64_t bad_order = 0, untagged_children = 0, children_seen = 0;
+
+ private:
+  double m_y;
+  int m_tag = -1;
+};
+
 void register_test_strategy() {
   static bool done = false;
   if (done) return;
@@ -54,6 +86,8 @@ void register_test_strategy() {
   register_builtin_strategies(StrategyRegistry::global());
   StrategyRegistry::global().add_split("test_region", Backend::Cpu,
                                        [](const Params& p) { return std::make_unique<RegionSplit>(p); });
+  StrategyRegistry::global().add_split("test_tagging", Backend::Cpu,
+                                       [](const Params& p) { return std::make_unique<TaggingSplit>(p); });
 }
 
 std::string scene_path(const std::string& rel) { return std::string(SPINDRIFT_SOURCE_DIR) + "/" + rel; }
@@ -329,4 +363,17 @@ TEST(Split, RestingColumnWithSplitTopHalfStaysAtRest) {
       ASSERT_GE(f.position[3 * i + a], s.domain_min[a] - 1e-6);
       if (a != s.up_axis) ASSERT_LE(f.position[3 * i + a], s.domain_max[a] + 1e-6);
     }
+}
+
+TEST(Strategies, RegisteredFieldsFollowSortsAndSplits) {
+  register_test_strategy();
+  SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"),
+                             {"resolution.spacing=0.02", "adaptivity.enabled=true", "adaptivity.capacity_factor=8",
+                              "strategies.split.type=\"test_tagging\"", "strategies.split.y_split=0.15"});
+  auto w = World::create(s, Backend::Cpu);
+  s.root.finish();
+  for (int k = 0; k < 30; ++k) w->step();
+  EXPECT_GT(TaggingSplit::children_seen, 0);
+  EXPECT_EQ(TaggingSplit::bad_order, 0) << "a registered field was not permuted with its particles";
+  EXPECT_EQ(TaggingSplit::untagged_children, 0) << "split children did not inherit a Copy-policy field";
 }

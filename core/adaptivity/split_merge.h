@@ -216,6 +216,49 @@ struct MergeInitPass {
   }
 };
 
+// A registered (non-core) field of the new low-resolution particle: the mean of the
+// eight for Average-policy float fields, zero for Zero policy, the owner's value
+// otherwise. Runs before MergeInitPass (which then overwrites nothing of these).
+template <int B>
+struct MergeFieldPass {
+  unsigned char* data;
+  const int* flags;
+  const int* offsets;
+  const int* eligible;
+  const uint32_t* keys;
+  const uint32_t* start;
+  const uint32_t* end;
+  const int* counters;
+  int capacity;
+  int mode;  // 0 zero, 1 average (float), 2 owner's value
+  SPH_HD void operator()(int i) const {
+    if (!flags[i]) return;
+    int idx = counters[C_TOTAL] + offsets[i];
+    if (idx >= capacity) return;
+    unsigned char* dst = data + size_t(idx) * B;
+    if (mode == 0) {
+      for (int b = 0; b < B; ++b) dst[b] = 0;
+    } else if (mode == 1 && B == 4) {
+      float sum = 0.f;
+      int n = 0;
+      uint32_t key = keys[i];
+      for (uint32_t j = start[key]; j < end[key]; ++j)
+        if (eligible[j]) {
+          float v;
+          unsigned char* pv = reinterpret_cast<unsigned char*>(&v);
+          for (int b = 0; b < 4; ++b) pv[b] = data[size_t(j) * 4 + b];
+          sum += v;
+          ++n;
+        }
+      float m = n ? sum / float(n) : 0.f;
+      unsigned char* pm = reinterpret_cast<unsigned char*>(&m);
+      for (int b = 0; b < 4; ++b) dst[b] = pm[b];
+    } else {
+      for (int b = 0; b < B; ++b) dst[b] = data[size_t(i) * B + b];
+    }
+  }
+};
+
 // The eight merged particles go to state delete (they fade out over 1/dLambda steps).
 struct MergeMarkPass {
   ParticleView P;

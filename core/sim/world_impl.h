@@ -111,6 +111,8 @@ class WorldImpl final : public World {
     c.step = m_steps;
     c.time = m_time;
     c.scene = &m_scene;
+    c.fields.resize(m_store.num_fields());
+    for (size_t f = 0; f < m_store.num_fields(); ++f) c.fields[f] = m_store.raw(int(f));
     return c;
   }
 
@@ -159,6 +161,19 @@ class WorldImpl final : public World {
                            m_octants.data(), m_flags.data()};
     Exec::for_each("merge owners", cap, own);
     m_scanner.exclusive_sum(m_flags.data(), m_offsets.data(), cap, cnt + C_NMERGE);
+    for (size_t f = kNumCoreFields; f < m_store.num_fields(); ++f) {
+      const FieldDesc& d = m_store.desc(int(f));
+      int mode = d.merge == MergePolicy::Zero ? 0 : (d.merge == MergePolicy::Average && d.type == FieldType::F32 ? 1 : 2);
+      unsigned char* data = static_cast<unsigned char*>(m_store.raw(int(f)));
+      const int* fl = m_flags.data();
+      const int* of = m_offsets.data();
+      switch (field_type_bytes(d.type)) {
+        case 1: Exec::for_each("merge field", cap, MergeFieldPass<1>{data, fl, of, m_eligible.data(), m_keys.data(), m_cell_start.data(), m_cell_end.data(), cnt, cap, mode}); break;
+        case 4: Exec::for_each("merge field", cap, MergeFieldPass<4>{data, fl, of, m_eligible.data(), m_keys.data(), m_cell_start.data(), m_cell_end.data(), cnt, cap, mode}); break;
+        case 8: Exec::for_each("merge field", cap, MergeFieldPass<8>{data, fl, of, m_eligible.data(), m_keys.data(), m_cell_start.data(), m_cell_end.data(), cnt, cap, mode}); break;
+        default: Exec::for_each("merge field", cap, MergeFieldPass<12>{data, fl, of, m_eligible.data(), m_keys.data(), m_cell_start.data(), m_cell_end.data(), cnt, cap, mode}); break;
+      }
+    }
     MergeInitPass init{P, m_flags.data(), m_offsets.data(), m_eligible.data(), m_keys.data(), m_cell_start.data(),
                        m_cell_end.data(), m_geom[1], m_new_low_id.data(), cnt, m_next_id.data(), cap,
                        m_consts.level_h[0], int(m_steps)};
@@ -472,6 +487,9 @@ class WorldImpl final : public World {
     m_invalid_key = m_num_keys;
     m_key_bits = bits_for(m_invalid_key);
 
+    // Strategies first: they may register particle fields before the store is allocated.
+    m_adaptive = s.adaptivity.enabled;
+    if (m_adaptive || m_scene.root.has("strategies")) make_strategies();
     // Particle store.
     m_store.allocate(m_capacity);
     m_keys_in.reserve(m_capacity, "sort keys");
@@ -507,14 +525,14 @@ class WorldImpl final : public World {
     upload(F_ENERGY, std::vector<float>(m_capacity, 0.f));
     upload(F_NBRS, std::vector<int>(m_capacity, 0));
     upload(F_DECISION, std::vector<int8_t>(m_capacity, kDecideNone));
+    for (size_t f = kNumCoreFields; f < m_store.num_fields(); ++f)  // strategies' own fields
+      Exec::fill_bytes(m_store.raw(int(f)), 0, field_type_bytes(m_store.desc(int(f)).type) * m_capacity);
     int counts[kNumCounters] = {n0, n0, 0, 0, 0, 0, 0, 0};
     Exec::from_host(m_counters.data(), counts, sizeof(counts));
     m_next_id.upload(std::vector<int64_t>{int64_t(n0)});
-    m_adaptive = s.adaptivity.enabled;
-    m_delta_lambda = float(s.adaptivity.delta_lambda);
     // Strategies are built (and their parameters validated) whenever [strategies] is
     // present, also with adaptivity off, so that a typo there is never silently ignored.
-    if (m_adaptive || m_scene.root.has("strategies")) init_adaptivity();
+    if (m_detector) init_adaptivity();
 
     init_boundary(st);
 
@@ -530,7 +548,7 @@ class WorldImpl final : public World {
 
   // The strategies named in [strategies] (defaults: the paper's combination) and the
   // work arrays of splitting and merging, all sized once at capacity.
-  void init_adaptivity() {
+  void make_strategies() {
     const StrategyRegistry& reg = StrategyRegistry::global();
     Params root = m_scene.root;
     auto table = [&](const char* kind, const char* def) {
@@ -553,6 +571,18 @@ class WorldImpl final : public World {
     m_detector = reg.make_surface(table("surface", "center_of_mass"), Exec::backend);
     m_criterion = reg.make_split(table("split", "combined"), Exec::backend);
     m_blending = reg.make_blending(table("blending", "cfl_simplified"), Exec::backend);
+    struct Registrar final : FieldRegistrar {
+      ParticleStore<Exec>& store;
+      explicit Registrar(ParticleStore<Exec>& s) : store(s) {}
+      int add(const FieldDesc& d) override { return store.register_field(d); }
+    } registrar(m_store);
+    m_detector->register_fields(registrar);
+    m_criterion->register_fields(registrar);
+    m_blending->register_fields(registrar);
+  }
+
+  void init_adaptivity() {
+    m_delta_lambda = float(m_scene.adaptivity.delta_lambda);
     m_blending->configure(m_consts, m_delta_lambda);
     if (!m_adaptive) {
       m_consts.vel_alpha = float(m_scene.velocity_limit_alpha);  // single scale: no blending

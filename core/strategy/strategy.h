@@ -8,11 +8,22 @@
 #include <memory>
 #include <string>
 
+#include <vector>
+
 #include "core/config/params.h"
+#include "core/particles/fields.h"
 #include "core/config/scene.h"
 #include "core/physics/sph_passes.h"
 
 namespace sph {
+
+// Lets a strategy declare per-particle fields before the store is allocated. The core
+// permutes them with every sort and applies their split and merge policies.
+class FieldRegistrar {
+ public:
+  virtual ~FieldRegistrar() = default;
+  virtual int add(const FieldDesc& d) = 0;  // returns the field id; duplicate names fail
+};
 
 // Everything a strategy may read or write in one call. All pointers are in the memory
 // space of the world's backend. Live particles are [0, *live) (device counter); launch
@@ -28,6 +39,9 @@ struct StrategyContext {
   int64_t step;
   double time;
   const SceneConfig* scene;
+  std::vector<void*> fields;  // every field's array by id (valid for this call only)
+  template <class T>
+  T* field(int id) const { return static_cast<T*>(fields.at(size_t(id))); }
 };
 
 // Marks surface particles: writes P.surface[i] = 1 (surface) or 0.
@@ -35,6 +49,7 @@ class SurfaceDetector {
  public:
   virtual ~SurfaceDetector() = default;
   virtual const char* id() const = 0;
+  virtual void register_fields(FieldRegistrar& /*r*/) {}
   virtual void detect(const StrategyContext& ctx) = 0;
 };
 
@@ -44,6 +59,7 @@ class SplitCriterion {
  public:
   virtual ~SplitCriterion() = default;
   virtual const char* id() const = 0;
+  virtual void register_fields(FieldRegistrar& /*r*/) {}
   virtual bool needs_surface() const = 0;  // false: the detector is not run
   virtual void decide(const StrategyContext& ctx) = 0;
 };
@@ -54,6 +70,7 @@ class BlendingScheme {
  public:
   virtual ~BlendingScheme() = default;
   virtual const char* id() const = 0;
+  virtual void register_fields(FieldRegistrar& /*r*/) {}
   virtual void configure(SphConsts& C, float& delta_lambda) = 0;
   virtual void on_step(const StrategyContext& /*ctx*/) {}
 };
