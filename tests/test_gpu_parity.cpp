@@ -71,3 +71,39 @@ TEST(GpuParity, SplitMergeCountsPerLevelAgree) {
   EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8);
   EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1);
 }
+
+// Contract on the CUDA backend: every registered split criterion and surface detector
+// builds for CUDA from the same scene keys, runs inside a world, and gives the same
+// particle counts per level as on the CPU (within the tolerance of the test above).
+TEST(GpuParity, EveryStrategyIdRunsOnCudaLikeOnCpu) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  auto& reg = StrategyRegistry::global();
+  for (const std::string& split : reg.ids(StrategyKind::Split)) {
+    if (!reg.has(StrategyKind::Split, split, Backend::Cuda)) continue;  // CPU-only test strategies
+    for (const std::string& surface : reg.ids(StrategyKind::Surface)) {
+      if (!reg.has(StrategyKind::Surface, surface, Backend::Cuda)) continue;
+      std::vector<std::string> sets = {"resolution.target_count=3000", "strategies.split.type=\"" + split + "\"",
+                                       "strategies.surface.type=\"" + surface + "\""};
+      // The scene's split table sets threshold = 5 J/kg, which only the energy criteria
+      // read: drop it for the others by overriding the whole table.
+      if (split == "surface_only") sets = {"resolution.target_count=3000", "strategies.split={type=\"surface_only\"}",
+                                           "strategies.surface.type=\"" + surface + "\""};
+      SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml", sets);
+      auto cpu = World::create(s, Backend::Cpu);
+      auto gpu = World::create(s, Backend::Cuda);
+      s.root.finish();
+      for (int k = 0; k < 300; ++k) {
+        cpu->step();
+        gpu->step();
+      }
+      WorldStats a = cpu->stats(), b = gpu->stats();
+      std::printf("%s + %s: cpu %lld/%lld, gpu %lld/%lld\n", split.c_str(), surface.c_str(),
+                  (long long)a.per_level[0], (long long)a.per_level[1], (long long)b.per_level[0],
+                  (long long)b.per_level[1]);
+      EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8) << split << "/" << surface;
+      EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1) << split << "/" << surface;
+      EXPECT_TRUE(std::isfinite(b.max_speed));
+    }
+  }
+}
