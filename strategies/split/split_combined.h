@@ -40,25 +40,22 @@ class CombinedSplit final : public SplitCriterion {
  public:
   static constexpr const char* kId = "combined";
 
-  explicit CombinedSplit(const Params& p)
-      : m_threshold(float(p.get_double_in("threshold", 0.02, 0.0, 1e6, true, true))),
-        m_scale_factor(float(p.get_double_in("scale_factor", 0.5, 0.05, 2.0, true, false))) {}
+  explicit CombinedSplit(const Params& p) : m_p(p) {}
 
   const char* id() const override { return kId; }
   bool needs_surface() const override { return true; }
 
   void decide(const StrategyContext& ctx) override {
-    TurbulenceEnergyPass e{ctx.P, {ctx.grids[0], ctx.grids[1]}, ctx.C, turbulence_inv_scale(ctx.C, m_scale_factor)};
-    CombinedSplitPass f{e, ctx.decision, m_threshold};
+    TurbulenceEnergyPass e{ctx.P, {ctx.grids[0], ctx.grids[1]}, ctx.C, turbulence_inv_scale(ctx.C, m_p.scale_factor)};
+    CombinedSplitPass f{e, ctx.decision, m_p.threshold};
     Exec::for_each_dev("split_combined", ctx.live, ctx.capacity, f);
   }
 
-  float threshold() const { return m_threshold; }
-  float scale_factor() const { return m_scale_factor; }
+  float threshold() const { return m_p.threshold; }
+  float scale_factor() const { return m_p.scale_factor; }
 
  private:
-  float m_threshold;
-  float m_scale_factor;
+  EnergyParams m_p;
 };
 
 }  // namespace sph

@@ -106,30 +106,36 @@ struct TurbulenceSplitPass {
   }
 };
 
+// Parameters of the energy criteria (turbulence_energy and combined): E^theta in J/kg and
+// the wavelet scale s as a fraction of h_L.
+struct EnergyParams {
+  float threshold, scale_factor;
+  explicit EnergyParams(const Params& p)
+      : threshold(float(p.get_double_in("threshold", 0.02, 0.0, 1e6, true, true))),
+        scale_factor(float(p.get_double_in("scale_factor", 0.5, 0.05, 2.0, true, false))) {}
+};
+
 template <class Exec>
 class TurbulenceEnergy final : public SplitCriterion {
  public:
   static constexpr const char* kId = "turbulence_energy";
 
-  explicit TurbulenceEnergy(const Params& p)
-      : m_threshold(float(p.get_double_in("threshold", 0.02, 0.0, 1e6, true, true))),
-        m_scale_factor(float(p.get_double_in("scale_factor", 0.5, 0.05, 2.0, true, false))) {}
+  explicit TurbulenceEnergy(const Params& p) : m_p(p) {}
 
   const char* id() const override { return kId; }
   bool needs_surface() const override { return false; }
 
   void decide(const StrategyContext& ctx) override {
-    TurbulenceEnergyPass e{ctx.P, {ctx.grids[0], ctx.grids[1]}, ctx.C, turbulence_inv_scale(ctx.C, m_scale_factor)};
-    TurbulenceSplitPass f{e, ctx.decision, m_threshold};
+    TurbulenceEnergyPass e{ctx.P, {ctx.grids[0], ctx.grids[1]}, ctx.C, turbulence_inv_scale(ctx.C, m_p.scale_factor)};
+    TurbulenceSplitPass f{e, ctx.decision, m_p.threshold};
     Exec::for_each_dev("split_turbulence_energy", ctx.live, ctx.capacity, f);
   }
 
-  float threshold() const { return m_threshold; }
-  float scale_factor() const { return m_scale_factor; }
+  float threshold() const { return m_p.threshold; }
+  float scale_factor() const { return m_p.scale_factor; }
 
  private:
-  float m_threshold;
-  float m_scale_factor;
+  EnergyParams m_p;
 };
 
 }  // namespace sph
