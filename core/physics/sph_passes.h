@@ -46,7 +46,7 @@ struct BoundaryView {
 // Solid geometry for the collision safeguard after integration (Mueller et al. 2003
 // treat container walls the same way): boundary particles carry the physics, this only
 // keeps a particle that was driven through a wall from leaving the tank or entering an
-// obstacle. Count of correction events is not tracked; tests check that it stays rare.
+// obstacle (how often it acts is not counted yet).
 constexpr int kMaxSolids = 8;
 struct SolidShape {
   int type;  // 0 box, 1 vertical cylinder
