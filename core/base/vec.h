@@ -30,11 +30,6 @@ SPH_HD SPH_INLINE Vec3 cross(Vec3 a, Vec3 b) {
 }
 SPH_HD SPH_INLINE Vec3 vmin(Vec3 a, Vec3 b) { return {fminf(a.x, b.x), fminf(a.y, b.y), fminf(a.z, b.z)}; }
 SPH_HD SPH_INLINE Vec3 vmax(Vec3 a, Vec3 b) { return {fmaxf(a.x, b.x), fmaxf(a.y, b.y), fmaxf(a.z, b.z)}; }
-#if defined(__CUDACC__)
-SPH_HD SPH_INLINE bool isfinite3(Vec3 a) { return isfinite(a.x) && isfinite(a.y) && isfinite(a.z); }
-#else
-inline bool isfinite3(Vec3 a) { return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z); }
-#endif
 
 struct Int3 {
   int x = 0, y = 0, z = 0;

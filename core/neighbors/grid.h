@@ -10,7 +10,6 @@
 namespace sph {
 
 constexpr uint32_t kEmptyCell = 0xffffffffu;
-constexpr uint32_t kInvalidKey = 0xffffffffu;  // removed particles sort to the end
 
 struct GridGeom {
   Vec3 origin;      // lower corner (m)
