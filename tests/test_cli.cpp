@@ -13,8 +13,7 @@ struct Result {
   int code;
   std::string out;
 };
-Result run(const std::string& args) {
-  std::string cmd = std::string(SPINDRIFT_BIN) + " " + args + " 2>&1";
+Result run_shell(const std::string& cmd) {
   FILE* p = popen(cmd.c_str(), "r");
   std::string out;
   char buf[4096];
@@ -23,6 +22,7 @@ Result run(const std::string& args) {
   int st = pclose(p);
   return {WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st), out};
 }
+Result run(const std::string& args) { return run_shell(std::string(SPINDRIFT_BIN) + " " + args + " 2>&1"); }
 std::string scene(const std::string& rel) { return std::string(SPINDRIFT_SOURCE_DIR) + "/" + rel; }
 std::string write_tmp(const std::string& name, const std::string& text) {
   auto p = std::filesystem::temp_directory_path() / ("spindrift_cli_" + name + ".toml");
@@ -107,15 +107,9 @@ TEST(Cli, CtrlCStopsAfterTheCurrentFrameWithExitCode130) {
   std::string cmd = "timeout --preserve-status -s INT 3 " + std::string(SPINDRIFT_BIN) + " run " +
                     scene("scenes/tests/dam_break_small.toml") + " --backend cpu --progress none --end 60 --out " + out +
                     " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string text;
-  char buf[4096];
-  size_t k;
-  while ((k = fread(buf, 1, sizeof buf, p)) > 0) text.append(buf, k);
-  int st = pclose(p);
-  ASSERT_TRUE(WIFEXITED(st)) << text;
-  EXPECT_EQ(WEXITSTATUS(st), 130) << text;
-  EXPECT_NE(text.find("interrupted"), std::string::npos) << text;
+  Result r = run_shell(cmd);
+  EXPECT_EQ(r.code, 130) << r.out;
+  EXPECT_NE(r.out.find("interrupted"), std::string::npos) << r.out;
   // Every frame listed in the XDMF index exists.
   std::ifstream x(out + "/fluid.xdmf");
   std::string xml((std::istreambuf_iterator<char>(x)), std::istreambuf_iterator<char>());
