@@ -42,7 +42,8 @@ struct CudaExec {
     if (n <= 0) return;
     int grid = static_cast<int>((n + block - 1) / block);
     detail::generic_kernel<<<grid, block>>>(static_cast<int>(n), f);
-    detail::cuda_check(cudaGetLastError(), name, "launch of " + std::to_string(n) + " threads");
+    cudaError_t e = cudaGetLastError();  // the message is built only on failure
+    if (e != cudaSuccess) detail::cuda_check(e, name, "launch of " + std::to_string(n) + " threads");
   }
   template <class F>
   static void for_each_dev(const char* name, const int* d_count, int64_t capacity, const F& f) {
@@ -51,7 +52,8 @@ struct CudaExec {
     int64_t cap = int64_t(detail::sm_count()) * 16;
     int grid = static_cast<int>(want < cap ? want : cap);
     detail::generic_kernel_dev<<<grid, block>>>(d_count, f);
-    detail::cuda_check(cudaGetLastError(), name, "launch over capacity " + std::to_string(capacity));
+    cudaError_t e = cudaGetLastError();
+    if (e != cudaSuccess) detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity));
   }
 
   static void* alloc(size_t bytes, const char* what) {

@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <string>
 
+#include "core/base/macros.h"
+
 namespace sph {
 
 enum class FieldType : uint8_t { F32, Vec3, I8, I32, I64 };
@@ -55,5 +57,8 @@ enum CoreField : int {
 enum : int8_t { kDecideNone = 0, kDecideSplit = 1, kDecideMerge = 2 };
 
 enum ParticleState : int8_t { kStateDefault = 0, kStateInsert = 1, kStateDelete = 2 };
+
+// A particle in delete state whose Lambda reached 0 is gone: the next sort drops it.
+SPH_HD inline bool is_removed(int8_t state, float blend) { return state == kStateDelete && blend <= 0.f; }
 
 }  // namespace sph

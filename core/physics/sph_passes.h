@@ -173,8 +173,7 @@ struct KeysPass {
   SPH_HD void operator()(int i) const {
     uint32_t k = invalid_key;
     if (i < *total) {
-      bool removed = state[i] == kStateDelete && blend[i] <= 0.f;
-      if (!removed) k = geom[level[i]].key_of(pos[i]);
+      if (!is_removed(state[i], blend[i])) k = geom[level[i]].key_of(pos[i]);
     }
     keys[i] = k;
     vals[i] = uint32_t(i);
@@ -292,8 +291,10 @@ struct ForcesPass {
       }
       a_p -= gw * (wj * pij * 0.5f * (gni + gnorm[j]));              // Eqs. 2, 6, 8
       a_v -= vij * (wj / rhoj * lap_visc_avg(r, hi, hj));           // Eq. 3 (times mu/rho_i below)
-      float kij = 2.f * C.rho0 / (rhoi + rhoj);                      // Akinci 2013 correction
-      a_c -= d * (wj * kij * c_cohesion_avg(r, hi, hj) / r);         // cohesion
+      if (C.cohesion > 0.f) {
+        float kij = 2.f * C.rho0 / (rhoi + rhoj);  // Akinci 2013 correction
+        a_c -= d * (wj * kij * c_cohesion_avg(r, hi, hj) / r);
+      }
     });
     Vec3 a = a_p + a_v * (C.mu / rhoi) + a_c * C.cohesion + C.g;
     // Akinci et al. 2012, Eq. 10: boundary pressure force; wall friction as Eq. 3

@@ -111,8 +111,11 @@ class WorldImpl final : public World {
     c.step = m_steps;
     c.time = m_time;
     c.scene = &m_scene;
-    c.fields.resize(m_store.num_fields());
-    for (size_t f = 0; f < m_store.num_fields(); ++f) c.fields[f] = m_store.raw(int(f));
+    // Field arrays move at every sort (permute swaps buffers): refresh, no allocation.
+    m_field_ptrs.resize(m_store.num_fields());
+    for (size_t f = 0; f < m_store.num_fields(); ++f) m_field_ptrs[f] = m_store.raw(int(f));
+    c.fields = m_field_ptrs.data();
+    c.num_fields = m_field_ptrs.size();
     return c;
   }
 
@@ -274,7 +277,7 @@ class WorldImpl final : public World {
     const int live = live_count();
     int kept = 0;
     for (int i = 0; i < n; ++i) {
-      if (state[i] == kStateDelete && blend[i] <= 0.f) continue;
+      if (is_removed(state[i], blend[i])) continue;
       if (i >= live) {
         st.per_level[lvl[i] & 1]++;
         if (state[i] >= 0 && state[i] < 3) st.per_state[state[i]]++;
@@ -363,7 +366,7 @@ class WorldImpl final : public World {
   static void drop_removed(FrameSnapshot& f) {
     size_t k = 0;
     for (size_t i = 0; i < f.count(); ++i) {
-      if (f.state[i] == kStateDelete && f.blend[i] <= 0.f) continue;
+      if (is_removed(f.state[i], f.blend[i])) continue;
       if (k != i) {
         for (int a = 0; a < 3; ++a) {
           f.position[3 * k + a] = f.position[3 * i + a];
@@ -675,6 +678,7 @@ class WorldImpl final : public World {
   Buffer<int, Exec> m_flags, m_offsets, m_eligible, m_num_particles, m_cell_owner, m_octants, m_new_low_id;
   Buffer<int64_t, Exec> m_next_id;
   Buffer<uint8_t, Exec> m_level1_near;
+  std::vector<void*> m_field_ptrs;  // for StrategyContext::fields
   // boundary
   struct BoundarySet {
     int count = 0;

@@ -8,7 +8,7 @@
 #include <memory>
 #include <string>
 
-#include <vector>
+#include <stdexcept>
 
 #include "core/config/params.h"
 #include "core/particles/fields.h"
@@ -39,9 +39,13 @@ struct StrategyContext {
   int64_t step;
   double time;
   const SceneConfig* scene;
-  std::vector<void*> fields;  // every field's array by id (valid for this call only)
+  void* const* fields = nullptr;  // every field's array by id (valid for this call only)
+  size_t num_fields = 0;
   template <class T>
-  T* field(int id) const { return static_cast<T*>(fields.at(size_t(id))); }
+  T* field(int id) const {
+    if (id < 0 || size_t(id) >= num_fields) throw std::out_of_range("StrategyContext::field: no field " + std::to_string(id));
+    return static_cast<T*>(fields[id]);
+  }
 };
 
 // Marks surface particles: writes P.surface[i] = 1 (surface) or 0.
