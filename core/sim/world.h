@@ -10,6 +10,7 @@
 #include "core/config/scene.h"
 #include "core/exec/backend.h"
 #include "core/io/output.h"
+#include "core/sim/camera.h"
 
 namespace sph {
 
@@ -50,6 +51,12 @@ class World {
   virtual WorldStats stats() = 0;          // synchronises
   // Force of the fluid on each boundary object (tank = 0, obstacles 1..), xyz per object (N).
   virtual std::vector<double> object_forces() = 0;
+
+  // The camera the surface detector and renderers use: the scene's [camera] (keyframes
+  // at the current time) until set_camera() overrides it; clear_camera() goes back.
+  virtual CameraState camera() const = 0;
+  virtual void set_camera(const CameraState& c) = 0;
+  virtual void clear_camera() = 0;
 
   virtual void set_timing(bool on) = 0;    // per-phase timers (adds synchronisation)
   virtual PhaseTimes phase_times() const = 0;

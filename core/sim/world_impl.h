@@ -63,6 +63,9 @@ class WorldImpl final : public World {
     m_times = PhaseTimes{};
   }
   PhaseTimes phase_times() const override { return m_times; }
+  CameraState camera() const override { return m_camera ? *m_camera : camera_at(m_scene.camera, m_time); }
+  void set_camera(const CameraState& c) override { m_camera = c; }
+  void clear_camera() override { m_camera.reset(); }
 
   void step() override {
     auto t3 = rebuild();
@@ -111,6 +114,7 @@ class WorldImpl final : public World {
     c.step = m_steps;
     c.time = m_time;
     c.scene = &m_scene;
+    c.camera = camera();
     // Field arrays move at every sort (permute swaps buffers): refresh, no allocation.
     m_field_ptrs.resize(m_store.num_fields());
     for (size_t f = 0; f < m_store.num_fields(); ++f) m_field_ptrs[f] = m_store.raw(int(f));
@@ -696,6 +700,7 @@ class WorldImpl final : public World {
   int64_t m_steps = 0;
   bool m_timing = false;
   PhaseTimes m_times;
+  std::optional<CameraState> m_camera;  // host override of the scene camera
 };
 
 }  // namespace sph

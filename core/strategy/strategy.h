@@ -14,6 +14,7 @@
 #include "core/particles/fields.h"
 #include "core/config/scene.h"
 #include "core/physics/sph_passes.h"
+#include "core/sim/camera.h"
 
 namespace sph {
 
@@ -39,6 +40,7 @@ struct StrategyContext {
   int64_t step;
   double time;
   const SceneConfig* scene;
+  CameraState camera;       // the world's camera at this step (World::camera())
   void* const* fields = nullptr;  // every field's array by id (valid for this call only)
   size_t num_fields = 0;
   template <class T>
