@@ -18,16 +18,17 @@ using namespace sph;
 int main(int argc, char** argv) {
   register_builtin_strategies(StrategyRegistry::global());
   if (argc < 2) {
-    std::fprintf(stderr, "usage: scene_bench SCENE.toml [--backend cpu|cuda|auto] [--steps N] [--set k=v]...\n");
+    std::fprintf(stderr, "usage: scene_bench SCENE.toml [--backend cpu|cuda|auto] [--steps N] [--warmup N] [--set k=v]...\n");
     return 2;
   }
   std::string scene_path = argv[1], backend = "auto";
-  int steps = 200;
+  int steps = 200, warmup = 20;
   std::vector<std::string> sets;
   for (int a = 2; a < argc; ++a) {
     std::string s = argv[a];
     if (s == "--backend" && a + 1 < argc) backend = argv[++a];
     else if (s == "--steps" && a + 1 < argc) steps = std::atoi(argv[++a]);
+    else if (s == "--warmup" && a + 1 < argc) warmup = std::atoi(argv[++a]);
     else if (s == "--set" && a + 1 < argc) sets.push_back(argv[++a]);
     else { std::fprintf(stderr, "unknown argument %s\n", s.c_str()); return 2; }
   }
@@ -36,7 +37,7 @@ int main(int argc, char** argv) {
     Backend b = resolve_backend(backend);
     auto w = World::create(sc, b);
     std::string dev = b == Backend::Cuda ? cuda_device_name() : "cpu";
-    for (int k = 0; k < 20; ++k) w->step();  // warm-up
+    for (int k = 0; k < warmup; ++k) w->step();  // warm-up (and, for adaptive scenes, time to split)
     w->sync();
     // Whole steps, no per-phase synchronisation.
     auto t0 = std::chrono::steady_clock::now();
@@ -55,8 +56,11 @@ int main(int argc, char** argv) {
                 (long long)st.count, w->device_bytes() >> 20, st.avg_neighbors, sc.dt);
     std::printf("ms/step %.4f  particle-steps/s %.3e  (%d steps)\n", ms, st.count / (ms * 1e-3), steps);
     double n = double(p.steps);
-    std::printf("phases ms/step: keys+sort %.4f  cells %.4f  reorder %.4f  density %.4f  forces %.4f  integrate %.4f\n",
-                p.keys_sort / n, p.cells / n, p.reorder / n, p.density / n, p.forces / n, p.integrate / n);
+    std::printf("levels: low %lld  high %lld  (after %d warm-up steps)\n", (long long)st.per_level[0],
+                (long long)st.per_level[1], warmup);
+    std::printf("phases ms/step: keys+sort %.4f  cells %.4f  reorder %.4f  density %.4f  forces %.4f  integrate %.4f"
+                "  adapt %.4f\n",
+                p.keys_sort / n, p.cells / n, p.reorder / n, p.density / n, p.forces / n, p.integrate / n, p.adapt / n);
     std::printf("RESULT,%s,%s,%lld,%.5f,%.4e,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f\n", sc.name.c_str(), dev.c_str(),
                 (long long)st.count, ms, st.count / (ms * 1e-3), p.keys_sort / n, p.cells / n, p.reorder / n,
                 p.density / n, p.forces / n, p.integrate / n);
