@@ -28,7 +28,10 @@ int main(int argc, char** argv) {
   std::string scene_path, backend = "auto", out_dir = "out", progress = "auto";
   std::vector<std::string> sets;
   double end_time = -1;
-  run->add_option("scene", scene_path, "Scene file (TOML)")->required();
+  std::string resume_dir;
+  run->add_option("scene", scene_path, "Scene file (TOML); omitted with --resume");
+  run->add_option("--resume", resume_dir,
+                  "Continue the run in OUT_DIR from its newest checkpoint (the scene comes from the checkpoint)");
   run->add_option("--backend", backend, "cpu | cuda | auto (CUDA when a GPU is present)")
       ->check(CLI::IsMember({"cpu", "cuda", "auto"}));
   run->add_option("--out", out_dir, "Output directory")->capture_default_str();
@@ -45,11 +48,29 @@ int main(int argc, char** argv) {
   }
 
   try {
-    sph::SceneConfig scene = sph::load_scene(scene_path, sets);
+    // --resume OUT_DIR: scene text, output directory and end time come from the checkpoint.
+    if (resume_dir.empty() && scene_path.empty())
+      throw sph::ConfigError("run: a scene file is required (or --resume OUT_DIR to continue a run)");
+    if (!resume_dir.empty() && !scene_path.empty())
+      throw sph::ConfigError("run --resume " + resume_dir + ": give no scene file ('" + scene_path +
+                             "'); the scene is read from the checkpoint");
+    if (!resume_dir.empty() && run->count("--out") && out_dir != resume_dir)
+      throw sph::ConfigError("run --resume " + resume_dir + ": --out " + out_dir +
+                             " differs; a resumed run writes into the directory it continues");
+    if (!resume_dir.empty()) {
+      out_dir = resume_dir;
+      scene_path = resume_dir + "/scene.resolved.toml";
+    }
+    sph::SceneConfig scene =
+        resume_dir.empty()
+            ? sph::load_scene(scene_path, sets)
+            : sph::load_scene_from_string(sph::checkpoint_scene_toml(sph::newest_checkpoint_or_fail(resume_dir)),
+                                          scene_path, sets);
     sph::RunOptions opt;
     opt.backend = sph::resolve_backend(backend);
     opt.out_dir = out_dir;
     opt.end_time = end_time;
+    opt.resume = !resume_dir.empty();
     opt.progress = progress == "bar"     ? sph::ProgressMode::Bar
                    : progress == "lines" ? sph::ProgressMode::Lines
                    : progress == "none"  ? sph::ProgressMode::None

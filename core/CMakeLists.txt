@@ -9,6 +9,7 @@ add_library(spindrift_core
   sim/probes.cpp
   strategy/registry.cpp
   sim/run.cpp
+  sim/checkpoint.cpp
 )
 target_include_directories(spindrift_core PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 target_link_libraries(spindrift_core

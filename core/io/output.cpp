@@ -664,6 +664,77 @@ void OutputWriter::flush() {
     fail(fmt::format("cannot flush '{}/stats.csv': {}", m_dir, os_reason(errno)));
 }
 
+void OutputWriter::resume(int64_t last_frame, size_t rows, const std::vector<std::string>& probe_cols,
+                          const std::vector<std::string>& stats_cols) {
+  // Frames: keep 0..last_frame, drop later ones (they are rewritten by the continued run).
+  m_frames.clear();
+  std::vector<std::pair<int64_t, std::string>> found;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(m_dir + "/frames", ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.size() != 9 || name.substr(6) != ".h5") continue;
+    if (!std::all_of(name.begin(), name.begin() + 6, [](char c) { return c >= '0' && c <= '9'; })) continue;
+    found.emplace_back(std::stoll(name.substr(0, 6)), e.path().string());
+  }
+  std::sort(found.begin(), found.end());
+  {
+    H5Quiet quiet;
+    for (const auto& [frame, path] : found) {
+      if (frame > last_frame) {
+        remove_quietly(path);
+        continue;
+      }
+      H5Id file = open_h5_read(path);
+      H5Id g = checked(H5Gopen2(file.get(), "fluid", H5P_DEFAULT), H5Gclose,
+                       fmt::format("cannot open group '/fluid' in '{}'", path));
+      H5Id d = checked(H5Dopen2(g.get(), "id", H5P_DEFAULT), H5Dclose,
+                       fmt::format("cannot open dataset 'id' in '{}'", path));
+      H5Id s = checked(H5Dget_space(d.get()), H5Sclose, fmt::format("cannot get dataspace in '{}'", path));
+      const hssize_t n = H5Sget_simple_extent_npoints(s.get());
+      if (n < 0) h5_fail(fmt::format("cannot size dataset 'id' in '{}'", path));
+      m_frames.push_back(FrameEntry{frame, read_scalar_attr<double>(file.get(), path, "time"), size_t(n),
+                                    link_exists(g.get(), path, "state"), link_exists(g.get(), path, "blend")});
+    }
+  }
+  write_xdmf();
+  // CSV logs: header plus the first `rows` rows, then append.
+  auto truncate_csv = [&](const std::string& path, const std::vector<std::string>& header, void*& handle) {
+    std::string text;
+    if (std::FILE* fp = std::fopen(path.c_str(), "rb")) {
+      char buf[65536];
+      size_t k;
+      while ((k = std::fread(buf, 1, sizeof buf, fp)) > 0) text.append(buf, k);
+      std::fclose(fp);
+    }
+    std::string head;
+    for (size_t i = 0; i < header.size(); ++i) head += (i ? "," : "") + csv_field(header[i]);
+    head += '\n';
+    size_t pos = text.find('\n');
+    if (pos == std::string::npos || text.compare(0, pos + 1, head) != 0)
+      fail(fmt::format("cannot resume: '{}' is missing or its header differs from this run's columns", path));
+    pos += 1;
+    for (size_t r = 0; r < rows; ++r) {
+      size_t nl = text.find('\n', pos);
+      if (nl == std::string::npos)
+        fail(fmt::format("cannot resume: '{}' has {} data rows, the checkpoint needs {}", path, r, rows));
+      pos = nl + 1;
+    }
+    text.resize(pos);
+    write_text_atomic(path, text);
+    close_csv(handle);
+    errno = 0;
+    std::FILE* fp = std::fopen(path.c_str(), "a");
+    if (fp == nullptr) fail(fmt::format("cannot open file '{}': {}", path, os_reason(errno)));
+    handle = fp;
+  };
+  m_probe_cols = probe_cols;
+  std::vector<std::string> ph{"time"};
+  ph.insert(ph.end(), probe_cols.begin(), probe_cols.end());
+  truncate_csv(m_dir + "/probes.csv", ph, m_probes);
+  m_stats_cols = stats_cols;
+  truncate_csv(m_dir + "/stats.csv", stats_cols, m_stats);
+}
+
 // ---------------------------------------------------------------------------------------
 
 FrameSnapshot read_frame(const std::string& path) {

@@ -67,6 +67,14 @@ class OutputWriter {
   // Flush CSV streams (also done after every append: a killed run loses no row).
   void flush();
 
+  // Continue an earlier run in this directory after a checkpoint taken at output frame
+  // last_frame (issue 9): frame files above last_frame are deleted, fluid.xdmf lists
+  // the frames 0..last_frame found on disk, probes.csv and stats.csv keep their header
+  // and their first `rows` data rows (rewritten atomically) and are then appended to.
+  // Call instead of set_probe_columns/set_stats_columns.
+  void resume(int64_t last_frame, size_t rows, const std::vector<std::string>& probe_cols,
+              const std::vector<std::string>& stats_cols);
+
   ~OutputWriter();
 
  private:

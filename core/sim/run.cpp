@@ -11,6 +11,7 @@
 
 #include "core/base/error.h"
 #include "core/io/output.h"
+#include "core/sim/checkpoint.h"
 #include "core/sim/probes.h"
 #include "core/sim/world.h"
 
@@ -95,26 +96,124 @@ void check_finite(const FrameSnapshot& f) {
   }
 }
 
+GuardLimits guard_limits(const SceneConfig& s) {
+  const GuardConfig& g = s.guards;
+  GuardLimits L;
+  if (!g.enabled) return L;
+  if (g.finite) L.enabled_mask |= kGuardFinite;
+  if (g.density_min > 0 || g.density_max > 0) L.enabled_mask |= kGuardDensity;
+  if (g.speed_limit > 0) L.enabled_mask |= kGuardSpeed;
+  if (g.domain) L.enabled_mask |= kGuardDomain;
+  L.rho_lo = float(g.density_min * s.rho0);
+  L.rho_hi = float(g.density_max * s.rho0);
+  L.speed2 = float(g.speed_limit * g.speed_limit);
+  for (int a = 0; a < 3; ++a) {
+    L.lo[a] = float(s.domain_min[a] - g.domain_margin);
+    L.hi[a] = float(s.domain_max[a] + g.domain_margin);
+  }
+  if (s.open_top) L.hi[s.up_axis] += float(s.domain_max[s.up_axis] - s.domain_min[s.up_axis]);
+  return L;
+}
+
+// The quantity that tripped, its value and the bound, as words for the message.
+struct GuardFinding {
+  std::string guard, quantity, detail;
+  double value = 0;
+};
+GuardFinding describe(const SceneConfig& s, const GuardLimits& L, const GuardTrip& t) {
+  GuardFinding f;
+  const char* ax = "xyz";
+  auto bad = [](float v) { return !std::isfinite(v); };
+  if (t.reasons & kGuardFinite) {
+    f.guard = "finite";
+    for (int a = 0; a < 3 && f.quantity.empty(); ++a)
+      if (bad(t.pos[a])) { f.quantity = std::string("position.") + ax[a]; f.value = t.pos[a]; }
+    for (int a = 0; a < 3 && f.quantity.empty(); ++a)
+      if (bad(t.vel[a])) { f.quantity = std::string("velocity.") + ax[a]; f.value = t.vel[a]; }
+    if (f.quantity.empty()) { f.quantity = "density"; f.value = t.density; }
+    f.detail = "is not finite (guards.finite)";
+  } else if (t.reasons & kGuardDensity) {
+    f.guard = "density";
+    f.quantity = "density ratio rho/rho0";
+    f.value = t.density / s.rho0;
+    f.detail = fmt::format("is outside [guards.density_min, guards.density_max] = [{}, {}] (density {} kg/m^3)",
+                           s.guards.density_min, s.guards.density_max > 0 ? fmt::format("{}", s.guards.density_max) : "off",
+                           t.density);
+  } else if (t.reasons & kGuardSpeed) {
+    f.guard = "speed";
+    f.quantity = "speed |v|";
+    f.value = std::sqrt(double(t.vel[0]) * t.vel[0] + double(t.vel[1]) * t.vel[1] + double(t.vel[2]) * t.vel[2]);
+    f.detail = fmt::format("m/s exceeds guards.speed_limit = {} m/s (physics.sound_speed = {:.4g} m/s)",
+                           s.guards.speed_limit, s.sound_speed);
+  } else {
+    f.guard = "domain";
+    int a = 0;
+    for (int k = 0; k < 3; ++k)
+      if (t.pos[k] < L.lo[k] || t.pos[k] > L.hi[k]) { a = k; break; }
+    f.quantity = std::string("position.") + ax[a];
+    f.value = t.pos[a];
+    f.detail = fmt::format("m lies outside the guard box [{:.4g}, {:.4g}] m along {} (the domain grown by "
+                           "guards.domain_margin = {:.4g} m{})",
+                           L.lo[a], L.hi[a], ax[a], s.guards.domain_margin,
+                           s.open_top && a == s.up_axis ? ", plus the domain height above the open top" : "");
+  }
+  return f;
+}
+
 }  // namespace
 
+std::string newest_checkpoint_or_fail(const std::string& out_dir) {
+  auto all = list_checkpoints(out_dir);
+  if (all.empty())
+    throw ConfigError(fmt::format("--resume {}: no checkpoint found in {} (checkpoints are written every "
+                                  "checkpoint.every_frames frames and on Ctrl-C)",
+                                  out_dir, checkpoint_dir(out_dir)));
+  return all.back();
+}
+
+std::string checkpoint_scene_toml(const std::string& path) {
+  CheckpointMeta meta;
+  read_checkpoint_meta(path, meta);
+  return meta.scene_toml;
+}
+
 RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_toml, const RunOptions& opt) {
-  const double end = opt.end_time >= 0 ? opt.end_time : scene.end_time;
+  double end = opt.end_time >= 0 ? opt.end_time : scene.end_time;
   auto world = World::create(scene, opt.backend);
   scene.root.finish();  // unknown keys are errors; the strategies have read theirs now
   world->set_timing(opt.timing);
   std::unique_ptr<OutputWriter> out;
   const auto probe_cols = probe_columns(scene);
+  const std::vector<std::string> stats_cols{
+      "time", "step", "particles", "level0", "level1", "state_insert", "state_delete", "splits", "merges",
+      "splits_frame", "merges_frame", "wall_s", "max_density_error", "mean_density_error", "avg_neighbors",
+      "max_speed"};
   if (opt.write_output) {
     out = std::make_unique<OutputWriter>(opt.out_dir, resolved_toml);
     out->write_static(world->boundary());
-    out->set_probe_columns(probe_cols);
-    out->set_stats_columns({"time", "step", "particles", "level0", "level1", "state_insert", "state_delete",
-                            "splits", "merges", "splits_frame", "merges_frame", "wall_s", "max_density_error", "mean_density_error",
-                            "avg_neighbors", "max_speed"});
+    if (!opt.resume) {
+      out->set_probe_columns(probe_cols);
+      out->set_stats_columns(stats_cols);
+    }
   }
 
   RunSummary sum;
   sum.device = opt.backend == Backend::Cuda ? cuda_device_name() : "cpu";
+
+  // Resume: the newest checkpoint's state, frame counter and end time; the output
+  // directory is cut back to that frame (later frames and CSV rows are rewritten).
+  CheckpointMeta resumed;
+  bool resuming = false;
+  if (opt.resume) {
+    const std::string path = newest_checkpoint_or_fail(opt.out_dir);
+    WorldState state;
+    read_checkpoint(path, resumed, state);
+    world->restore_state(state);
+    resuming = true;
+    if (opt.end_time < 0) end = resumed.end_time;
+    std::fprintf(stderr, "resuming from %s (frame %lld, step %lld, t = %.4f s)\n", path.c_str(),
+                 (long long)resumed.frame, (long long)state.steps, world->time());
+  }
   const int64_t total_steps = int64_t(std::llround(end / scene.dt));
   const double frame_dt = 1.0 / scene.frame_rate;
   Progress progress(opt.progress, end);
@@ -157,17 +256,84 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
     io_wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - te).count();
   };
 
+  // Checkpoint after output frame f: the state, the frame counter and what stats.csv needs.
+  int64_t last_checkpoint = -1;
+  auto checkpoint = [&](int64_t f) {
+    if (!out || f == last_checkpoint) return;
+    CheckpointMeta m;
+    m.frame = f;
+    m.end_time = end;
+    m.scene_toml = resolved_toml;
+    m.backend = backend_name(opt.backend);
+    m.prev_splits = prev_splits;
+    m.prev_merges = prev_merges;
+    write_checkpoint(checkpoint_path(opt.out_dir, f), m, world->save_state());
+    prune_checkpoints(opt.out_dir, scene.checkpoint.keep);
+    last_checkpoint = f;
+  };
+
+  // Guards: a device pass every check_every steps; a trip writes failure.h5 and stops.
+  const GuardLimits limits = guard_limits(scene);
+  const bool guards_on = limits.enabled_mask != 0;
+  auto guard = [&] {
+    GuardTrip t = world->check_guards(limits);
+    if (t.offenders == 0) return;
+    if (t.reasons == 0) t.reasons = t.reasons_any;
+    GuardFinding f = describe(scene, limits, t);
+    std::string msg = fmt::format(
+        "guard '{}' tripped at t = {:.6f} s (step {}): particle id {} (level {}) at position ({:.6g}, {:.6g}, {:.6g}) "
+        "with velocity ({:.6g}, {:.6g}, {:.6g}): {} = {:.6g} {}; {} particle{} tripped a guard this step",
+        f.guard, world->time(), world->steps(), t.id, t.level, t.pos[0], t.pos[1], t.pos[2], t.vel[0], t.vel[1],
+        t.vel[2], f.quantity, f.value, f.detail, t.offenders, t.offenders == 1 ? "" : "s");
+    if (out) {
+      FailureDump d;
+      d.quantity = f.quantity;
+      d.value = f.value;
+      d.time = world->time();
+      d.step = world->steps();
+      d.trip = t;
+      d.radius = 2.0 * scene.h();
+      FrameSnapshot all = world->snapshot();
+      all.frame = frame;
+      d.neighbourhood = select_neighbourhood(all, t, d.radius);
+      const std::string path = opt.out_dir + "/failure.h5";
+      msg += fmt::format("; the particle and its {} neighbours within {:.4g} m are in {}", d.neighbourhood.count(),
+                         d.radius, path);
+      d.message = msg;
+      write_failure(path, d);
+    }
+    msg += ". Lower time.dt or time.cfl_number, raise physics.viscosity, enable time.velocity_limit_alpha, or "
+           "relax [guards] if the motion is physical";
+    throw SimulationError(msg);
+  };
+
   SigintGuard sigint;
-  emit(false);
-  for (int64_t s = 0; s < total_steps; ++s) {
+  if (resuming) {
+    frame = resumed.frame + 1;
+    prev_splits = resumed.prev_splits;
+    prev_merges = resumed.prev_merges;
+    if (out) out->resume(resumed.frame, size_t(resumed.frame + 1), probe_cols, stats_cols);
+    WorldStats st = world->stats();
+    sum.particles_start = st.count;
+    sum.peak_particles = st.count;
+    last_checkpoint = resumed.frame;
+  } else {
+    emit(false);
+  }
+  for (int64_t s = world->steps(); s < total_steps; ++s) {
     world->step();
+    if (guards_on && world->steps() % scene.guards.check_every == 0) guard();
     double t = world->time();
     if (t + 1e-9 >= frame * frame_dt || s + 1 == total_steps) {
       emit(s + 1 == total_steps);
+      const int64_t f = frame - 1;
+      const int64_t every = scene.checkpoint.every_frames;
       if (g_interrupted) {
+        checkpoint(f);  // resumable: run --resume continues after this frame
         sum.interrupted = true;
         break;
       }
+      if (every > 0 && f > 0 && f % every == 0 && s + 1 < total_steps) checkpoint(f);
     }
   }
   WorldStats st = world->stats();  // synchronises: all device work is included in the wall time

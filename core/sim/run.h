@@ -18,7 +18,8 @@ struct RunOptions {
   ProgressMode progress = ProgressMode::Auto;
   bool write_output = true;  // false: no files (benchmarks)
   bool timing = false;       // per-phase timers
-  double end_time = -1;      // < 0: the scene's
+  double end_time = -1;      // < 0: the scene's (on resume: the checkpointed run's)
+  bool resume = false;       // continue from the newest checkpoint in out_dir (issue 9)
 };
 
 struct RunSummary {
@@ -31,9 +32,15 @@ struct RunSummary {
   bool interrupted = false;  // SIGINT: stopped cleanly after the last written frame
 };
 
-// Throws ConfigError (bad scene), SimulationError (blow-up), DeviceError.
+// Throws ConfigError (bad scene), SimulationError (blow-up, guard trip), DeviceError.
+// A guard trip writes out_dir/failure.h5 first; every frame written before stays intact.
 RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_toml, const RunOptions& opt);
 
 std::string format_summary(const RunSummary& s);
+
+// For run --resume: the newest checkpoint in out_dir (ConfigError naming the directory
+// when there is none) and the resolved scene text stored in it.
+std::string newest_checkpoint_or_fail(const std::string& out_dir);
+std::string checkpoint_scene_toml(const std::string& checkpoint_path);
 
 }  // namespace sph

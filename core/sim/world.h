@@ -11,6 +11,8 @@
 #include "core/exec/backend.h"
 #include "core/io/output.h"
 #include "core/sim/camera.h"
+#include "core/sim/guards.h"
+#include "core/sim/world_state.h"
 
 namespace sph {
 
@@ -60,6 +62,36 @@ class World {
 
   virtual void set_timing(bool on) = 0;    // per-phase timers (adds synchronisation)
   virtual PhaseTimes phase_times() const = 0;
+
+  // --- embedding API (issue 6) ---
+  // The particle arrays in the backend's memory (device memory on CUDA), for hosts that
+  // render from them. Valid until the next step(); entries [0, *count) are in use, where
+  // a particle with state == 2 (delete) and blend <= 0 is gone (is_removed()).
+  struct DeviceArrays {
+    const void* pos;    // float[3] per particle (sph::Vec3)
+    const void* vel;    // float[3]
+    const int8_t* level;
+    const int64_t* id;
+    const int8_t* state;
+    const float* blend;
+    const int* count;   // in the backend's memory
+    int64_t capacity;
+  };
+  virtual DeviceArrays device_arrays() = 0;
+  // Takes the keys that may change while the world runs from `s` (physics.gravity,
+  // physics.viscosity, physics.artificial_viscosity, adaptivity.merge,
+  // adaptivity.decide_interval, time.end); the C API validates s first.
+  virtual void apply_live_parameters(const SceneConfig& s) = 0;
+
+  // --- checkpoint state and guards (issue 9) ---
+  // Host copy of the complete state (every registered field, counters, next id, step,
+  // time, the grid ranges and gradient normalisation the next output reads); synchronises.
+  virtual WorldState save_state() = 0;
+  // Replaces the state with one saved by save_state() of a world built from the same
+  // scene (throws ConfigError naming what does not match).
+  virtual void restore_state(const WorldState& s) = 0;
+  // One guard pass over the particles and an 8-byte read of its record (a sync on the GPU).
+  virtual GuardTrip check_guards(const GuardLimits& g) = 0;
 };
 
 // Factory entry points per backend (world_cpu.cpp, world_cuda.cu).

@@ -219,6 +219,125 @@ class WorldImpl final : public World {
     return lap(t2, m_times.reorder);
   }
 
+  // --- checkpoint state (issue 9) ---
+  // Saved: every registered field over [0, total) in its current order, the counters,
+  // the next id, the step, the grid cell ranges and the gradient normalisation of the
+  // last step (object_forces() reads both before the next rebuild). Everything else is
+  // rebuilt by the next step before it is read.
+  WorldState save_state() override {
+    Exec::sync();
+    WorldState s;
+    s.steps = m_steps;
+    s.time = m_time;
+    s.capacity = int64_t(m_capacity);
+    const int n = total_count();
+    s.total = n;
+    for (size_t f = 0; f < m_store.num_fields(); ++f) {
+      const FieldDesc& d = m_store.desc(int(f));
+      const int b = int(field_type_bytes(d.type));
+      s.fields.push_back(state_array(d.name, int(d.type), b, m_store.raw(int(f)), size_t(n)));
+    }
+    s.internal.push_back(state_array("counters", -1, 4, m_counters.data(), kNumCounters));
+    s.internal.push_back(state_array("next_id", -1, 8, m_next_id.data(), 1));
+    s.internal.push_back(state_array("gnorm", -1, 4, m_gnorm.data(), size_t(n)));
+    s.internal.push_back(state_array("cell_start", -1, 4, m_cell_start.data(), size_t(m_num_keys) + 1));
+    s.internal.push_back(state_array("cell_end", -1, 4, m_cell_end.data(), size_t(m_num_keys) + 1));
+    return s;
+  }
+
+  void restore_state(const WorldState& s) override {
+    auto mismatch = [&](const std::string& what) {
+      throw ConfigError("checkpoint does not match this scene: " + what +
+                        " (resume with the scene the checkpoint was written with)");
+    };
+    if (s.capacity != int64_t(m_capacity))
+      mismatch("particle capacity " + std::to_string(s.capacity) + " vs " + std::to_string(m_capacity));
+    if (s.total < 0 || s.total > int64_t(m_capacity))
+      mismatch("particle count " + std::to_string(s.total) + " outside [0, " + std::to_string(m_capacity) + "]");
+    if (s.fields.size() != m_store.num_fields())
+      mismatch(std::to_string(s.fields.size()) + " particle fields vs " + std::to_string(m_store.num_fields()) +
+               " registered (a different strategy set?)");
+    const size_t n = size_t(s.total);
+    for (size_t f = 0; f < s.fields.size(); ++f) {
+      const FieldDesc& d = m_store.desc(int(f));
+      const StateArray& a = s.fields[f];
+      if (a.name != d.name || a.type != int(d.type) || size_t(a.elem_bytes) != field_type_bytes(d.type))
+        mismatch("field " + std::to_string(f) + " is '" + a.name + "', expected '" + d.name + "'");
+      if (a.count() != n) mismatch("field '" + a.name + "' has " + std::to_string(a.count()) + " values");
+      Exec::from_host(m_store.raw(int(f)), a.bytes.data(), a.bytes.size());
+    }
+    auto internal = [&](const char* name, void* dst, size_t count, int elem) {
+      for (const StateArray& a : s.internal)
+        if (a.name == name) {
+          if (a.elem_bytes != elem || a.count() != count)
+            mismatch(std::string("array '") + name + "' has " + std::to_string(a.count()) + " values, expected " +
+                     std::to_string(count));
+          Exec::from_host(dst, a.bytes.data(), a.bytes.size());
+          return;
+        }
+      mismatch(std::string("array '") + name + "' is missing");
+    };
+    internal("counters", m_counters.data(), kNumCounters, 4);
+    internal("next_id", m_next_id.data(), 1, 8);
+    internal("gnorm", m_gnorm.data(), n, 4);
+    internal("cell_start", m_cell_start.data(), size_t(m_num_keys) + 1, 4);
+    internal("cell_end", m_cell_end.data(), size_t(m_num_keys) + 1, 4);
+    if (total_count() != int(n)) mismatch("counter of particles differs from the field length");
+    m_steps = s.steps;
+    m_time = double(m_steps) * m_scene.dt;  // as step() computes it
+    Exec::sync();
+  }
+
+  GuardTrip check_guards(const GuardLimits& g) override {
+    if (m_guard_record.capacity() == 0) m_guard_record.reserve(kGuardRecordInts, "guard record");
+    int* rec = m_guard_record.data();
+    Exec::for_each("guard reset", 1, GuardResetPass{rec});
+    GuardPass pass{m_store.template get<Vec3>(F_POS), m_store.template get<Vec3>(F_VEL),
+                   m_store.template get<float>(F_DENSITY), m_store.template get<int8_t>(F_STATE),
+                   m_store.template get<float>(F_BLEND), g, rec};
+    Exec::for_each_dev("guards", d_total(), int64_t(m_capacity), pass);
+    int r[kGuardRecordInts];
+    Exec::to_host(r, rec, sizeof(r));  // synchronises
+    GuardTrip t;
+    t.offenders = r[0];
+    if (r[0] == 0 || r[1] == kGuardNone) return t;
+    const int i = r[1];
+    t.index = i;
+    t.reasons_any = r[2];
+    Vec3 x, v;
+    Exec::to_host(&x, m_store.template get<Vec3>(F_POS) + i, sizeof(Vec3));
+    Exec::to_host(&v, m_store.template get<Vec3>(F_VEL) + i, sizeof(Vec3));
+    auto one = [&](auto* dst, int field) { Exec::to_host(dst, static_cast<char*>(m_store.raw(field)) + size_t(i) * sizeof(*dst), sizeof(*dst)); };
+    int8_t lvl = 0, st = 0;
+    one(&t.density, F_DENSITY);
+    one(&t.pressure, F_PRESSURE);
+    one(&t.mass, F_MASS);
+    one(&t.h, F_H);
+    one(&t.blend, F_BLEND);
+    one(&t.id, F_ID);
+    one(&lvl, F_LEVEL);
+    one(&st, F_STATE);
+    t.level = lvl;
+    t.state = st;
+    for (int a = 0; a < 3; ++a) {
+      t.pos[a] = x[a];
+      t.vel[a] = v[a];
+    }
+    t.reasons = guard_reasons(g, x, v, t.density);
+    return t;
+  }
+  static StateArray state_array(const std::string& name, int type, int elem, const void* dev, size_t count) {
+    StateArray a;
+    a.name = name;
+    a.type = type;
+    a.elem_bytes = elem;
+    a.bytes.resize(count * size_t(elem));
+    Exec::to_host(a.bytes.data(), dev, a.bytes.size());
+    return a;
+  }
+  Buffer<int, Exec> m_guard_record;  // GuardPass record (kGuardRecordInts), sized on first use
+  // --- end of checkpoint state (issue 9) ---
+
   void sync() override { Exec::sync(); }
 
   FrameSnapshot snapshot() override {
@@ -433,6 +552,26 @@ class WorldImpl final : public World {
     g.key_offset = offset;
     return g;
   }
+
+  // --- embedding API (issue 6) ---
+  DeviceArrays device_arrays() override {
+    auto& s = m_store;
+    return DeviceArrays{s.template get<Vec3>(F_POS),    s.template get<Vec3>(F_VEL),    s.template get<int8_t>(F_LEVEL),
+                        s.template get<int64_t>(F_ID),  s.template get<int8_t>(F_STATE), s.template get<float>(F_BLEND),
+                        d_total(),                      int64_t(m_capacity)};
+  }
+  void apply_live_parameters(const SceneConfig& s) override {
+    m_scene.gravity = s.gravity;
+    m_scene.viscosity = s.viscosity;
+    m_scene.artificial_viscosity = s.artificial_viscosity;
+    m_scene.adaptivity.merge = s.adaptivity.merge;
+    m_scene.adaptivity.decide_interval = s.adaptivity.decide_interval;
+    m_scene.end_time = s.end_time;
+    m_consts.g = Vec3{float(s.gravity[0]), float(s.gravity[1]), float(s.gravity[2])};
+    m_consts.mu = float(s.viscosity);
+    m_consts.av_alpha = float(s.artificial_viscosity);
+  }
+  // --- end embedding API ---
 
   void init() {
     const SceneConfig& s = m_scene;
