@@ -11,6 +11,7 @@
 #include "core/sim/run.h"
 #include "core/strategy/registry.h"
 #include "strategies/builtin.h"
+#include "plugins/host/plugin_loader.h"
 
 #ifndef SPINDRIFT_VERSION
 #define SPINDRIFT_VERSION "0.0.0"
@@ -39,6 +40,10 @@ int main(int argc, char** argv) {
   run->add_option("--progress", progress, "auto | bar | lines | none")
       ->check(CLI::IsMember({"auto", "bar", "lines", "none"}));
   run->add_option("--end", end_time, "Simulated end time in seconds (overrides time.end)");
+  std::vector<std::string> plugin_paths;
+  run->add_option("--plugin-path", plugin_paths,
+                  "Plugin file to load, or directory to search for the scene's [plugins] load names (repeatable; "
+                  "SPINDRIFT_PLUGIN_PATH is read too)");
 
   try {
     app.parse(argc, argv);
@@ -66,6 +71,8 @@ int main(int argc, char** argv) {
             ? sph::load_scene(scene_path, sets)
             : sph::load_scene_from_string(sph::checkpoint_scene_toml(sph::newest_checkpoint_or_fail(resume_dir)),
                                           scene_path, sets);
+    for (const auto& p : sph::load_plugins_for_scene(scene, plugin_paths))  // before the strategies are made
+      std::fprintf(stderr, "spindrift: plugin %s %s from %s\n", p.name.c_str(), p.version.c_str(), p.path.c_str());
     sph::RunOptions opt;
     opt.backend = sph::resolve_backend(backend);
     opt.out_dir = out_dir;

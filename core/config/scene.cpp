@@ -447,6 +447,13 @@ void read_output(const Params& root, SceneConfig& sc) {
   sc.frame_every = o.get_int_in("frame_every", 1, 1, std::numeric_limits<int64_t>::max());
 }
 
+void read_plugins(const Params& root, SceneConfig& sc) {
+  Params p = section(root, "plugins");
+  sc.plugins = p.get_string_list("load", std::vector<std::string>{});
+  for (const auto& e : sc.plugins)
+    if (e.empty()) p.fail("load", "an entry is empty; give a plugin file (path) or name");
+}
+
 SceneConfig load_from_node(std::shared_ptr<ParamNode> node, const std::string& file,
                            const std::vector<std::string>& overrides) {
   for (const auto& o : overrides) apply_override(*node, o);
@@ -482,6 +489,7 @@ SceneConfig scene_from_params(const Params& root) {
   read_camera(root, sc);
   read_probes(root, sc);
   read_output(root, sc);
+  read_plugins(root, sc);
   return sc;
 }
 

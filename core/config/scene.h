@@ -105,6 +105,10 @@ struct SceneConfig {
   std::vector<ProbeConfig> probes;
   AdaptivityConfig adaptivity;
 
+  // [plugins] load: plugin files or names, loaded before the strategies are made
+  // (plugins/host/plugin_loader.h, load_plugins_for_scene).
+  std::vector<std::string> plugins;
+
   // Output options.
   bool write_frames = true;
   int64_t frame_every = 1;  // write every k-th output frame to HDF5 (probes/stats every frame)
