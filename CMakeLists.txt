@@ -42,6 +42,7 @@ find_package(fmt REQUIRED)
 
 add_subdirectory(core)
 add_subdirectory(strategies)
+add_subdirectory(render)    # EGL screen-space surface detector and fluid renderer (issue 4)
 add_subdirectory(plugins)   # plugin SDK, loader, example plugins (issue 6)
 add_subdirectory(core/api)  # libspindrift, the C API and the install package (issue 6)
 add_subdirectory(apps)

@@ -23,3 +23,12 @@ gtest_discover_tests(test_gpu_parity DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "gpu
 spindrift_test(test_adaptivity)
 target_compile_definitions(test_adaptivity PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 spindrift_test(test_strategies)
+# render/ (issue 4): the screen-space detector and fluid renderer on EGL (Mesa llvmpipe
+# in CI, NVIDIA on the GPU machine); render_egl_probe is run with EGL broken on purpose.
+add_executable(render_egl_probe render_egl_probe.cpp)
+target_link_libraries(render_egl_probe PRIVATE spindrift_render spindrift_core)
+spindrift_test(test_render)
+target_link_libraries(test_render PRIVATE spindrift_render)
+add_dependencies(test_render render_egl_probe)
+target_compile_definitions(test_render PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  RENDER_EGL_PROBE="$<TARGET_FILE:render_egl_probe>")
