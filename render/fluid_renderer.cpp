@@ -29,8 +29,10 @@ const char* const kDepthFS = R"(#version 430 core
 in vec3 v_vpos;
 flat in vec3 v_center;
 flat in float v_r;
+flat in int v_level;
 uniform float u_near;
 layout(location = 0) out float o_z;
+layout(location = 1) out float o_level;
 void main() {
   vec3 dir = normalize(v_vpos);
   float b = dot(dir, v_center);
@@ -39,6 +41,7 @@ void main() {
   float z = -(dir.z * (b - sqrt(disc)));
   if (z < u_near) discard;
   o_z = z;
+  o_level = float(v_level);
   gl_FragDepth = u_near / z;
 }
 )";
@@ -121,6 +124,7 @@ uniform vec3 u_tank_min;
 uniform vec3 u_tank_max;
 uniform int u_tank;
 uniform float u_cell;
+uniform float u_fade;  // distance over which the outer floor fades (m)
 vec3 view_dir(vec2 frag) {
   vec2 ndc = frag / u_size * 2.0 - 1.0;
   return normalize(vec3(ndc.x / u_focal.x, ndc.y / u_focal.y, -1.0));
@@ -159,8 +163,9 @@ vec3 background(vec3 d) {
     float t = (comp(u_tank_min, u_up) - comp(u_eye, u_up)) / du;
     if (t > 0.0) {
       vec3 q = u_eye + t * d;
-      vec3 c = mix(vec3(0.45, 0.45, 0.47), vec3(0.60, 0.60, 0.62), checker(q, a, b));
-      float fade = exp(-0.02 * t / max(u_cell, 1e-6));
+      // outside the tank: coarser tiles (8 cells), fading into the horizon haze
+      vec3 c = mix(vec3(0.45, 0.45, 0.47), vec3(0.60, 0.60, 0.62), mod(floor(comp(q, a) / (8.0 * u_cell)) + floor(comp(q, b) / (8.0 * u_cell)), 2.0));
+      float fade = exp(-t / u_fade);
       return mix(sky(vec3(0.0)), c, fade);
     }
   }
@@ -183,6 +188,7 @@ layout(location = 0) out vec4 o_c;
 uniform sampler2D u_zs;
 uniform sampler2D u_thick;
 uniform sampler2D u_bg;
+uniform sampler2D u_level;  // level of the nearest particle per pixel
 uniform vec3 u_absorb;
 uniform vec3 u_color0;
 uniform vec3 u_color1;
@@ -236,7 +242,19 @@ void main() {
   vec2 uv = (gl_FragCoord.xy + n.xy * u_refract * min(t, 0.2) * u_size.y) / u_size;
   vec3 behind = texture(u_bg, uv).rgb;
   vec3 base = u_color0;
-  if (u_by_level != 0 && t > 0.0) base = mix(u_color0, u_color1, clamp(th.y / t, 0.0, 1.0));
+  if (u_by_level != 0) {
+    // level of the visible particles, averaged over 5 x 5 pixels of fluid
+    float sum = 0.0, cnt = 0.0;
+    for (int j = -2; j <= 2; ++j)
+      for (int i = -2; i <= 2; ++i) {
+        ivec2 q = clamp(p + ivec2(i, j), ivec2(0), sz - 1);
+        if (texelFetch(u_zs, q, 0).x > 0.0) {
+          sum += texelFetch(u_level, q, 0).x;
+          cnt += 1.0;
+        }
+      }
+    base = mix(u_color0, u_color1, cnt > 0.0 ? sum / cnt : 0.0);
+  }
   vec3 T = exp(-u_absorb * t);
   vec3 refr = behind * T + base * (1.0 - T);
   vec3 Hh = normalize(u_light + V);
@@ -253,7 +271,7 @@ struct FluidRenderer::Gl {
   VertexArray vao, empty;
   Buffer pos, rad, lev;
   size_t cap = 0;
-  Texture z_raw, zbuf, z_a, z_b, thick, bg, out;
+  Texture z_raw, lvl, zbuf, z_a, z_b, thick, bg, out;
   Framebuffer f_depth, f_a, f_b, f_thick, f_bg, f_out;
   GLuint z_smoothed = 0;  // z_a or z_b after the last render
   int w = 0, h = 0;
@@ -323,8 +341,10 @@ void FluidRenderer::render(const float* pos, const float* radius, const int8_t* 
     glTextureParameteri(g.bg.id(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
     glTextureParameteri(g.bg.id(), GL_TEXTURE_MAG_FILTER, GL_LINEAR);
     g.out = make_texture(GL_RGBA8, w, h);
-    GLuint c = g.z_raw.id();
-    g.f_depth = make_framebuffer("fluid depth", &c, 1, g.zbuf.id());
+    g.lvl = make_texture(GL_R32F, w, h);
+    GLuint zl[2] = {g.z_raw.id(), g.lvl.id()};
+    g.f_depth = make_framebuffer("fluid depth", zl, 2, g.zbuf.id());
+    GLuint c = 0;
     c = g.z_a.id();
     g.f_a = make_framebuffer("fluid smoothing A", &c, 1, 0);
     c = g.z_b.id();
@@ -389,6 +409,7 @@ void FluidRenderer::render(const float* pos, const float* radius, const int8_t* 
   // 1. sphere depth
   glBindFramebuffer(GL_FRAMEBUFFER, g.f_depth.id());
   glClearBufferfv(GL_COLOR, 0, zero);
+  glClearBufferfv(GL_COLOR, 1, zero);
   glDepthMask(GL_TRUE);
   glClearBufferfv(GL_DEPTH, 0, zero);
   glEnable(GL_DEPTH_TEST);
@@ -458,6 +479,7 @@ void FluidRenderer::render(const float* pos, const float* radius, const int8_t* 
     p->set("u_tank_max", float(s.tank_max[0]), float(s.tank_max[1]), float(s.tank_max[2]));
     p->set("u_tank", tank ? 1 : 0);
     p->set("u_cell", cell);
+    p->set("u_fade", float(3.0 * dist));
   }
   glBindFramebuffer(GL_FRAMEBUFFER, g.f_bg.id());
   g.bg_prog.use();
@@ -467,6 +489,7 @@ void FluidRenderer::render(const float* pos, const float* radius, const int8_t* 
   cp.set("u_zs", 0);
   cp.set("u_thick", 1);
   cp.set("u_bg", 2);
+  cp.set("u_level", 3);
   cp.set("u_absorb", s.absorption[0], s.absorption[1], s.absorption[2]);
   cp.set("u_color0", s.fluid_color[0], s.fluid_color[1], s.fluid_color[2]);
   cp.set("u_color1", s.level1_color[0], s.level1_color[1], s.level1_color[2]);
@@ -489,6 +512,7 @@ void FluidRenderer::render(const float* pos, const float* radius, const int8_t* 
   glBindTextureUnit(0, g.z_smoothed);
   glBindTextureUnit(1, g.thick.id());
   glBindTextureUnit(2, g.bg.id());
+  glBindTextureUnit(3, g.lvl.id());
   cp.use();
   glDrawArrays(GL_TRIANGLES, 0, 3);
   glBindVertexArray(0);
