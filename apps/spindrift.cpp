@@ -12,6 +12,8 @@
 #include "core/strategy/registry.h"
 #include "strategies/builtin.h"
 #include "plugins/host/plugin_loader.h"
+#include "render/render_output.h"
+#include "render/screen_space_detector.h"
 
 #ifndef SPINDRIFT_VERSION
 #define SPINDRIFT_VERSION "0.0.0"
@@ -19,6 +21,7 @@
 
 int main(int argc, char** argv) {
   sph::register_builtin_strategies(sph::StrategyRegistry::global());
+  render::register_render_strategies(sph::StrategyRegistry::global());  // "screen_space" (render/)
   CLI::App app{"Spindrift: adaptive two-scale SPH fluids on the GPU and CPU"};
   app.set_version_flag("--version", std::string("spindrift ") + SPINDRIFT_VERSION);
   app.require_subcommand(1);
@@ -44,6 +47,24 @@ int main(int argc, char** argv) {
   run->add_option("--plugin-path", plugin_paths,
                   "Plugin file to load, or directory to search for the scene's [plugins] load names (repeatable; "
                   "SPINDRIFT_PLUGIN_PATH is read too)");
+  bool render_after = false;
+  run->add_flag("--render", render_after, "When the run ends, render its frames to OUT_DIR/render/NNNNNN.png");
+
+  // spindrift render OUT_DIR: PNG pictures of the saved frames (render/render_output.h).
+  auto* render_cmd = app.add_subcommand("render", "Render the saved frames of a run to OUT_DIR/render/NNNNNN.png");
+  std::string render_dir;
+  render::RenderOutputOptions ropt;
+  render_cmd->add_option("out_dir", render_dir, "Output directory of a run (frames/, scene.resolved.toml)")->required();
+  render_cmd->add_option("--width", ropt.width, "Image width in pixels (default: the scene camera's)")
+      ->check(CLI::Range(1, 16384));
+  render_cmd->add_option("--height", ropt.height, "Image height in pixels (default: the scene camera's)")
+      ->check(CLI::Range(1, 16384));
+  render_cmd->add_option("--every", ropt.every, "Render every k-th saved frame")->check(CLI::Range(1, 1000000));
+  render_cmd->add_flag("--color-by-level", ropt.color_by_level, "Tint the high-resolution (level 1) fluid");
+  render_cmd->add_option("--smoothing-iterations", ropt.iterations, "Curvature-flow iterations (0: none)")
+      ->capture_default_str()->check(CLI::Range(0, 10000));
+  render_cmd->add_option("--smoothing-step", ropt.step, "Curvature-flow step, fraction of the stability limit")
+      ->capture_default_str()->check(CLI::Range(0.001, 1.0));
 
   try {
     app.parse(argc, argv);
@@ -53,6 +74,12 @@ int main(int argc, char** argv) {
   }
 
   try {
+    if (render_cmd->parsed()) {
+      const int n = render::render_output_dir(render_dir, ropt,
+                                              [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); });
+      std::printf("rendered %d frames into %s/render\n", n, render_dir.c_str());
+      return 0;
+    }
     // --resume OUT_DIR: scene text, output directory and end time come from the checkpoint.
     if (resume_dir.empty() && scene_path.empty())
       throw sph::ConfigError("run: a scene file is required (or --resume OUT_DIR to continue a run)");
@@ -88,6 +115,11 @@ int main(int argc, char** argv) {
                  out_dir.c_str());
     sph::RunSummary s = sph::run_simulation(scene, sph::to_toml(*scene.root.node()), opt);
     std::printf("%s\n", sph::format_summary(s).c_str());
+    if (render_after && !s.interrupted) {
+      const int n = render::render_output_dir(out_dir, ropt,
+                                              [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); });
+      std::printf("rendered %d frames into %s/render\n", n, out_dir.c_str());
+    }
     if (s.interrupted) {
       std::fprintf(stderr, "interrupted: stopped after frame %lld at t = %.4f s; every frame written so far in %s is "
                            "complete\n", (long long)s.frames - 1, s.sim_s, out_dir.c_str());
