@@ -207,7 +207,8 @@ std::shared_ptr<sph::ParamNode> clone(const sph::ParamNode& n) {
 
 std::string fmt_double(double v) {
   char b[64];
-  std::snprintf(b, sizeof(b), "%.17g", v);
+  std::snprintf(b, sizeof(b), "%.15g", v);  // shortest of 15/17 digits that reads back exactly
+  if (std::strtod(b, nullptr) != v) std::snprintf(b, sizeof(b), "%.17g", v);
   std::string s = b;
   if (s.find_first_of(".eEn") == std::string::npos) s += ".0";  // stays a TOML float
   return s;

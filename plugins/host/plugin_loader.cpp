@@ -28,6 +28,17 @@ std::map<const StrategyRegistry*, RegistryState>& states() {
   static std::map<const StrategyRegistry*, RegistryState> s;
   return s;
 }
+// The state of `reg`. A registry that lacks what its state says was registered is a new
+// registry at the address of a destroyed one: its state starts afresh.
+RegistryState& state_of(const StrategyRegistry& reg) {
+  RegistryState& st = states()[&reg];
+  for (const auto& [key, file] : st.owner)
+    if (!reg.has(std::get<0>(key), std::get<1>(key), std::get<2>(key))) {
+      st = RegistryState{};
+      break;
+    }
+  return st;
+}
 
 // Collects what the entry point registers; nothing reaches the registry until the whole
 // plugin has been checked.
@@ -84,7 +95,7 @@ LoadedPlugin load_plugin(const std::string& path_in, StrategyRegistry& reg) {
   if (fs::is_directory(path_in, ec))
     throw ConfigError("plugin '" + path_in + "' is a directory, not a plugin file");
   const std::string path = fs::canonical(path_in, ec).string();
-  RegistryState& st = states()[&reg];
+  RegistryState& st = state_of(reg);
   for (const auto& p : st.loaded)
     if (p.path == path) return p;  // already loaded into this registry
 
@@ -208,9 +219,13 @@ std::vector<LoadedPlugin> load_plugins_for_scene(const SceneConfig& scene, const
   std::vector<std::string> dirs;
   std::vector<LoadedPlugin> out;
   std::error_code ec;
-  for (const auto& e : entries) {
+  const size_t explicit_entries = plugin_path.size();
+  for (size_t i = 0; i < entries.size(); ++i) {
+    const std::string& e = entries[i];
     if (fs::is_directory(e, ec)) dirs.push_back(e);
-    else out.push_back(load_plugin(e, reg));  // a file (a missing one fails with its name)
+    else if (fs::exists(e, ec)) out.push_back(load_plugin(e, reg));
+    else if (i < explicit_entries)  // SPINDRIFT_PLUGIN_PATH may name absent directories, like PATH
+      throw ConfigError("plugin path entry '" + e + "': no such file or directory");
   }
   std::string base = scene.file.empty() ? std::string() : fs::path(scene.file).parent_path().string();
   if (!base.empty() && !fs::is_directory(base, ec)) base.clear();  // scene from a string
@@ -226,8 +241,7 @@ std::vector<LoadedPlugin> load_plugins_for_scene(const SceneConfig& scene, const
 
 std::vector<LoadedPlugin> loaded_plugins(const StrategyRegistry& reg) {
   std::lock_guard<std::mutex> lock(g_mutex);
-  auto it = states().find(&reg);
-  return it == states().end() ? std::vector<LoadedPlugin>{} : it->second.loaded;
+  return state_of(reg).loaded;
 }
 
 }  // namespace sph

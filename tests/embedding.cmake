@@ -1,0 +1,34 @@
+# Plugins and the C API (issue 6), included from tests/CMakeLists.txt.
+find_package(Threads REQUIRED)
+
+# test_plugins: the loader and the camera_lod example; the test executable is a plugin
+# host, so it exports the engine's symbols (ENABLE_EXPORTS).
+spindrift_test(test_plugins)
+target_link_libraries(test_plugins PRIVATE spindrift_plugin_host)
+set_target_properties(test_plugins PROPERTIES ENABLE_EXPORTS ON)
+add_dependencies(test_plugins camera_lod bad_duplicate_builtin bad_duplicate_lod bad_throws bad_abi_mismatch
+  bad_layout_mismatch bad_no_entry bad_missing_symbol bad_two_ids)
+target_compile_definitions(test_plugins PRIVATE CAMERA_LOD_PLUGIN="$<TARGET_FILE:camera_lod>"
+  BAD_PLUGIN_DIR="$<TARGET_FILE_DIR:bad_no_entry>")
+
+# test_api: the C API, tested from C against libspindrift.
+add_executable(test_api test_api.c)
+target_link_libraries(test_api PRIVATE spindrift_lib m Threads::Threads)
+add_dependencies(test_api camera_lod)
+target_compile_definitions(test_api PRIVATE CAMERA_LOD_PLUGIN="$<TARGET_FILE:camera_lod>")
+add_test(NAME test_api COMMAND test_api)
+set_tests_properties(test_api PROPERTIES LABELS "cpu" TIMEOUT 300)
+
+# test_api_cpp: the C++ wrapper, and the readout against World::snapshot (libspindrift only).
+add_executable(test_api_cpp test_api.cpp)
+target_link_libraries(test_api_cpp PRIVATE spindrift_lib GTest::gtest_main OpenMP::OpenMP_CXX)
+target_include_directories(test_api_cpp PRIVATE ${PROJECT_SOURCE_DIR})
+gtest_discover_tests(test_api_cpp DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "cpu")
+
+# test_install: cmake --install into a prefix in the build tree, then configure, build
+# and run an out-of-tree project (tests/install/consumer) with find_package(spindrift).
+add_test(NAME test_install COMMAND ${CMAKE_COMMAND}
+  -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/install/consumer
+  -DWORK_DIR=${PROJECT_BINARY_DIR}/install-test -DGENERATOR=${CMAKE_GENERATOR}
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_install_test.cmake)
+set_tests_properties(test_install PROPERTIES LABELS "cpu" TIMEOUT 900)
