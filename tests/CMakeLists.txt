@@ -32,3 +32,5 @@ target_link_libraries(test_render PRIVATE spindrift_render)
 add_dependencies(test_render render_egl_probe)
 target_compile_definitions(test_render PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   RENDER_EGL_PROBE="$<TARGET_FILE:render_egl_probe>")
+# Plugins and the C API (issue 6): test_plugins, test_api, test_api_cpp, test_install.
+include(${CMAKE_CURRENT_SOURCE_DIR}/embedding.cmake)
