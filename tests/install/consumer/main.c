@@ -19,7 +19,7 @@ int main(int argc, char** argv) {
   const char* scene =
       "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [0.3, 0.3, 0.3]\n[resolution]\nspacing = 0.02\n"
       "[[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [0.1, 0.1, 0.1]\n[physics]\nsound_speed = 10.0\n"
-      "[adaptivity]\nenabled = true\n[strategies.split]\ntype = \"slab\"\ny_max = 0.04\n"
+      "[adaptivity]\nenabled = true\ncapacity_factor = 8.0\n[strategies.split]\ntype = \"slab\"\ny_max = 0.04\n"
       "[plugins]\nload = [\"slab\", \"camera_lod\"]\n";
   const char* paths[2] = {argv[1], INSTALLED_PLUGIN_DIR};
   spd_create_options o;
