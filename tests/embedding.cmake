@@ -32,3 +32,11 @@ add_test(NAME test_install COMMAND ${CMAKE_COMMAND}
   -DWORK_DIR=${PROJECT_BINARY_DIR}/install-test -DGENERATOR=${CMAKE_GENERATOR}
   -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_install_test.cmake)
 set_tests_properties(test_install PROPERTIES LABELS "cpu" TIMEOUT 900)
+
+# test_api_gl: the OpenGL buffer path with a real headless EGL context (skips without EGL).
+find_package(OpenGL COMPONENTS OpenGL EGL)
+if(OpenGL_EGL_FOUND AND TARGET OpenGL::EGL)
+  add_executable(test_api_gl test_api_gl.cpp)
+  target_link_libraries(test_api_gl PRIVATE spindrift_lib GTest::gtest_main OpenGL::EGL)
+  gtest_discover_tests(test_api_gl DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "cpu")
+endif()
