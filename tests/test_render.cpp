@@ -531,3 +531,54 @@ TEST(FluidRenderer, WritesAReadablePng) {
   stbi_image_free(img);
   fs::remove_all(dir);
 }
+
+TEST(FluidRenderer, MatchesTheStoredReferenceImage) {
+  // A fixed configuration (a 10^3 block with a level-1 upper half in the tank, 40
+  // curvature-flow iterations) against tests/data/render_reference.png, made by this
+  // renderer on Mesa llvmpipe when the shading was last changed on purpose. Set
+  // SPINDRIFT_UPDATE_REFERENCE=1 to rewrite it (then look at it). Tolerance: drivers differ
+  // in float rounding, so the mean absolute channel difference must stay below 2 and
+  // 99% of the channels within 24 levels.
+  Particles s;
+  s.block(10);
+  std::vector<float> pos, rad;
+  std::vector<int8_t> level;
+  for (size_t i = 0; i < s.pos.size(); ++i) {
+    pos.insert(pos.end(), {s.pos[i].x, s.pos[i].y + 0.05f, s.pos[i].z});
+    rad.push_back(0.5f * s.dx);
+    level.push_back(s.iy[i] >= 5 ? 1 : 0);
+  }
+  render::FluidRenderSettings st;
+  st.tank_min = {-0.15, 0.0, -0.15};
+  st.tank_max = {0.15, 0.3, 0.15};
+  st.color_by_level = true;
+  st.radius_scale = 1.5f;
+  render::FluidRenderer fr(st);
+  const int W = 200, H = 150;
+  fr.render(pos.data(), rad.data(), level.data(), rad.size(), camera({0.22, 0.2, 0.3}, {0.0, 0.05, 0.0}, W, H));
+  const std::string ref = source("tests/data/render_reference.png");
+  if (std::getenv("SPINDRIFT_UPDATE_REFERENCE")) {
+    fs::create_directories(fs::path(ref).parent_path());
+    fr.write_png(ref);
+    std::printf("wrote %s\n", ref.c_str());
+  }
+  int w = 0, h = 0, comp = 0;
+  unsigned char* img = stbi_load(ref.c_str(), &w, &h, &comp, 4);
+  ASSERT_NE(img, nullptr) << "cannot read the reference image " << ref << " (" << stbi_failure_reason()
+                          << "); make it with SPINDRIFT_UPDATE_REFERENCE=1";
+  ASSERT_EQ(w, W);
+  ASSERT_EQ(h, H);
+  auto got = fr.rgba();
+  double sum = 0;
+  long far = 0;
+  for (size_t i = 0; i < got.size(); ++i) {
+    int d = std::abs(int(got[i]) - int(img[i]));
+    sum += d;
+    far += d > 24;
+  }
+  stbi_image_free(img);
+  const double mean = sum / double(got.size());
+  std::printf("reference image: mean channel difference %.3f, %ld of %zu channels beyond 24\n", mean, far, got.size());
+  EXPECT_LT(mean, 2.0);
+  EXPECT_LT(double(far), 0.01 * double(got.size()));
+}
