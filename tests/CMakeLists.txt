@@ -23,6 +23,11 @@ gtest_discover_tests(test_gpu_parity DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "gpu
 spindrift_test(test_adaptivity)
 target_compile_definitions(test_adaptivity PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 spindrift_test(test_strategies)
+spindrift_test(test_reliability)
+add_dependencies(test_reliability spindrift)
+target_link_libraries(test_reliability PRIVATE ${HDF5_C_LIBRARIES})
+target_compile_definitions(test_reliability PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  SPINDRIFT_BIN="$<TARGET_FILE:spindrift>")
 # render/ (issue 4): the screen-space detector and fluid renderer on EGL (Mesa llvmpipe
 # in CI, NVIDIA on the GPU machine); render_egl_probe is run with EGL broken on purpose.
 add_executable(render_egl_probe render_egl_probe.cpp)
@@ -32,5 +37,11 @@ target_link_libraries(test_render PRIVATE spindrift_render)
 add_dependencies(test_render render_egl_probe)
 target_compile_definitions(test_render PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   RENDER_EGL_PROBE="$<TARGET_FILE:render_egl_probe>")
+if(SPINDRIFT_HAVE_CUDA)  # GPU machine only: interop against host staging, detector cost
+  add_executable(test_render_gpu test_render_gpu.cpp)
+  target_link_libraries(test_render_gpu PRIVATE spindrift_render spindrift_strategies spindrift_core GTest::gtest_main)
+  target_compile_definitions(test_render_gpu PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(test_render_gpu DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "gpu")
+endif()
 # Plugins and the C API (issue 6): test_plugins, test_api, test_api_cpp, test_install.
 include(${CMAKE_CURRENT_SOURCE_DIR}/embedding.cmake)

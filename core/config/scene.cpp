@@ -137,6 +137,14 @@ void read_domain(const Params& root, SceneConfig& sc) {
   sc.open_top = d.get_bool("open_top", true);
 }
 
+// Tuning that changes speed, not results beyond rounding (docs/ARCHITECTURE.md).
+void read_performance(const Params& root, SceneConfig& sc) {
+  Params p = section(root, "performance");
+  int64_t lanes = p.get_int_in("lanes_per_particle", sc.lanes_per_particle, 1, 32);
+  if (lanes & (lanes - 1)) p.fail("lanes_per_particle", "must be 1, 2, 4, 8, 16 or 32, not " + std::to_string(lanes));
+  sc.lanes_per_particle = int(lanes);
+}
+
 void read_physics(const Params& ph, SceneConfig& sc) {
   sc.rho0 = ph.get_double_in("rho0", 1000.0, 0.0, kInf, true);
   sc.gamma = ph.get_double_in("gamma", 7.0, 1.0, 10.0);
@@ -454,6 +462,29 @@ void read_plugins(const Params& root, SceneConfig& sc) {
     if (e.empty()) p.fail("load", "an entry is empty; give a plugin file (path) or name");
 }
 
+void read_guards(const Params& root, SceneConfig& sc) {
+  Params p = section(root, "guards");
+  GuardConfig& g = sc.guards;
+  g.enabled = p.get_bool("enabled", true);
+  g.finite = p.get_bool("finite", true);
+  g.density_min = p.get_double_in("density_min", 0.0, 0.0, 1.0, false, true);
+  g.density_max = p.get_double_in("density_max", 2.0, 0.0, kInf);
+  if (g.density_max != 0.0 && g.density_max <= 1.0)
+    p.fail("density_max", "must be above 1 (a ratio rho/rho0; 0 turns the bound off), got " + num(g.density_max));
+  // Default: the speed at which a particle crosses the smallest support radius in one
+  // step, beyond which the neighbour search (and the CFL reasoning) no longer holds.
+  g.speed_limit = p.get_double_in("speed_limit", sc.h_min() / sc.dt, 0.0, kInf);
+  g.domain = p.get_bool("domain", true);
+  g.domain_margin = p.get_double_in("domain_margin", sc.h(), 0.0, kInf);
+  g.check_every = p.get_int_in("check_every", 1, 1, 1000000);
+}
+
+void read_checkpoint(const Params& root, SceneConfig& sc) {
+  Params p = section(root, "checkpoint");
+  sc.checkpoint.every_frames = p.get_int_in("every_frames", 10, 0, std::numeric_limits<int32_t>::max());
+  sc.checkpoint.keep = p.get_int_in("keep", 2, 1, 1000);
+}
+
 SceneConfig load_from_node(std::shared_ptr<ParamNode> node, const std::string& file,
                            const std::vector<std::string>& overrides) {
   for (const auto& o : overrides) apply_override(*node, o);
@@ -487,9 +518,12 @@ SceneConfig scene_from_params(const Params& root) {
   read_adaptivity(root, sc);
   read_time(root, sc);
   read_camera(root, sc);
+  read_performance(root, sc);
   read_probes(root, sc);
   read_output(root, sc);
   read_plugins(root, sc);
+  read_guards(root, sc);
+  read_checkpoint(root, sc);
   return sc;
 }
 

@@ -64,6 +64,24 @@ struct AdaptivityConfig {
   int64_t decide_interval = 1;   // run detector/criterion every k steps
 };
 
+// [guards] (issue 9): stop a run that blew up, naming the first offending particle.
+struct GuardConfig {
+  bool enabled = true;
+  bool finite = true;           // NaN or infinite position, velocity or density
+  double density_min = 0.0;     // lower bound of rho/rho0 (0: off; spray has low density)
+  double density_max = 2.0;     // upper bound of rho/rho0 (0: off)
+  double speed_limit = 0.0;     // m/s (resolved at load: default h_min / dt; 0: off)
+  double domain_margin = 0.0;   // m the guard box extends beyond [domain] (resolved: default h)
+  bool domain = true;           // particles leaving the domain (open top: + the domain height)
+  int64_t check_every = 1;      // steps between guard passes (a trip stops within this many)
+};
+
+// [checkpoint] (issue 9): full state every N output frames, for run --resume.
+struct CheckpointConfig {
+  int64_t every_frames = 10;  // 0: no periodic checkpoint (Ctrl-C still writes one)
+  int64_t keep = 2;           // newest checkpoints kept in OUT/checkpoints
+};
+
 struct SceneConfig {
   std::string file;  // path of the scene file (for messages)
   std::string name;
@@ -91,6 +109,7 @@ struct SceneConfig {
   double artificial_viscosity = 0.0;  // optional Monaghan alpha (0 = off)
   int density_kernel = 0;    // 0 "spiky" (default, energy-consistent), 1 "poly6" (Mueller 2003)
   bool gradient_correction = true;  // scalar kernel-gradient normalisation of pressure forces
+  int lanes_per_particle = 8;  // [performance]: GPU threads sharing one particle's neighbour loop
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};
 
@@ -112,6 +131,9 @@ struct SceneConfig {
   // Output options.
   bool write_frames = true;
   int64_t frame_every = 1;  // write every k-th output frame to HDF5 (probes/stats every frame)
+
+  GuardConfig guards;
+  CheckpointConfig checkpoint;
 
   // The whole parameter tree: strategies read their own tables ([strategies.*]) from it;
   // root.finish() is called once everything has been read, so unknown keys fail.

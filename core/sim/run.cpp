@@ -143,8 +143,9 @@ GuardFinding describe(const SceneConfig& s, const GuardLimits& L, const GuardTri
     f.guard = "speed";
     f.quantity = "speed |v|";
     f.value = std::sqrt(double(t.vel[0]) * t.vel[0] + double(t.vel[1]) * t.vel[1] + double(t.vel[2]) * t.vel[2]);
-    f.detail = fmt::format("m/s exceeds guards.speed_limit = {} m/s (physics.sound_speed = {:.4g} m/s)",
-                           s.guards.speed_limit, s.sound_speed);
+    f.detail = fmt::format("m/s exceeds guards.speed_limit = {:.6g} m/s (h_min/dt = {:.4g} m/s, physics.sound_speed "
+                           "= {:.4g} m/s)",
+                           s.guards.speed_limit, s.h_min() / s.dt, s.sound_speed);
   } else {
     f.guard = "domain";
     int a = 0;
