@@ -7,8 +7,8 @@
  * whole fixed steps and carries the rest), a camera orbiting the tank, and every frame
  * a readout of the particles (count per level, centre of mass, nearest particle to the
  * camera) printed with the frame's statistics. Without --scene it builds a small dam
- * break from a string. With --plugin pointing at libspindrift_camera_lod.so and a scene
- * using it, resolution follows the camera.
+ * break from a string; with --plugin pointing at libspindrift_camera_lod.so (and no
+ * --scene) the dam break runs on two scales and the resolution follows the camera.
  */
 #include <math.h>
 #include <stdio.h>
@@ -24,6 +24,18 @@ static const char* kDefaultScene =
     "[resolution]\ntarget_count = 4000\n"
     "[[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [0.4, 0.4, 0.4]\n"
     "[physics]\nviscosity = 0.005\nartificial_viscosity = 0.02\n"
+    "[time]\nend = 10.0\n";
+
+/* With --plugin and no --scene: the same tank on two scales, refined near the camera by
+ * the camera_lod example plugin (plugins/examples/camera_lod). */
+static const char* kLodScene =
+    "[scene]\nname = \"embed_camera_lod\"\n"
+    "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [1.2, 0.6, 0.4]\n"
+    "[resolution]\ntarget_count = 4000\n"
+    "[[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [0.4, 0.4, 0.4]\n"
+    "[physics]\nviscosity = 0.005\nartificial_viscosity = 0.02\n"
+    "[adaptivity]\nenabled = true\nhysteresis_steps = 10\n"
+    "[strategies.split]\ntype = \"camera_lod\"\nsplit_distance = 1.2\nmerge_distance = 1.5\n"
     "[time]\nend = 10.0\n";
 
 static void log_to_stderr(void* user, spd_log_level level, const char* msg) {
@@ -77,7 +89,7 @@ int main(int argc, char** argv) {
 
   spd_world* w = NULL;
   spd_status s = scene ? spd_world_create_from_file(scene, &opt, &w)
-                       : spd_world_create_from_string(kDefaultScene, "embed_example", &opt, &w);
+                       : spd_world_create_from_string(plugin ? kLodScene : kDefaultScene, "embed_example", &opt, &w);
   if (s != SPD_OK) return fail("creating the world", s);
 
   char dt[64];
