@@ -65,6 +65,13 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::Range(0, 10000));
   render_cmd->add_option("--smoothing-step", ropt.step, "Curvature-flow step, fraction of the stability limit")
       ->capture_default_str()->check(CLI::Range(0.001, 1.0));
+  render_cmd->add_option("--strip", ropt.strip_times,
+                         "Also write render/strip.png: the frames nearest these times (s) side by side, e.g. "
+                         "--strip 0.5,0.75,1.0")
+      ->delimiter(',');
+  render_cmd->add_flag("--mp4", ropt.mp4, "Also write render/movie.mp4 through ffmpeg");
+  render_cmd->add_option("--fps", ropt.mp4_fps, "Frame rate of the MP4 (default: the scene's frame rate / every)")
+      ->check(CLI::PositiveNumber);
 
   try {
     app.parse(argc, argv);

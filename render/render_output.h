@@ -4,6 +4,7 @@
 #pragma once
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace render {
 
@@ -13,6 +14,13 @@ struct RenderOutputOptions {
   bool color_by_level = false;
   int iterations = 40;        // curvature-flow steps
   float step = 0.5f;          // curvature-flow step (fraction of the stability limit)
+  // Frame strip (like the paper's Fig. 5): the saved frames nearest these simulated times,
+  // side by side in OUT_DIR/render/strip.png. Empty: no strip.
+  std::vector<double> strip_times;
+  // OUT_DIR/render/movie.mp4 from the PNG frames through ffmpeg (RenderError when ffmpeg
+  // is not installed), at this frame rate (0: the scene's output frame rate / every).
+  bool mp4 = false;
+  double mp4_fps = 0.0;
 };
 
 // Returns the number of PNG files written. Throws RenderError (or sph::ConfigError for
