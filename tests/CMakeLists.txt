@@ -43,11 +43,5 @@ if(SPINDRIFT_HAVE_CUDA)  # GPU machine only: interop against host staging, detec
   target_compile_definitions(test_render_gpu PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(test_render_gpu DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "gpu")
 endif()
-if(SPINDRIFT_HAVE_CUDA)  # GPU machine only: interop against host staging, detector cost
-  add_executable(test_render_gpu test_render_gpu.cpp)
-  target_link_libraries(test_render_gpu PRIVATE spindrift_render spindrift_strategies spindrift_core GTest::gtest_main)
-  target_compile_definitions(test_render_gpu PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(test_render_gpu DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "gpu")
-endif()
 # Plugins and the C API (issue 6): test_plugins, test_api, test_api_cpp, test_install.
 include(${CMAKE_CURRENT_SOURCE_DIR}/embedding.cmake)
