@@ -40,3 +40,13 @@ if(OpenGL_EGL_FOUND AND TARGET OpenGL::EGL)
   target_link_libraries(test_api_gl PRIVATE spindrift_lib GTest::gtest_main OpenGL::EGL)
   gtest_discover_tests(test_api_gl DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "cpu")
 endif()
+
+# test_api_dlopen: libspindrift dlopened RTLD_LOCAL (as game engines do) still hosts plugins.
+add_executable(test_api_dlopen test_api_dlopen.c)
+target_include_directories(test_api_dlopen PRIVATE ${PROJECT_SOURCE_DIR}/core/api)
+target_link_libraries(test_api_dlopen PRIVATE ${CMAKE_DL_LIBS})
+add_dependencies(test_api_dlopen spindrift_lib camera_lod)
+target_compile_definitions(test_api_dlopen PRIVATE CAMERA_LOD_PLUGIN="$<TARGET_FILE:camera_lod>"
+  SPINDRIFT_LIB="$<TARGET_FILE:spindrift_lib>")
+add_test(NAME test_api_dlopen COMMAND test_api_dlopen)
+set_tests_properties(test_api_dlopen PROPERTIES LABELS "cpu" TIMEOUT 300)
