@@ -18,6 +18,10 @@ add_dependencies(test_api camera_lod)
 target_compile_definitions(test_api PRIVATE CAMERA_LOD_PLUGIN="$<TARGET_FILE:camera_lod>")
 add_test(NAME test_api COMMAND test_api)
 set_tests_properties(test_api PROPERTIES LABELS "cpu" TIMEOUT 300)
+if(SPINDRIFT_HAVE_CUDA)  # the same checks on the CUDA backend
+  add_test(NAME test_api_cuda COMMAND test_api cuda)
+  set_tests_properties(test_api_cuda PROPERTIES LABELS "gpu" TIMEOUT 300)
+endif()
 
 # test_api_cpp: the C++ wrapper, and the readout against World::snapshot (libspindrift only).
 add_executable(test_api_cpp test_api.cpp)
@@ -50,3 +54,14 @@ target_compile_definitions(test_api_dlopen PRIVATE CAMERA_LOD_PLUGIN="$<TARGET_F
   SPINDRIFT_LIB="$<TARGET_FILE:spindrift_lib>")
 add_test(NAME test_api_dlopen COMMAND test_api_dlopen)
 set_tests_properties(test_api_dlopen PROPERTIES LABELS "cpu" TIMEOUT 300)
+
+# test_plugins_gpu (label gpu): camera_lod's CUDA path against its CPU path.
+if(SPINDRIFT_HAVE_CUDA)
+  add_executable(test_plugins_gpu test_plugins_gpu.cpp)
+  target_link_libraries(test_plugins_gpu PRIVATE spindrift_plugin_host spindrift_strategies spindrift_core
+    GTest::gtest_main)
+  set_target_properties(test_plugins_gpu PROPERTIES ENABLE_EXPORTS ON)
+  add_dependencies(test_plugins_gpu camera_lod)
+  target_compile_definitions(test_plugins_gpu PRIVATE CAMERA_LOD_PLUGIN="$<TARGET_FILE:camera_lod>")
+  gtest_discover_tests(test_plugins_gpu DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "gpu")
+endif()

@@ -13,6 +13,8 @@
 #include "spindrift.h"
 
 static int g_failures = 0, g_checks = 0;
+/* "test_api cuda" (ctest test_api_cuda, label gpu) runs everything on the CUDA backend. */
+static spd_backend g_backend = SPD_BACKEND_CPU;
 #define CHECK(cond, ...)                                              \
   do {                                                                \
     ++g_checks;                                                       \
@@ -119,13 +121,13 @@ static void test_world(const char* scene_file) {
   LogState log = {{0}, 0, 0};
   spd_create_options opt;
   spd_create_options_init(&opt);
-  opt.backend = SPD_BACKEND_CPU;
+  opt.backend = g_backend;
   opt.log = log_sink;
   opt.log_user = &log;
   spd_world* a = create(kScene, &opt);
   if (!a) return;
-  CHECK(CONTAINS(log.last_info, "api_box") && CONTAINS(log.last_info, "cpu"), "creation is logged: %s",
-        log.last_info);
+  CHECK(CONTAINS(log.last_info, "api_box") && CONTAINS(log.last_info, g_backend == SPD_BACKEND_CPU ? "cpu" : "cuda"),
+        "creation is logged: %s", log.last_info);
 
   /* World B from a file, with another gravity and a short max frame time. */
   spd_create_options optb = opt;
@@ -200,8 +202,11 @@ static void test_world(const char* scene_file) {
   /* Device pointers (CPU: host memory) agree with the readout, in the same order. */
   spd_device_pointers d;
   CHECK(spd_world_device_pointers(a, &d) == SPD_OK, "device pointers");
-  CHECK(d.backend == SPD_BACKEND_CPU && d.count && *d.count == 125 && d.capacity >= 125, "dp count");
-  CHECK(d.position && !memcmp(d.position, pos, sizeof pos) && !memcmp(d.id, ids, sizeof ids), "dp == readout");
+  CHECK(d.backend == g_backend && d.count && d.position && d.capacity >= 125, "device pointers of the backend");
+  if (g_backend == SPD_BACKEND_CPU) { /* host memory: compare directly (CUDA: device memory) */
+    CHECK(*d.count == 125, "dp count");
+    CHECK(!memcmp(d.position, pos, sizeof pos) && !memcmp(d.id, ids, sizeof ids), "dp == readout");
+  }
 
   /* Parameters. */
   CHECK(spd_world_set_param(a, "physics.viscosity", "0.02") == SPD_OK, "set viscosity: %s", spd_last_error());
@@ -301,7 +306,7 @@ static void test_plugin(void) {
            "[plugins]\nload = [\"%s\"]\n", CAMERA_LOD_PLUGIN);
   spd_create_options opt;
   spd_create_options_init(&opt);
-  opt.backend = SPD_BACKEND_CPU;
+  opt.backend = g_backend;
   spd_world* w = create(text, &opt);
   if (!w) return;
   spd_world_step(w);
@@ -326,7 +331,8 @@ static void test_plugin(void) {
   spd_world_destroy(w);
 }
 
-int main(void) {
+int main(int argc, char** argv) {
+  if (argc > 1 && !strcmp(argv[1], "cuda")) g_backend = SPD_BACKEND_CUDA;
   char path[] = "/tmp/spindrift_api_XXXXXX";
   int fd = mkstemp(path);
   if (fd < 0) return 100;
