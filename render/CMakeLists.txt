@@ -2,11 +2,9 @@
 # and the screen-space fluid renderer. GL entry points come from libglvnd's libOpenGL,
 # the context from libEGL (NVIDIA's EGL on the GPU machine, Mesa surfaceless elsewhere).
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
-if(NOT EXISTS /usr/include/stb/stb_image_write.h)
-  find_path(STB_INCLUDE_DIR stb/stb_image_write.h)
-  if(NOT STB_INCLUDE_DIR)
-    message(FATAL_ERROR "render: stb/stb_image_write.h not found; install libstb-dev (scripts/deps.sh)")
-  endif()
+find_path(STB_INCLUDE_DIR stb/stb_image_write.h)
+if(NOT STB_INCLUDE_DIR)
+  message(FATAL_ERROR "render: stb/stb_image_write.h not found; install libstb-dev (scripts/deps.sh)")
 endif()
 add_library(spindrift_render
   egl_context.cpp
@@ -18,9 +16,7 @@ add_library(spindrift_render
 target_link_libraries(spindrift_render
   PUBLIC spindrift_core OpenGL::OpenGL OpenGL::EGL
   PRIVATE fmt::fmt)
-if(STB_INCLUDE_DIR)
-  target_include_directories(spindrift_render PRIVATE ${STB_INCLUDE_DIR})
-endif()
+target_include_directories(spindrift_render PUBLIC ${STB_INCLUDE_DIR})  # stb is header-only (tests read PNGs back)
 target_compile_options(spindrift_render PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)
 if(SPINDRIFT_HAVE_CUDA)
   target_sources(spindrift_render PRIVATE gl_cuda_interop.cu)
