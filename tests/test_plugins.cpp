@@ -223,6 +223,7 @@ TEST(Plugins, UnknownIdListsTheAvailableOnes) {
   EXPECT_TRUE(contains(msg, "unknown split strategy 'camera_lodd'")) << msg;
   EXPECT_TRUE(contains(msg, "did you mean 'camera_lod'")) << msg;
   EXPECT_TRUE(contains(msg, "'combined'")) << msg;  // the list of available ids
+  EXPECT_TRUE(contains(msg, "--plugin-path")) << msg;  // and where plugin ids come from
 }
 
 TEST(Plugins, BadParametersOfAPluginStrategyNameTheKey) {

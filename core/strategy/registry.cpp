@@ -44,7 +44,9 @@ std::unique_ptr<I> make(const T& table, const char* kind, const Params& p, Backe
     for (const auto& [k, _] : table) names.push_back(k);
     std::string near = closest_name(id, names);
     p.fail("type", "unknown " + std::string(kind) + " strategy '" + id + "'" +
-                       (near.empty() ? "" : "; did you mean '" + near + "'?") + " Available: " + list(table));
+                       (near.empty() ? "" : "; did you mean '" + near + "'?") + " Available: " + list(table) +
+                       " (a plugin's ids appear once it is loaded: [plugins] load, --plugin-path, "
+                       "SPINDRIFT_PLUGIN_PATH)");
   }
   auto f = it->second.find(b);
   if (f == it->second.end())
