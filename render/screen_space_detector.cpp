@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 
 #include "render/camera_math.h"
@@ -257,9 +258,18 @@ void ScreenSpaceDetector::detect(const sph::StrategyContext& ctx) {
 #if defined(SPINDRIFT_HAVE_CUDA)
     if (m_interop) {
       glFinish();
-      g.r_pos = cuda_gl::register_buffer(g.pos.id(), cuda_gl::Use::GlReads, "screen_space positions");
-      g.r_h = cuda_gl::register_buffer(g.hsup.id(), cuda_gl::Use::GlReads, "screen_space support radii");
-      g.r_flags = cuda_gl::register_buffer(g.flags.id(), cuda_gl::Use::GlWrites, "screen_space flags");
+      try {
+        g.r_pos = cuda_gl::register_buffer(g.pos.id(), cuda_gl::Use::GlReads, "screen_space positions");
+        g.r_h = cuda_gl::register_buffer(g.hsup.id(), cuda_gl::Use::GlReads, "screen_space support radii");
+        g.r_flags = cuda_gl::register_buffer(g.flags.id(), cuda_gl::Use::GlWrites, "screen_space flags");
+      } catch (const RenderError& e) {
+        g.release_interop();
+        if (m_params.transfer == "interop") throw;
+        // "auto": the GL context is not on this CUDA device; copy through the host.
+        std::fprintf(stderr, "warning: %s\nwarning: screen_space copies through host memory instead (GL: %s)\n",
+                     e.what(), g.ctx->description().c_str());
+        m_interop = false;
+      }
     }
 #endif
   }

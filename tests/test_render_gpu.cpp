@@ -84,7 +84,7 @@ struct DeviceSet {
     return x;
   }
   std::vector<int8_t> flags() const {
-    std::vector<int8_t> f(size_t(n));
+    std::vector<int8_t> f(static_cast<size_t>(n));
     cudaMemcpy(f.data(), surface, size_t(n), cudaMemcpyDeviceToHost);
     return f;
   }
@@ -104,11 +104,12 @@ TEST(RenderGpu, InteropHostAndCpuBackendGiveTheSameFlags) {
   const CameraState cam = cam_for(n, dx);
   DeviceSet d(pos, h);
 
-  render::ScreenSpaceDetector interop(params("band = 2.5\n"), Backend::Cuda);
+  render::ScreenSpaceDetector interop(params("band = 2.5\ntransfer = \"interop\"\n"), Backend::Cuda);
   EXPECT_TRUE(interop.uses_interop());
   std::printf("GL: %s\n", interop.gl_description().c_str());
   interop.detect(d.ctx(cam));
   CU(cudaDeviceSynchronize());
+  EXPECT_TRUE(interop.uses_interop());
   auto f_interop = d.flags();
   CU(cudaMemset(d.surface, 9, size_t(d.n)));
   render::ScreenSpaceDetector host(params("band = 2.5\ntransfer = \"host\"\n"), Backend::Cuda);
