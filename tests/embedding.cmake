@@ -8,8 +8,9 @@ target_link_libraries(test_plugins PRIVATE spindrift_plugin_host)
 set_target_properties(test_plugins PROPERTIES ENABLE_EXPORTS ON)
 add_dependencies(test_plugins camera_lod bad_duplicate_builtin bad_duplicate_lod bad_throws bad_abi_mismatch
   bad_layout_mismatch bad_no_entry bad_missing_symbol bad_two_ids)
+add_dependencies(test_plugins spindrift)
 target_compile_definitions(test_plugins PRIVATE CAMERA_LOD_PLUGIN="$<TARGET_FILE:camera_lod>"
-  BAD_PLUGIN_DIR="$<TARGET_FILE_DIR:bad_no_entry>")
+  BAD_PLUGIN_DIR="$<TARGET_FILE_DIR:bad_no_entry>" SPINDRIFT_BIN="$<TARGET_FILE:spindrift>")
 
 # test_api: the C API, tested from C against libspindrift.
 add_executable(test_api test_api.c)

@@ -5,7 +5,10 @@
 // strict [plugins] keys, and the example camera_lod criterion splitting where it says.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -315,4 +318,50 @@ TEST(Plugins, CameraLodHysteresisAndMergeWhenTheCameraLeaves) {
   WorldStats s2 = w->stats();
   EXPECT_GT(s2.merges, 0);
   EXPECT_LT(s2.per_level[1], s1.per_level[1]);
+}
+
+// spindrift run --plugin-path: a directory is searched for the scene's names, a broken
+// plugin is a bad-input error (exit 2) naming the file.
+namespace {
+int run_cli(const std::string& args, std::string& out) {
+  std::string cmd = std::string(SPINDRIFT_BIN) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return -1;
+  char buf[4096];
+  out.clear();
+  while (size_t n = fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  int st = pclose(p);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+}  // namespace
+
+TEST(Plugins, CommandLinePluginPath) {
+  namespace fs = std::filesystem;
+  fs::path dir = fs::temp_directory_path() / "spindrift_plugin_cli";
+  fs::create_directories(dir);
+  std::string scene = (dir / "pool.toml").string();
+  {
+    std::string text = pool_scene("type = \"camera_lod\"\nsplit_distance = 0.45",
+                                  "[plugins]\nload = [\"camera_lod\"]\n[time]\nend = 0.002\n[output]\nwrite_frames = "
+                                  "false\n");
+    FILE* f = std::fopen(scene.c_str(), "w");
+    ASSERT_TRUE(f);
+    std::fputs(text.c_str(), f);
+    std::fclose(f);
+  }
+  std::string out;
+  int rc = run_cli("run " + scene + " --backend cpu --progress none --out " + (dir / "out").string() +
+                       " --plugin-path " + lod_dir(),
+                   out);
+  EXPECT_EQ(rc, 0) << out;
+  EXPECT_TRUE(contains(out, "spindrift: plugin camera_lod 1.0.0 from ")) << out;
+  EXPECT_TRUE(contains(out, "level1")) << out;
+  rc = run_cli("run " + scene + " --backend cpu --progress none --out " + (dir / "out").string(), out);
+  EXPECT_EQ(rc, 2) << out;  // not on any search path
+  EXPECT_TRUE(contains(out, "plugin 'camera_lod': not found")) << out;
+  rc = run_cli("run " + scene + " --backend cpu --progress none --out " + (dir / "out").string() +
+                   " --plugin-path " + bad("abi_mismatch") + " --plugin-path " + lod_dir(),
+               out);
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_TRUE(contains(out, "libspindrift_bad_abi_mismatch.so': ABI mismatch")) << out;
 }
