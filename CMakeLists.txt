@@ -12,6 +12,17 @@ endif()
 
 option(SPINDRIFT_CUDA "Build the CUDA backend when nvcc is found" ON)
 option(SPINDRIFT_TESTS "Build the tests" ON)
+# AddressSanitizer + UndefinedBehaviorSanitizer for the CPU backend (configure with
+# -DSPINDRIFT_CUDA=OFF); any report aborts the test (see docs/reliability.md).
+option(SPINDRIFT_SANITIZE "Build with ASan and UBSan (CPU backend)" OFF)
+if(SPINDRIFT_SANITIZE)
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-fsanitize=address,undefined>
+                      $<$<COMPILE_LANGUAGE:CXX>:-fno-sanitize-recover=undefined>
+                      $<$<COMPILE_LANGUAGE:CXX>:-fno-omit-frame-pointer>)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+# libFuzzer targets over the scene loader and the --set parser (clang++ only), fuzz/.
+option(SPINDRIFT_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 
 # --- CUDA backend: built whenever nvcc is found, also on machines without a GPU.
 set(SPINDRIFT_HAVE_CUDA OFF)
@@ -51,3 +62,6 @@ if(SPINDRIFT_TESTS)
   add_subdirectory(tests)
 endif()
 add_subdirectory(bench)
+if(SPINDRIFT_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -438,6 +438,8 @@ TEST(SceneValidation, MalformedScenesNameFileLineAndKey) {
       {"", "", "[domain]\nopen_top = true\n", "", {"bad.toml"}},  // table defined twice: TOML syntax
       {"spacing = 0.02", "spacing = 0.02\ntarget_count = 1000", "", "target_count", {"target_count"}},
       {"", "", "[output]\nframe_every = 0\n", "frame_every", {"output.frame_every"}},
+      // Found by the fuzzer: toml++ 3.3.0 asserts on this in debug builds; a clean error here.
+      {"", "", "[#", "[#", {"bad.toml", "TOML syntax error"}},
   };
   ASSERT_GE(cases.size(), 30u);
   for (size_t k = 0; k < cases.size(); ++k) {
