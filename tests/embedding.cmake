@@ -21,7 +21,7 @@ add_test(NAME test_api COMMAND test_api)
 set_tests_properties(test_api PROPERTIES LABELS "cpu" TIMEOUT 300)
 if(SPINDRIFT_HAVE_CUDA)  # the same checks on the CUDA backend
   add_test(NAME test_api_cuda COMMAND test_api cuda)
-  set_tests_properties(test_api_cuda PROPERTIES LABELS "gpu" TIMEOUT 300)
+  set_tests_properties(test_api_cuda PROPERTIES LABELS "gpu" TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()
 
 # test_api_cpp: the C++ wrapper, and the readout against World::snapshot (libspindrift only).

@@ -286,6 +286,21 @@ static void* no_gl(const char* name) {
   return NULL;
 }
 
+static void test_backend_choice(void) {
+  spd_create_options o;
+  spd_create_options_init(&o);
+  o.backend = (spd_backend)42;
+  spd_world* w = NULL;
+  CHECK(spd_world_create_from_string(kScene, "b", &o, &w) == SPD_ERR_INVALID_ARGUMENT &&
+            CONTAINS(spd_last_error(), "backend"), "bad enum: %s", spd_last_error());
+  o.backend = SPD_BACKEND_CUDA;
+  spd_status s = spd_world_create_from_string(kScene, "b", &o, &w);
+  if (s != SPD_OK) /* no GPU, or a CPU-only build: a device or unsupported error naming the option */
+    CHECK((s == SPD_ERR_DEVICE || s == SPD_ERR_UNSUPPORTED) && CONTAINS(spd_last_error(), "SPD_BACKEND_CUDA"),
+          "cuda without a GPU: %s %s", spd_status_name(s), spd_last_error());
+  spd_world_destroy(w);
+}
+
 static void test_gl_unresolved(void) {
   spd_world* w = create(kScene, NULL);
   if (!w) return;
@@ -332,7 +347,18 @@ static void test_plugin(void) {
 }
 
 int main(int argc, char** argv) {
-  if (argc > 1 && !strcmp(argv[1], "cuda")) g_backend = SPD_BACKEND_CUDA;
+  if (argc > 1 && !strcmp(argv[1], "cuda")) {
+    g_backend = SPD_BACKEND_CUDA;
+    spd_create_options o;
+    spd_create_options_init(&o);
+    o.backend = SPD_BACKEND_CUDA;
+    spd_world* w = NULL;
+    if (spd_world_create_from_string(kScene, "probe", &o, &w) != SPD_OK) {
+      printf("test_api cuda: skipped: %s\n", spd_last_error());
+      return 77; /* SKIP_RETURN_CODE */
+    }
+    spd_world_destroy(w);
+  }
   char path[] = "/tmp/spindrift_api_XXXXXX";
   int fd = mkstemp(path);
   if (fd < 0) return 100;
@@ -349,6 +375,7 @@ int main(int argc, char** argv) {
   CHECK(spd_api_version() == SPD_API_VERSION, "api version");
   test_errors();
   test_world(path);
+  test_backend_choice();
   test_gl_unresolved();
   test_plugin();
   unlink(path);

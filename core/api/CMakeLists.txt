@@ -21,7 +21,7 @@ endif()
 target_compile_definitions(spindrift_lib PRIVATE SPINDRIFT_VERSION="${PROJECT_VERSION}")
 target_compile_options(spindrift_lib PRIVATE -Wall -Wextra)
 set_target_properties(spindrift_lib PROPERTIES OUTPUT_NAME spindrift EXPORT_NAME spindrift VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
-  INSTALL_RPATH "$ORIGIN")
+  INSTALL_RPATH "$ORIGIN" INSTALL_RPATH_USE_LINK_PATH ON)  # e.g. the CUDA runtime
 
 # The C example game loop (apps/embed_example.c).
 add_executable(embed_example ${PROJECT_SOURCE_DIR}/apps/embed_example.c)

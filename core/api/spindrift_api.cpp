@@ -125,7 +125,14 @@ sph::Backend backend_of(spd_backend b) {
   switch (b) {
     case SPD_BACKEND_AUTO: return sph::resolve_backend("auto");
     case SPD_BACKEND_CPU: return sph::Backend::Cpu;
-    case SPD_BACKEND_CUDA: return sph::resolve_backend("cuda");
+    case SPD_BACKEND_CUDA:
+      if (!sph::cuda_compiled())
+        throw StatusError(SPD_ERR_UNSUPPORTED, "spd_create_options.backend = SPD_BACKEND_CUDA: this libspindrift "
+                                               "was built without the CUDA backend; use SPD_BACKEND_CPU");
+      if (!sph::cuda_available())
+        throw StatusError(SPD_ERR_DEVICE, "spd_create_options.backend = SPD_BACKEND_CUDA: no usable CUDA device "
+                                          "found; use SPD_BACKEND_CPU or SPD_BACKEND_AUTO");
+      return sph::Backend::Cuda;
   }
   throw ArgumentError("spd_create_options.backend: " + std::to_string(int(b)) +
                       " is not SPD_BACKEND_AUTO, SPD_BACKEND_CPU or SPD_BACKEND_CUDA");

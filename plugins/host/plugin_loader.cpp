@@ -94,7 +94,9 @@ LoadedPlugin load_plugin(const std::string& path_in, StrategyRegistry& reg) {
                       "directory on --plugin-path / SPINDRIFT_PLUGIN_PATH)");
   if (fs::is_directory(path_in, ec))
     throw ConfigError("plugin '" + path_in + "' is a directory, not a plugin file");
-  const std::string path = fs::canonical(path_in, ec).string();
+  std::string path = fs::canonical(path_in, ec).string();
+  if (ec || path.empty()) path = fs::absolute(path_in, ec).string();  // never dlopen("") (the program itself)
+  if (path.empty()) path = path_in;
   RegistryState& st = state_of(reg);
   for (const auto& p : st.loaded)
     if (p.path == path) return p;  // already loaded into this registry
