@@ -10,6 +10,7 @@
 
 #include "core/base/error.h"
 #include "core/exec/backend.h"
+#include "core/neighbors/grid.h"
 
 namespace sph {
 
@@ -25,6 +26,21 @@ struct CpuExec {
   template <class F>
   static void for_each_dev(const char* name, const int* d_count, int64_t /*capacity*/, const F& f) {
     for_each(name, *d_count, f);
+  }
+
+  // A pass whose neighbour loop a team of lanes can share (see CudaExec): on the CPU one
+  // lane does the whole particle, f.gather(i, rows, acc) then f.finish(i, acc).
+  template <class F>
+  static void for_each_team_dev(const char* /*name*/, const int* d_count, int64_t /*capacity*/, int /*lanes*/,
+                                const F& f) {
+    const int64_t n = *d_count;
+#pragma omp parallel for schedule(static)
+    for (int64_t i = 0; i < n; ++i) {
+      typename F::Acc a{};
+      RowSplit rows;
+      f.gather(int(i), rows, a);
+      f.finish(int(i), a);
+    }
   }
 
   static void* alloc(size_t bytes, const char* what) {

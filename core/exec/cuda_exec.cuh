@@ -8,6 +8,7 @@
 
 #include "core/base/error.h"
 #include "core/exec/backend.h"
+#include "core/neighbors/grid.h"
 
 namespace sph {
 
@@ -22,6 +23,27 @@ template <class F>
 __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
   int n = *count;
   for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < n; i += gridDim.x * blockDim.x) f(i);
+}
+// A team of T lanes (T a power of two up to 32, aligned within a warp) per particle:
+// each lane gathers over its share of the neighbour rows, the partial sums are added
+// with warp shuffles, and lane 0 writes the result. Grid-stride over a device count.
+template <int T, class F>
+__global__ void team_kernel_dev(const int* __restrict__ count, F f) {
+  const int64_t n = *count;
+  const int lane = int(threadIdx.x) & (T - 1);
+  const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << ((threadIdx.x & 31u) & ~unsigned(T - 1)));
+  const int64_t stride = int64_t(gridDim.x) * blockDim.x;
+  for (int64_t t = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; t / T < n; t += stride) {
+    const int i = int(t / T);
+    typename F::Acc a{};
+    RowSplit rows{0, lane, T - 1};
+    f.gather(i, rows, a);
+#pragma unroll
+    for (int off = T / 2; off > 0; off >>= 1)
+#pragma unroll
+      for (int k = 0; k < F::Acc::N; ++k) a.v[k] += __shfl_xor_sync(mask, a.v[k], off, T);
+    if (lane == 0) f.finish(i, a);
+  }
 }
 inline void cuda_check(cudaError_t e, const char* phase, const std::string& detail = {}) {
   if (e != cudaSuccess) {
@@ -54,6 +76,32 @@ struct CudaExec {
     detail::generic_kernel_dev<<<grid, block>>>(d_count, f);
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess) detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity));
+  }
+
+  template <class F>
+  static void for_each_team_dev(const char* name, const int* d_count, int64_t capacity, int lanes, const F& f) {
+    switch (lanes) {
+      case 1: return team_launch<1>(name, d_count, capacity, f);
+      case 2: return team_launch<2>(name, d_count, capacity, f);
+      case 4: return team_launch<4>(name, d_count, capacity, f);
+      case 8: return team_launch<8>(name, d_count, capacity, f);
+      case 16: return team_launch<16>(name, d_count, capacity, f);
+      case 32: return team_launch<32>(name, d_count, capacity, f);
+      default: throw DeviceError(std::string(name) + ": lanes per particle must be 1, 2, 4, 8, 16 or 32, not " +
+                                 std::to_string(lanes));
+    }
+  }
+  template <int T, class F>
+  static void team_launch(const char* name, const int* d_count, int64_t capacity, const F& f) {
+    if (capacity <= 0) return;
+    int64_t want = (capacity * T + block - 1) / block;
+    int64_t cap = int64_t(detail::sm_count()) * 16;
+    int grid = static_cast<int>(want < cap ? want : cap);
+    detail::team_kernel_dev<T><<<grid, block>>>(d_count, f);
+    cudaError_t e = cudaGetLastError();
+    if (e != cudaSuccess)
+      detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity) + " with " + std::to_string(T) +
+                                      " lanes per particle");
   }
 
   static void* alloc(size_t bytes, const char* what) {

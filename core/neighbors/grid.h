@@ -38,6 +38,14 @@ struct GridGeom {
   }
 };
 
+// Deals rows of cells to the lanes of a team round-robin (lane, lane + n, ...). The
+// counter runs on across several grids, so that the rows of all of them are shared out
+// evenly. One lane (the default) takes every row.
+struct RowSplit {
+  int row = 0, lane = 0, mask = 0;  // mask = lanes - 1 (lanes is a power of two)
+  SPH_HD SPH_INLINE bool take() { return ((row++) & mask) == lane; }
+};
+
 // Read-only view of one grid's cell ranges (indices into the sorted particle order).
 struct GridView {
   GridGeom g;
@@ -48,10 +56,18 @@ struct GridView {
   // With r <= cell this is the classic 27-cell loop; larger r visits more cells.
   template <class F>
   SPH_HD SPH_INLINE void for_each_candidate(Vec3 x, float r, F&& f) const {
+    RowSplit all;
+    for_each_candidate(x, r, all, f);
+  }
+  // The same, visiting only the rows of cells that `rows` hands to this lane: a team of
+  // lanes (threads of one warp) shares one particle's candidates row by row.
+  template <class F>
+  SPH_HD SPH_INLINE void for_each_candidate(Vec3 x, float r, RowSplit& rows, F&& f) const {
     Int3 lo = g.cell_of(Vec3{x.x - r, x.y - r, x.z - r});
     Int3 hi = g.cell_of(Vec3{x.x + r, x.y + r, x.z + r});
     for (int cz = lo.z; cz <= hi.z; ++cz)
       for (int cy = lo.y; cy <= hi.y; ++cy) {
+        if (!rows.take()) continue;
         // cells along x are contiguous in key space: one merged range per row
         uint32_t k0 = g.key_offset + g.linear(lo.x, cy, cz);
         uint32_t k1 = g.key_offset + g.linear(hi.x, cy, cz);

@@ -130,16 +130,29 @@ SPH_HD SPH_INLINE float blend_weight(int8_t /*si*/, int8_t /*sj*/, float lambda_
 // both scale grids, each searched with the radius max(hi, h_level) that can contain a
 // neighbour (Section 4.1: j is a neighbour when |xi - xj| <= max(hi, hj)).
 template <class F>
-SPH_HD SPH_INLINE void for_each_fluid_candidate(const GridView* grids, const SphConsts& C, Vec3 x, float hi, F&& f) {
+SPH_HD SPH_INLINE void for_each_fluid_candidate(const GridView* grids, const SphConsts& C, Vec3 x, float hi,
+                                                RowSplit& rows, F&& f) {
   for (int l = 0; l < C.num_levels; ++l) {
     float r = hi > C.level_h[l] ? hi : C.level_h[l];
     if (l == 1 && C.level1_near && hi > C.level_h[1]) {
       Int3 c = C.level0_geom.cell_of(x);
       if (!C.level1_near[C.level0_geom.linear(c.x, c.y, c.z)]) continue;
     }
-    grids[l].for_each_candidate(x, r, f);
+    grids[l].for_each_candidate(x, r, rows, f);
   }
 }
+template <class F>
+SPH_HD SPH_INLINE void for_each_fluid_candidate(const GridView* grids, const SphConsts& C, Vec3 x, float hi, F&& f) {
+  RowSplit all;
+  for_each_fluid_candidate(grids, C, x, hi, all, f);
+}
+
+// Partial sums of a team pass: N floats that the lanes of a team add together.
+template <int K>
+struct TeamAcc {
+  static constexpr int N = K;
+  float v[K];
+};
 
 // Marks the level-0 cells around every level-1 particle (see SphConsts::level1_near).
 struct MarkLevel1Pass {
@@ -208,19 +221,22 @@ struct CellRangesPass {
 // it the fluid settles at a pressure profile 1.8 times rho g d (docs/physics.md).
 SPH_HD SPH_INLINE float clamp_norm(float f) { return f < 0.25f ? 0.25f : (f > 4.f ? 4.f : f); }
 
+// Team pass (Exec::for_each_team_dev): gather() sums over the rows of neighbour cells
+// that this lane owns, finish() runs once per particle on the team's total.
 struct DensityPass {
   ParticleView P;
   GridView grids[2];
   BoundaryView bnd;
   SphConsts C;
   float* gnorm;  // out: 1 / F_i (gradient normalisation), or 1 when disabled
-  SPH_HD void operator()(int i) const {
+  using Acc = TeamAcc<3>;  // density, F_i * 3, neighbour count (including i)
+  SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
     Vec3 xi = P.pos[i];
     float hi = P.h[i];
     const int8_t si = P.state[i];
     float rho = 0.f, tr = 0.f;
     int nb = 0;
-    for_each_fluid_candidate(grids, C, xi, hi, [&](uint32_t j) {
+    for_each_fluid_candidate(grids, C, xi, hi, rows, [&](uint32_t j) {
       Vec3 d = xi - P.pos[j];
       float r2 = length2(d);
       float hj = P.h[j];
@@ -237,7 +253,7 @@ struct DensityPass {
     const BoundaryLevel& B = bnd.level[P.level[i]];
     const float psi = B.psi;
     float trb = 0.f;
-    B.grid.for_each_candidate(xi, hi, [&](uint32_t b) {
+    B.grid.for_each_candidate(xi, hi, rows, [&](uint32_t b) {
       Vec3 d = xi - B.pos[b];
       float r2 = length2(d);
       if (r2 < hi * hi) {
@@ -245,13 +261,24 @@ struct DensityPass {
         if (C.grad_correction && r2 > 0.f) trb -= psi * dot(d, grad_pressure(d, sqrtf(r2), hi, C.density_kernel));
       }
     });
-    gnorm[i] = C.grad_correction ? 1.f / clamp_norm((tr / C.rho0 + trb) / 3.f) : 1.f;
+    acc.v[0] = rho;
+    acc.v[1] = tr / C.rho0 + trb;
+    acc.v[2] = float(nb);
+  }
+  SPH_HD void finish(int i, const Acc& acc) const {
+    gnorm[i] = C.grad_correction ? 1.f / clamp_norm(acc.v[1] / 3.f) : 1.f;
     // A particle inserted this step (Lambda = 0) with no weighted neighbour yet has no
     // density; the floor keeps p / rho^2 finite (its pressure is zero there anyway).
-    rho = rho > 1e-3f * C.rho0 ? rho : 1e-3f * C.rho0;
+    float rho = acc.v[0] > 1e-3f * C.rho0 ? acc.v[0] : 1e-3f * C.rho0;
     P.rho[i] = rho;
     P.p[i] = tait_pressure(rho, C.rho0, C.B, C.gamma);
-    P.nbrs[i] = nb - 1;  // without the particle itself
+    P.nbrs[i] = int(acc.v[2] + 0.5f) - 1;  // without the particle itself
+  }
+  SPH_HD void operator()(int i) const {
+    Acc a{};
+    RowSplit rows;
+    gather(i, rows, a);
+    finish(i, a);
   }
 };
 
@@ -262,14 +289,15 @@ struct ForcesPass {
   SphConsts C;
   Vec3* acc;
   const float* gnorm;
-  SPH_HD void operator()(int i) const {
+  using Acc = TeamAcc<3>;  // acceleration
+  SPH_HD void gather(int i, RowSplit& rows, Acc& out) const {
     Vec3 xi = P.pos[i], vi = P.vel[i];
     float hi = P.h[i], rhoi = P.rho[i], pi = P.p[i];
     const int8_t si = P.state[i];
     float pri = pi / (rhoi * rhoi);
     const float gni = gnorm[i];
     Vec3 a_p{}, a_v{}, a_c{};
-    for_each_fluid_candidate(grids, C, xi, hi, [&](uint32_t j) {
+    for_each_fluid_candidate(grids, C, xi, hi, rows, [&](uint32_t j) {
       Vec3 d = xi - P.pos[j];
       float r2 = length2(d);
       float hj = P.h[j];
@@ -296,14 +324,15 @@ struct ForcesPass {
         a_c -= d * (wj * kij * c_cohesion_avg(r, hi, hj) / r);
       }
     });
-    Vec3 a = a_p + a_v * (C.mu / rhoi) + a_c * C.cohesion + C.g;
+    // Gravity once per particle, by lane 0 (in the order of the single-lane sum).
+    Vec3 a = a_p + a_v * (C.mu / rhoi) + a_c * C.cohesion + (rows.lane == 0 ? C.g : Vec3{});
     // Akinci et al. 2012, Eq. 10: boundary pressure force; wall friction as Eq. 3
     // with the boundary volume in place of m_j / rho_j (wall velocity zero).
     const BoundaryLevel& B = bnd.level[P.level[i]];
     const float psi = B.psi;
     Vec3 ab{};
     float visc_b = 0.f;
-    B.grid.for_each_candidate(xi, hi, [&](uint32_t b) {
+    B.grid.for_each_candidate(xi, hi, rows, [&](uint32_t b) {
       Vec3 d = xi - B.pos[b];
       float r2 = length2(d);
       if (r2 >= hi * hi || r2 <= 0.f) return;
@@ -314,7 +343,16 @@ struct ForcesPass {
       visc_b += psi * lap_visc(r, hi);
     });
     a += ab - vi * (C.mu / rhoi * visc_b);
-    acc[i] = a;
+    out.v[0] = a.x;
+    out.v[1] = a.y;
+    out.v[2] = a.z;
+  }
+  SPH_HD void finish(int i, const Acc& a) const { acc[i] = Vec3{a.v[0], a.v[1], a.v[2]}; }
+  SPH_HD void operator()(int i) const {
+    Acc a{};
+    RowSplit rows;
+    gather(i, rows, a);
+    finish(i, a);
   }
 };
 

@@ -74,10 +74,10 @@ class WorldImpl final : public World {
     // splitting and merging (Sections 5.1, 5.2).
     ParticleView P = view();
     DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data()};
-    Exec::for_each_dev("density", d_live(), int64_t(m_capacity), dens);
+    Exec::for_each_team_dev("density", d_live(), m_bound, m_lanes, dens);
     auto t4 = lap(t3, m_times.density);
     ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data()};
-    Exec::for_each_dev("forces", d_live(), int64_t(m_capacity), forces);
+    Exec::for_each_team_dev("forces", d_live(), m_bound, m_lanes, forces);
     auto t5 = lap(t4, m_times.forces);
     const bool decide = m_adaptive && m_steps % m_scene.adaptivity.decide_interval == 0;
     if (decide) {
@@ -88,11 +88,17 @@ class WorldImpl final : public World {
     if (m_adaptive) m_blending->on_step(context());
     auto t5b = lap(t5, m_times.adapt);
     IntegratePass integ{P, m_acc.data(), m_consts, m_delta_lambda};
-    Exec::for_each_dev("integrate", d_live(), int64_t(m_capacity), integ);
+    Exec::for_each_dev("integrate", d_live(), m_bound, integ);
     auto t6 = lap(t5b, m_times.integrate);
     if (decide) {
       split();
       if (m_scene.adaptivity.merge) merge();
+      // Splitting and merging append particles: learn the new total (one small copy
+      // every decide_interval steps), so that sorts and launches cover only
+      // [0, total) instead of the whole capacity.
+      int total = 0;
+      Exec::to_host(&total, d_total(), sizeof(int));
+      m_bound = std::max<int64_t>(total, 1);
     }
     lap(t6, m_times.adapt);
     Exec::check("step");
@@ -110,7 +116,7 @@ class WorldImpl final : public World {
     c.bnd = m_bview;
     c.C = m_consts;
     c.live = d_live();
-    c.capacity = int64_t(m_capacity);
+    c.capacity = m_bound;  // live particles are [0, *live) with *live <= m_bound
     c.step = m_steps;
     c.time = m_time;
     c.scene = &m_scene;
@@ -197,24 +203,23 @@ class WorldImpl final : public World {
     KeysPass keys{m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL),
                   m_store.template get<int8_t>(F_STATE), m_store.template get<float>(F_BLEND),
                   m_keys_in.data(), m_vals_in.data(), {m_geom[0], m_geom[1]}, d_total(), m_invalid_key};
-    Exec::for_each("cell keys", int64_t(m_capacity), keys);
-    m_sorter.sort_pairs(m_keys_in.data(), m_vals_in.data(), m_keys.data(), m_vals.data(), int(m_capacity),
-                        m_key_bits);
+    const int nb = int(m_bound);  // >= the total count on the device
+    Exec::for_each("cell keys", nb, keys);
+    m_sorter.sort_pairs(m_keys_in.data(), m_vals_in.data(), m_keys.data(), m_vals.data(), nb, m_key_bits);
     auto t1 = lap(t0, m_times.keys_sort);
     // 2. cell ranges of both grids, live count.
     Exec::fill_bytes(m_cell_start.data(), 0xff, sizeof(uint32_t) * m_num_keys);
-    CellRangesPass ranges{m_keys.data(), m_cell_start.data(), m_cell_end.data(), int(m_capacity), m_invalid_key,
-                          d_live()};
-    Exec::for_each("cell ranges", int64_t(m_capacity), ranges);
+    CellRangesPass ranges{m_keys.data(), m_cell_start.data(), m_cell_end.data(), nb, m_invalid_key, d_live()};
+    Exec::for_each("cell ranges", nb, ranges);
     auto t2 = lap(t1, m_times.cells);
     // 3. reorder every registered field into cell order (compacts removed particles).
-    m_store.permute(m_vals.data(), int(m_capacity));
+    m_store.permute(m_vals.data(), nb);
     Exec::copy(d_total(), d_live(), sizeof(int));
     if (m_adaptive) {
       Exec::fill_bytes(m_level1_near.data(), 0, m_geom[0].ncells());
       MarkLevel1Pass mark{m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL), m_geom[0],
                           m_level1_near.data()};
-      Exec::for_each_dev("mark level 1", d_live(), int64_t(m_capacity), mark);
+      Exec::for_each_dev("mark level 1", d_live(), m_bound, mark);
     }
     return lap(t2, m_times.reorder);
   }
@@ -285,6 +290,7 @@ class WorldImpl final : public World {
     if (total_count() != int(n)) mismatch("counter of particles differs from the field length");
     m_steps = s.steps;
     m_time = double(m_steps) * m_scene.dt;  // as step() computes it
+    m_bound = std::max<int64_t>(int64_t(n), 1);
     Exec::sync();
   }
 
@@ -580,6 +586,8 @@ class WorldImpl final : public World {
     const int levels = s.adaptivity.enabled ? 2 : 1;
     double cap = s.adaptivity.enabled ? s.adaptivity.capacity_factor * n0 : n0;
     m_capacity = size_t(std::ceil(cap));
+    m_bound = std::max(n0, 1);
+    m_lanes = Exec::backend == Backend::Cpu ? 1 : s.lanes_per_particle;
 
     float hL = st.h_low;
     m_consts.rho0 = float(s.rho0);
@@ -687,7 +695,7 @@ class WorldImpl final : public World {
     // Grids and a first density evaluation, so that the state at t = 0 is complete.
     rebuild();
     DensityPass dens{view(), {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data()};
-    Exec::for_each_dev("density", d_live(), int64_t(m_capacity), dens);
+    Exec::for_each_team_dev("density", d_live(), m_bound, m_lanes, dens);
     Exec::sync();
     m_times = PhaseTimes{};
   }
@@ -803,6 +811,8 @@ class WorldImpl final : public World {
   SphConsts m_consts{};
   ParticleStore<Exec> m_store;
   size_t m_capacity = 0, m_bytes = 0;
+  int64_t m_bound = 1;  // host upper bound of the particle total (<= capacity), see step()
+  int m_lanes = 1;      // threads per particle in the density and force passes
   GridGeom m_geom[2];
   uint32_t m_num_keys = 0, m_invalid_key = 0;
   int m_key_bits = 32;
