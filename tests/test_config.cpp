@@ -615,5 +615,23 @@ TEST(Params, SourceLocStr) {
   EXPECT_EQ((SourceLoc{"a.toml", 0, 0}).str(), "a.toml");
 }
 
+// toml++ 3.3 has undefined behaviour on non-ASCII text between tokens (fuzz finding):
+// such text is refused with its place; non-ASCII inside strings and comments still loads.
+TEST(SceneConfig, NonAsciiOutsideStringsIsRefusedWithItsPlace) {
+  auto with = [](const std::string& from, const std::string& to) {
+    std::string t = kBase;
+    t.replace(t.find(from), from.size(), to);
+    return t;
+  };
+  std::string e = load_error(with("spacing = 0.02", "spacing = 0.02 \xc3\xa9"));
+  EXPECT_NE(e.find(std::string(kFile) + ":9:"), npos) << e;
+  EXPECT_NE(e.find("non-ASCII character outside a string or comment"), npos) << e;
+  std::string e2 = error_of([&] { load_scene_from_string(kBase, kFile, {"resolution.spacing=0.02 \xe3\x80\x81"}); });
+  EXPECT_NE(e2.find("--set"), npos) << e2;
+  std::string ok = with("name = \"tank\"", "name = \"caf\xc3\xa9 \\\" \xe3\x80\x81\" # caf\xc3\xa9 \xe3\x80\x81");
+  SceneConfig sc = load_scene_from_string(ok, kFile);
+  EXPECT_EQ(sc.name, "caf\xc3\xa9 \" \xe3\x80\x81");
+}
+
 }  // namespace
 }  // namespace sph

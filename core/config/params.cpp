@@ -645,7 +645,48 @@ void Params::finish() const {
 
 // --- parsing --------------------------------------------------------------------------
 
+// toml++ 3.3.0 (Debian 12) reaches TOML_UNREACHABLE, undefined behaviour, in its
+// non-ASCII whitespace test when a non-ASCII character stands where whitespace may
+// (between tokens), e.g. `name = "x" é` (found by fuzz/fuzz_scene.cpp; reproducer in
+// fuzz/findings/). TOML 1.0 allows non-ASCII only inside strings and comments, so text
+// with a non-ASCII byte anywhere else is refused here, with its place, before the
+// library sees it. Strings and comments are followed with the TOML 1.0 lexical rules.
+void reject_non_ascii_outside_strings(const std::string& text, const std::string& file) {
+  int line = 1, col = 1;
+  const size_t n = text.size();
+  size_t i = 0;
+  auto starts = [&](const char* tok) { return text.compare(i, std::strlen(tok), tok) == 0; };
+  auto advance = [&](size_t k) {
+    for (size_t e = std::min(n, i + k); i < e; ++i) {
+      if (text[i] == '\n') ++line, col = 1;
+      else if ((static_cast<unsigned char>(text[i]) & 0xC0) != 0x80) ++col;
+    }
+  };
+  while (i < n) {
+    const char c = text[i];
+    if (c == '#') {
+      while (i < n && text[i] != '\n') advance(1);
+    } else if (starts("\"\"\"") || starts("'''")) {
+      const char* close = c == '"' ? "\"\"\"" : "'''";
+      advance(3);
+      while (i < n && !starts(close)) advance(c == '"' && text[i] == '\\' ? 2 : 1);
+      advance(3);
+    } else if (c == '"' || c == '\'') {
+      advance(1);
+      while (i < n && text[i] != c && text[i] != '\n') advance(c == '"' && text[i] == '\\' ? 2 : 1);
+      advance(1);
+    } else if (static_cast<unsigned char>(c) >= 0x80) {
+      throw ConfigError(file + ":" + std::to_string(line) + ":" + std::to_string(col) +
+                        ": non-ASCII character outside a string or comment; TOML allows it only inside quotes "
+                        "or after #");
+    } else {
+      advance(1);
+    }
+  }
+}
+
 std::shared_ptr<ParamNode> parse_toml(const std::string& text, const std::string& file) {
+  reject_non_ascii_outside_strings(text, file);
   try {
     toml::table t = toml::parse(std::string_view(text), std::string_view(file));
     return convert_table(t, SourceLoc{file, 0, 0}, file, "");
@@ -702,6 +743,7 @@ void apply_override(ParamNode& root, const std::string& assignment) {
   SourceLoc loc{"--set " + assignment, 0, 0};
   std::shared_ptr<ParamNode> value;
   try {
+    reject_non_ascii_outside_strings(text, "--set '" + assignment + "'");
     toml::table t = toml::parse("v = " + text, std::string_view("--set"));
     if (t.size() != 1 || !t.contains("v")) throw bad("the value must be a single TOML value");
     const toml::node& v = *t.get("v");
