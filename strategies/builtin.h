@@ -5,6 +5,7 @@
 //             surface_only       surface flag alone
 //             combined           surface and energy, as in the paper (Section 4.3)
 //   blending  cfl_simplified     Eq. 7 blending with the Eq. 9-10 velocity limit
+//             orthmann_kolb_2012 temporal blending of density and velocity (Orthmann and Kolb 2012)
 // for the CPU backend and, in builds with CUDA, the CUDA backend.
 #pragma once
 #include "core/strategy/registry.h"

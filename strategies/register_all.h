@@ -7,6 +7,7 @@
 
 #include "core/strategy/registry.h"
 #include "strategies/blending/blend_cfl_simplified.h"
+#include "strategies/blending/blend_orthmann_kolb_2012.h"
 #include "strategies/split/split_combined.h"
 #include "strategies/split/split_surface_only.h"
 #include "strategies/split/split_turbulence_energy.h"
@@ -30,6 +31,9 @@ void register_builtin_for(StrategyRegistry& r) {
   if (!r.has(K::Blending, CflSimplified<Exec>::kId, B))
     r.add_blending(CflSimplified<Exec>::kId, B,
                    [](const Params& p) { return std::make_unique<CflSimplified<Exec>>(p); });
+  if (!r.has(K::Blending, OrthmannKolb2012<Exec>::kId, B))
+    r.add_blending(OrthmannKolb2012<Exec>::kId, B,
+                   [](const Params& p) { return std::make_unique<OrthmannKolb2012<Exec>>(p); });
 }
 
 }  // namespace sph::detail

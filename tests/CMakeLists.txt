@@ -23,6 +23,8 @@ gtest_discover_tests(test_gpu_parity DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "gpu
 spindrift_test(test_adaptivity)
 target_compile_definitions(test_adaptivity PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 spindrift_test(test_strategies)
+spindrift_test(test_blending)
+target_compile_definitions(test_blending PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 spindrift_test(test_reliability)
 add_dependencies(test_reliability spindrift)
 target_link_libraries(test_reliability PRIVATE ${HDF5_C_LIBRARIES})

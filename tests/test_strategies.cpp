@@ -573,7 +573,7 @@ TEST(StrategyContract, BuiltinsAreRegisteredIdempotently) {
   EXPECT_EQ(local.ids(StrategyKind::Surface), std::vector<std::string>({"center_of_mass"}));
   EXPECT_EQ(local.ids(StrategyKind::Split),
             std::vector<std::string>({"combined", "surface_only", "turbulence_energy"}));
-  EXPECT_EQ(local.ids(StrategyKind::Blending), std::vector<std::string>({"cfl_simplified"}));
+  EXPECT_EQ(local.ids(StrategyKind::Blending), std::vector<std::string>({"cfl_simplified", "orthmann_kolb_2012"}));
   for (StrategyKind k : kKinds)
     for (const auto& id : local.ids(k)) EXPECT_TRUE(local.has(k, id, Backend::Cpu)) << id;
 }

@@ -75,6 +75,7 @@ class WorldImpl final : public World {
     ParticleView P = view();
     DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data()};
     Exec::for_each_team_dev("density", d_live(), m_bound, m_lanes, dens);
+    if (m_adaptive) m_blending->after_density(context());  // no-op for cfl_simplified
     auto t4 = lap(t3, m_times.density);
     ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data()};
     Exec::for_each_team_dev("forces", d_live(), m_bound, m_lanes, forces);

@@ -79,6 +79,9 @@ class BlendingScheme {
   virtual void register_fields(FieldRegistrar& /*r*/) {}
   virtual void configure(SphConsts& C, float& delta_lambda) = 0;
   virtual void on_step(const StrategyContext& /*ctx*/) {}
+  // Right after the density pass, before the forces (adaptive worlds only): may correct
+  // the density and pressure (and velocity) of particles in transition. Default: nothing.
+  virtual void after_density(const StrategyContext& /*ctx*/) {}
 };
 
 }  // namespace sph

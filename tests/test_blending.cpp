@@ -1,0 +1,327 @@
+// The two blending schemes side by side (CPU backend): parameters of
+// orthmann_kolb_2012, mass and momentum across a split and a merge under it, the peak
+// density deviation while the upper half of a resting column is split (against
+// cfl_simplified at the same dt), and the largest stable dt of a small split-and-merge
+// dam break (a sweep over time.cfl_number) for both schemes.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "core/base/error.h"
+#include "core/config/params.h"
+#include "core/config/scene.h"
+#include "core/exec/cpu_exec.h"
+#include "core/sim/world.h"
+#include "core/strategy/registry.h"
+#include "strategies/blending/blend_orthmann_kolb_2012.h"
+#include "strategies/builtin.h"
+
+using namespace sph;
+
+namespace {
+
+Params params(const std::string& toml) { return Params(parse_toml(toml, "test.toml"), "", "test.toml"); }
+
+// Splits default low-resolution particles above y_split once step >= split_after; marks
+// default high-resolution particles for merging once step >= merge_after.
+class RegionSplit final : public SplitCriterion {
+ public:
+  explicit RegionSplit(const Params& p)
+      : m_y(p.get_double("y_split", 1e9)), m_merge_after(p.get_int("merge_after", 1 << 30)),
+        m_split_after(p.get_int("split_after", 0)) {}
+  const char* id() const override { return "test_region_blend"; }
+  bool needs_surface() const override { return false; }
+  void decide(const StrategyContext& c) override {
+    int n = *c.live;
+    for (int i = 0; i < n; ++i) {
+      int8_t d = kDecideNone;
+      if (c.P.state[i] == kStateDefault) {
+        if (c.P.level[i] == 0 && c.P.pos[i].y > m_y && c.step >= m_split_after && c.step < m_merge_after)
+          d = kDecideSplit;
+        if (c.P.level[i] == 1 && c.step >= m_merge_after) d = kDecideMerge;
+      }
+      c.decision[i] = d;
+    }
+  }
+
+ private:
+  double m_y;
+  int64_t m_merge_after, m_split_after;
+};
+
+void register_test_strategy() {
+  static bool done = false;
+  if (done) return;
+  done = true;
+  register_builtin_strategies(StrategyRegistry::global());
+  StrategyRegistry::global().add_split("test_region_blend", Backend::Cpu,
+                                       [](const Params& p) { return std::make_unique<RegionSplit>(p); });
+}
+
+std::string scene_path(const std::string& rel) { return std::string(SPINDRIFT_SOURCE_DIR) + "/" + rel; }
+
+std::vector<std::string> column(const std::string& blending, double y_split, int64_t split_after,
+                                int64_t merge_after) {
+  return {"resolution.spacing=0.02",
+          "adaptivity.enabled=true",
+          "adaptivity.capacity_factor=8",
+          "strategies.split.type=\"test_region_blend\"",
+          "strategies.split.y_split=" + std::to_string(y_split),
+          "strategies.split.split_after=" + std::to_string(split_after),
+          "strategies.split.merge_after=" + std::to_string(merge_after),
+          "strategies.blending.type=\"" + blending + "\""};
+}
+
+double blended_mass(const FrameSnapshot& f) {
+  double m = 0;
+  for (size_t i = 0; i < f.count(); ++i) m += double(f.blend[i]) * f.mass[i];
+  return m;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- parameters
+
+TEST(OrthmannKolb, BlendIntervalInStepsOrSecondsAndStrictParameters) {
+  SphConsts C{};
+  C.dt = 1e-3f;
+  float dl = 0.02f;
+  OrthmannKolb2012<CpuExec> def(params(""));
+  def.configure(C, dl);
+  EXPECT_FLOAT_EQ(dl, 0.02f) << "no interval given: adaptivity.delta_lambda";
+  EXPECT_EQ(C.vel_alpha, 0.f) << "no Eq. 10 limit by default";
+  EXPECT_EQ(def.velocity_blend(), 1.f);
+  OrthmannKolb2012<CpuExec> steps(params("blend_steps = 25\nvelocity_blend = 0.5\nalpha = 0.1\n"));
+  steps.configure(C, dl);
+  EXPECT_FLOAT_EQ(dl, 0.04f);
+  EXPECT_FLOAT_EQ(C.vel_alpha, 0.1f);
+  EXPECT_EQ(steps.velocity_blend(), 0.5f);
+  dl = 0.02f;
+  OrthmannKolb2012<CpuExec> secs(params("blend_time = 0.1\n"));
+  secs.configure(C, dl);
+  EXPECT_NEAR(dl, 0.01f, 1e-7f);
+  auto expect_error = [](const std::string& toml, const std::string& key) {
+    try {
+      OrthmannKolb2012<CpuExec> b(params(toml));
+      SphConsts c{};
+      c.dt = 1e-3f;
+      float d = 0.02f;
+      b.configure(c, d);
+      ADD_FAILURE() << "no error for: " << toml;
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << e.what();
+    }
+  };
+  expect_error("blend_steps = 0\n", "blend_steps");
+  expect_error("blend_steps = 2.5\n", "blend_steps");
+  expect_error("blend_time = 0.0\n", "blend_time");
+  expect_error("blend_time = -1.0\n", "blend_time");
+  expect_error("blend_time = 0.0001\n", "blend_time");  // shorter than one step
+  expect_error("blend_steps = 10\nblend_time = 0.1\n", "blend_time");
+  expect_error("velocity_blend = 1.5\n", "velocity_blend");
+  expect_error("alpha = -0.1\n", "alpha");
+}
+
+// ---------------------------------------------------------------- conservation
+
+TEST(OrthmannKolb, SplitAndMergeConserveMassAndMomentum) {
+  register_test_strategy();
+  // Split the upper half at step 0, merge everything back from step 60 on.
+  SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), column("orthmann_kolb_2012", 0.15, 0, 60));
+  auto w = World::create(s, Backend::Cpu);
+  s.root.finish();
+  const double m0 = blended_mass(w->snapshot());
+  w->step();  // split at the end of step 0
+  FrameSnapshot f1 = w->snapshot();
+  double cm = 0, pm = 0, cp[3] = {0, 0, 0}, pp[3] = {0, 0, 0};
+  int64_t children = 0, parents = 0;
+  for (size_t i = 0; i < f1.count(); ++i) {
+    bool child = f1.level[i] == 1, parent = f1.state[i] == kStateDelete;
+    if (!child && !parent) continue;
+    (child ? children : parents)++;
+    (child ? cm : pm) += f1.mass[i];
+    for (int a = 0; a < 3; ++a) (child ? cp : pp)[a] += double(f1.mass[i]) * f1.velocity[3 * i + a];
+  }
+  ASSERT_GT(parents, 0);
+  EXPECT_EQ(children, 8 * parents);
+  EXPECT_EQ(cm, pm);
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(cp[a], pp[a], 1e-9 + 1e-6 * std::fabs(pp[a])) << "axis " << a;
+  EXPECT_NEAR(blended_mass(f1), m0, 1e-9 * m0);
+  // Through the blend interval the blended mass sum Lambda_i m_i stays constant.
+  for (int k = 1; k < 60; ++k) {
+    w->step();
+    EXPECT_NEAR(blended_mass(w->snapshot()), m0, 1e-5 * m0) << "step " << k;
+  }
+  FrameSnapshot before = w->snapshot();
+  w->step();  // step 60: merge
+  FrameSnapshot f = w->snapshot();
+  WorldStats st = w->stats();
+  ASSERT_GT(st.merges, 0) << "no cell merged";
+  double nm = 0, gm = 0, np[3] = {0, 0, 0}, gp[3] = {0, 0, 0};
+  int64_t n_new = 0;
+  for (size_t i = 0; i < f.count(); ++i) {
+    bool is_new = f.level[i] == 0 && f.state[i] == kStateInsert;
+    bool gone = f.level[i] == 1 && f.state[i] == kStateDelete;
+    if (!is_new && !gone) continue;
+    n_new += is_new;
+    (is_new ? nm : gm) += f.mass[i];
+    for (int a = 0; a < 3; ++a) (is_new ? np : gp)[a] += double(f.mass[i]) * f.velocity[3 * i + a];
+  }
+  EXPECT_EQ(n_new, st.merges);
+  EXPECT_NEAR(nm, gm, 1e-6 * gm);
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(np[a], gp[a], 1e-7 + 1e-5 * std::fabs(gp[a])) << "axis " << a;
+  EXPECT_NEAR(blended_mass(f), m0, 1e-5 * m0);
+  std::set<int64_t> ids(f.id.begin(), f.id.end());
+  EXPECT_EQ(ids.size(), f.count());
+  // The registered state is carried: every new particle has a positive old density.
+  (void)before;
+  for (int k = 0; k < 55; ++k) w->step();
+  FrameSnapshot g = w->snapshot();
+  for (size_t i = 0; i < g.count(); ++i) ASSERT_TRUE(std::isfinite(g.density[i]) && g.density[i] > 0.f) << i;
+}
+
+// ---------------------------------------------------------------- resting column
+
+namespace {
+
+struct Deviation {
+  double peak = 0;       // max over the transition of max_i |rho_i - rho0| / rho0 (interior)
+  double peak_new = 0;   // the same over particles in state insert only
+  double mean_new = 0;   // mean |rho_i - rho0| / rho0 over insert particles and steps
+  double vrms_end = 0;   // rms speed at the end of the transition
+  int64_t children = 0;
+};
+
+// Settles the column 0.4 s at low resolution, splits every particle above 0.15 m and
+// follows the 50-step transition (plus 10 steps). Interior: more than two low-resolution
+// spacings below the settled free surface (the surface itself is under-dense in SPH
+// whatever the scheme).
+Deviation column_transition(const std::string& blending, const std::vector<std::string>& extra = {}) {
+  SceneConfig probe = load_scene(scene_path("scenes/tests/resting_column.toml"), column(blending, 0.15, 0, 1 << 30));
+  const int settle = int(0.4 / probe.dt);
+  auto sets = column(blending, 0.15, settle, 1 << 30);
+  for (const auto& e : extra) sets.push_back(e);
+  SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), sets);
+  auto w = World::create(s, Backend::Cpu);
+  s.root.finish();
+  for (int k = 0; k < settle; ++k) w->step();
+  FrameSnapshot f0 = w->snapshot();
+  double top = 0;
+  for (size_t i = 0; i < f0.count(); ++i) top = std::max(top, double(f0.position[3 * i + 1]));
+  const double y_max = top - 2.0 * s.spacing;
+  Deviation d;
+  double sum_new = 0;
+  int64_t n_new = 0;
+  for (int k = 0; k < 60; ++k) {
+    w->step();
+    FrameSnapshot f = w->snapshot();
+    for (size_t i = 0; i < f.count(); ++i) {
+      if (f.position[3 * i + 1] > y_max) continue;
+      double e = std::fabs(double(f.density[i]) - s.rho0) / s.rho0;
+      d.peak = std::max(d.peak, e);
+      if (f.state[i] == kStateInsert) {
+        d.peak_new = std::max(d.peak_new, e);
+        sum_new += e;
+        ++n_new;
+      }
+    }
+    if (k == 59) {
+      double v2 = 0;
+      for (size_t i = 0; i < f.count(); ++i)
+        for (int a = 0; a < 3; ++a) v2 += double(f.velocity[3 * i + a]) * f.velocity[3 * i + a];
+      d.vrms_end = std::sqrt(v2 / double(f.count()));
+      for (size_t i = 0; i < f.count(); ++i) d.children += f.level[i] == 1;
+    }
+  }
+  d.mean_new = n_new ? sum_new / double(n_new) : 0;
+  std::printf("%-40s dt %.3g s: peak |drho|/rho0 %.4f (insert particles: peak %.4f, mean %.4f), "
+              "rms speed after 60 steps %.4f m/s, %lld children\n",
+              (blending + (extra.empty() ? "" : " " + extra[0])).c_str(), s.dt, d.peak, d.peak_new, d.mean_new,
+              d.vrms_end, (long long)d.children);
+  return d;
+}
+
+}  // namespace
+
+TEST(OrthmannKolb, RestingColumnSplitHasLowerPeakDensityDeviationThanCflSimplified) {
+  register_test_strategy();
+  Deviation ok = column_transition("orthmann_kolb_2012");
+  Deviation cfl = column_transition("cfl_simplified");
+  Deviation cfl_tuned = column_transition("cfl_simplified", {"strategies.blending.alpha=0.002"});
+  ASSERT_GT(ok.children, 0);
+  ASSERT_EQ(ok.children, cfl.children) << "both runs must split the same particles";
+  EXPECT_LT(ok.peak, cfl.peak) << "orthmann_kolb_2012 " << ok.peak << " vs cfl_simplified " << cfl.peak;
+  EXPECT_LT(ok.peak, cfl_tuned.peak) << "orthmann_kolb_2012 " << ok.peak << " vs cfl_simplified alpha 0.002 "
+                                     << cfl_tuned.peak;
+  EXPECT_LT(ok.mean_new, cfl.mean_new);
+}
+
+// ---------------------------------------------------------------- stable dt
+
+namespace {
+
+// A small dam break (a = 0.2 m at dx_L = 0.02 m) with splitting at the surface and
+// merging inside (surface_only + center_of_mass, decisions every 10 steps), run 0.25 s.
+// Stable: every particle finite and inside the tank, speed below 3 sqrt(2 g a) = 5.9 m/s,
+// no particle compressed by more than 30%.
+bool dam_break_stable(const std::string& blending, double cfl, double* dt_out, WorldStats* st_out) {
+  SceneConfig s = load_scene(scene_path("scenes/tests/dam_break_small.toml"),
+                             {"resolution.spacing=0.02", "time.cfl_number=" + std::to_string(cfl),
+                              "adaptivity.enabled=true", "adaptivity.capacity_factor=8",
+                              "adaptivity.decide_interval=10", "strategies.split={type=\"surface_only\"}",
+                              "strategies.surface.type=\"center_of_mass\"",
+                              "strategies.blending.type=\"" + blending + "\""});
+  auto w = World::create(s, Backend::Cpu);
+  s.root.finish();
+  *dt_out = s.dt;
+  const int steps = int(0.25 / s.dt);
+  const double vmax = 3.0 * std::sqrt(2.0 * 9.81 * 0.2);
+  bool ok = true;
+  for (int k = 0; k < steps && ok; ++k) {
+    w->step();
+    if (k % 25 == 24 || k == steps - 1) {
+      WorldStats st = w->stats();
+      *st_out = st;
+      if (!std::isfinite(st.max_speed) || st.max_speed > vmax || !(st.max_density_error < 0.3)) ok = false;
+    }
+  }
+  if (ok) {
+    FrameSnapshot f = w->snapshot();
+    for (size_t i = 0; i < f.count() && ok; ++i)
+      for (int a = 0; a < 3; ++a) {
+        double x = f.position[3 * i + a];
+        if (!std::isfinite(x) || x < s.domain_min[a] - 1e-4 || x > s.domain_max[a] + 1e-4) ok = false;
+      }
+  }
+  return ok;
+}
+
+}  // namespace
+
+TEST(OrthmannKolb, LargestStableDtOfSplitMergeDamBreakAtLeastCflSimplified) {
+  register_test_strategy();
+  const double cfls[] = {0.4, 0.6, 0.8, 1.0};
+  double best[2] = {0, 0};
+  const char* ids[2] = {"cfl_simplified", "orthmann_kolb_2012"};
+  for (int b = 0; b < 2; ++b) {
+    for (double c : cfls) {
+      double dt = 0;
+      WorldStats st;
+      bool stable = dam_break_stable(ids[b], c, &dt, &st);
+      std::printf("%-20s cfl_number %.2f dt %.3g s: %s (max speed %.3f m/s, max compression %.4f, "
+                  "%lld splits, %lld merges)\n",
+                  ids[b], c, dt, stable ? "stable" : "UNSTABLE", st.max_speed, st.max_density_error,
+                  (long long)st.splits, (long long)st.merges);
+      if (!stable) break;
+      EXPECT_GT(st.splits, 0) << "the criterion must split for the sweep to mean anything";
+      best[b] = dt;
+    }
+  }
+  std::printf("largest stable dt: cfl_simplified %.3g s, orthmann_kolb_2012 %.3g s\n", best[0], best[1]);
+  EXPECT_GT(best[0], 0.0) << "cfl_simplified unstable even at the acoustic step";
+  EXPECT_GE(best[1], best[0]);
+}
