@@ -6,12 +6,36 @@
 
 #include "render/gl.h"
 
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <mutex>
 #include <vector>
 
 namespace render {
 namespace {
+
+std::mutex g_debug_mu;
+std::vector<std::string> g_debug_problems;
+
+bool debug_requested() {
+  const char* e = std::getenv("SPINDRIFT_GL_DEBUG");
+  return e != nullptr && e[0] != '\0' && std::strcmp(e, "0") != 0;
+}
+
+void APIENTRY debug_callback(GLenum source, GLenum type, GLuint id, GLenum severity, GLsizei length,
+                               const GLchar* message, const void*) {
+  (void)source;
+  const bool problem = type == GL_DEBUG_TYPE_ERROR || type == GL_DEBUG_TYPE_UNDEFINED_BEHAVIOR ||
+                       severity == GL_DEBUG_SEVERITY_HIGH;
+  if (!problem) return;
+  std::string msg = fmt::format("GL debug (type 0x{:x}, severity 0x{:x}, id {}): {}", unsigned(type),
+                                unsigned(severity), id,
+                                length >= 0 ? std::string(message, size_t(length)) : std::string(message));
+  std::fprintf(stderr, "%s\n", msg.c_str());
+  std::lock_guard<std::mutex> lock(g_debug_mu);
+  if (g_debug_problems.size() < 1000) g_debug_problems.push_back(std::move(msg));
+}
 
 const char* egl_error_name(EGLint e) {
   switch (e) {
@@ -78,15 +102,21 @@ bool try_display(EGLDisplay dpy, const std::string& name, Attempt& out, std::str
     return fail("no EGL config with EGL_OPENGL_BIT (" + egl_err() + ")");
   EGLContext ctx = EGL_NO_CONTEXT;
   int got_major = 0, got_minor = 0;
-  for (int minor : {5, 3}) {
-    const EGLint ctx_attr[] = {EGL_CONTEXT_MAJOR_VERSION, 4, EGL_CONTEXT_MINOR_VERSION, minor,
-                               EGL_CONTEXT_OPENGL_PROFILE_MASK, EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT, EGL_NONE};
-    ctx = eglCreateContext(dpy, cfg, EGL_NO_CONTEXT, ctx_attr);
-    if (ctx != EGL_NO_CONTEXT) {
-      got_major = 4;
-      got_minor = minor;
-      break;
+  // EGL_CONTEXT_OPENGL_DEBUG is EGL 1.5; a display that refuses it gets a plain context.
+  const bool want_debug = debug_requested() && (maj > 1 || (maj == 1 && min >= 5));
+  for (int debug : {want_debug ? 1 : 0, 0}) {
+    for (int minor : {5, 3}) {
+      const EGLint ctx_attr[] = {EGL_CONTEXT_MAJOR_VERSION, 4, EGL_CONTEXT_MINOR_VERSION, minor,
+                                 EGL_CONTEXT_OPENGL_PROFILE_MASK, EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT,
+                                 debug ? EGL_CONTEXT_OPENGL_DEBUG : EGL_NONE, EGL_TRUE, EGL_NONE};
+      ctx = eglCreateContext(dpy, cfg, EGL_NO_CONTEXT, ctx_attr);
+      if (ctx != EGL_NO_CONTEXT) {
+        got_major = 4;
+        got_minor = minor;
+        break;
+      }
     }
+    if (ctx != EGL_NO_CONTEXT || !debug) break;
   }
   if (ctx == EGL_NO_CONTEXT) return fail("no OpenGL 4.3 core context (" + egl_err() + ")");
   EGLSurface surf = EGL_NO_SURFACE;
@@ -146,8 +176,25 @@ EglContext::EglContext() {
   const GLubyte* r = glGetString(GL_RENDERER);
   m_renderer = r ? reinterpret_cast<const char*>(r) : "?";
   m_desc = a.desc + ": " + m_renderer;
+  if (m_major > 0) m_desc += fmt::format(" (GL_VERSION {}.{})", m_major, m_minor);
   while (glGetError() != GL_NO_ERROR) {
   }
+  if (debug_requested()) {
+    glEnable(GL_DEBUG_OUTPUT);
+    glEnable(GL_DEBUG_OUTPUT_SYNCHRONOUS);
+    glDebugMessageCallback(debug_callback, nullptr);
+    glDebugMessageControl(GL_DONT_CARE, GL_DONT_CARE, GL_DONT_CARE, 0, nullptr, GL_TRUE);
+    while (glGetError() != GL_NO_ERROR) {
+    }
+    m_desc += ", GL debug output on";
+  }
+}
+
+bool gl_debug_enabled() { return debug_requested(); }
+
+std::vector<std::string> gl_debug_problems() {
+  std::lock_guard<std::mutex> lock(g_debug_mu);
+  return g_debug_problems;
 }
 
 EglContext::~EglContext() {

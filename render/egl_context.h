@@ -10,6 +10,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace render {
 
@@ -46,6 +47,13 @@ class EglContext {
   std::string m_desc, m_renderer;
   int m_major = 0, m_minor = 0;
 };
+
+// GL debug output (KHR_debug, core in 4.3). With SPINDRIFT_GL_DEBUG=1 in the environment when
+// the context is created, the context is a debug context, GL_DEBUG_OUTPUT_SYNCHRONOUS is on
+// and every message of type error or undefined behaviour, or of high severity, is printed
+// to stderr and kept; the tests fail when any was kept. Off by default (no cost).
+bool gl_debug_enabled();
+std::vector<std::string> gl_debug_problems();  // messages kept so far (this process)
 
 // Throws RenderError "<where>: OpenGL error GL_INVALID_OPERATION (0x502)" when the GL
 // error flag is set (all pending errors are drained and listed).

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <utility>
 
 #include "render/camera_math.h"
 #include "render/egl_context.h"
@@ -385,12 +386,12 @@ void FluidRenderer::render(const float* pos, const float* radius, const int8_t* 
   }
   double rsum = 0;
   if (n > 0) {
-    glNamedBufferSubData(g.pos.id(), 0, GLsizeiptr(12 * n), pos);
-    glNamedBufferSubData(g.rad.id(), 0, GLsizeiptr(4 * n), radius);
+    upload_checked(g.pos.id(), 12 * n, pos, "fluid renderer positions");
+    upload_checked(g.rad.id(), 4 * n, radius, "fluid renderer radii");
     g.level_tmp.assign(n, 0);
     if (level)
       for (size_t i = 0; i < n; ++i) g.level_tmp[i] = level[i];
-    glNamedBufferSubData(g.lev.id(), 0, GLsizeiptr(4 * n), g.level_tmp.data());
+    upload_checked(g.lev.id(), 4 * n, g.level_tmp.data(), "fluid renderer levels");
     for (size_t i = 0; i < n; ++i) rsum += radius[i];
   }
   const float r_mean = n > 0 ? float(s.radius_scale * rsum / double(n)) : 0.01f;
@@ -405,6 +406,15 @@ void FluidRenderer::render(const float* pos, const float* radius, const int8_t* 
   const GLfloat zero[4] = {0, 0, 0, 0};
   glViewport(0, 0, w, h);
   glDisable(GL_CULL_FACE);
+  glDisable(GL_SCISSOR_TEST);
+  glDisable(GL_BLEND);
+  glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+  glDepthRange(0.0, 1.0);
+  for (const auto& [fbo, name] : {std::pair<GLuint, const char*>{g.f_depth.id(), "fluid depth"},
+                                  {g.f_a.id(), "fluid smoothing A"}, {g.f_b.id(), "fluid smoothing B"},
+                                  {g.f_thick.id(), "fluid thickness"}, {g.f_bg.id(), "fluid background"},
+                                  {g.f_out.id(), "fluid image"}})
+    require_complete(fbo, name);
 
   // 1. sphere depth
   glBindFramebuffer(GL_FRAMEBUFFER, g.f_depth.id());
@@ -414,6 +424,7 @@ void FluidRenderer::render(const float* pos, const float* radius, const int8_t* 
   glClearBufferfv(GL_DEPTH, 0, zero);
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_GREATER);
+  check_gl("fluid renderer: clears");
   for (const Program* p : {&g.depth_prog, &g.thick_prog}) {
     p->set_mat4("u_view", view.data());
     p->set("u_focal", float(cf.focal_x), float(cf.focal_y));
@@ -424,6 +435,7 @@ void FluidRenderer::render(const float* pos, const float* radius, const int8_t* 
   g.depth_prog.use();
   if (n > 0) glDrawArraysInstanced(GL_TRIANGLE_STRIP, 0, 4, GLsizei(n));
   glDisable(GL_DEPTH_TEST);
+  check_gl("fluid renderer: depth splats");
 
   // 3. thickness (additive, no depth test)
   glBindFramebuffer(GL_FRAMEBUFFER, g.f_thick.id());
@@ -527,6 +539,7 @@ template <class T>
 std::vector<T> read_tex(GLuint tex, int w, int h, GLenum fmt, GLenum type, int comps, const char* what) {
   std::vector<T> out(size_t(w) * size_t(h) * size_t(comps));
   if (out.empty()) return out;
+  reset_pixel_store();
   glGetTextureImage(tex, 0, fmt, type, GLsizei(out.size() * sizeof(T)), out.data());
   check_gl(what);
   return out;

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <cstdio>
+#include <cstring>
 #include <vector>
 
 #include "render/egl_context.h"
@@ -85,11 +87,79 @@ Texture make_texture(GLenum internal_format, int w, int h) {
 Buffer make_buffer(size_t bytes) {
   GLuint b = 0;
   glCreateBuffers(1, &b);
-  glNamedBufferData(b, GLsizeiptr(bytes > 0 ? bytes : 4), nullptr, GL_DYNAMIC_DRAW);
-  uint32_t zero = 0;
-  glClearNamedBufferData(b, GL_R32UI, GL_RED_INTEGER, GL_UNSIGNED_INT, &zero);
+  const size_t n = bytes > 0 ? bytes : 4;
+  const std::vector<uint8_t> zeros(n, 0);
+  glNamedBufferData(b, GLsizeiptr(n), zeros.data(), GL_DYNAMIC_DRAW);
   check_gl("render: buffer allocation");
+  GLint64 size = 0;
+  glGetNamedBufferParameteri64v(b, GL_BUFFER_SIZE, &size);
+  if (size != GLint64(n)) {
+    glDeleteBuffers(1, &b);
+    throw RenderError(fmt::format("render: buffer allocation of {} bytes gave {} bytes", n, (long long)size));
+  }
   return Buffer(b);
+}
+
+namespace {
+// Compares the first and last (up to) 16 bytes of the buffer with the source. The bytes are
+// first copied on the GPU (glCopyNamedBufferSubData) into a scratch buffer, so what is
+// compared is what the GPU sees, not a driver's host shadow copy.
+bool upload_matches(GLuint buffer, size_t bytes, const void* data) {
+  const size_t k = bytes < 16 ? bytes : 16;
+  GLuint scratch = 0;
+  glCreateBuffers(1, &scratch);
+  glNamedBufferData(scratch, 32, nullptr, GL_STREAM_READ);
+  glCopyNamedBufferSubData(buffer, scratch, 0, 0, GLsizeiptr(k));
+  glCopyNamedBufferSubData(buffer, scratch, GLintptr(bytes - k), 16, GLsizeiptr(k));
+  uint8_t got[32];
+  glGetNamedBufferSubData(scratch, 0, 32, got);
+  glDeleteBuffers(1, &scratch);
+  const auto* src = static_cast<const uint8_t*>(data);
+  return std::memcmp(got, src, k) == 0 && std::memcmp(got + 16, src + (bytes - k), k) == 0;
+}
+
+std::string renderer_name() {
+  const GLubyte* r = glGetString(GL_RENDERER);
+  return r ? reinterpret_cast<const char*>(r) : "?";
+}
+}  // namespace
+
+void upload_checked(GLuint buffer, size_t bytes, const void* data, const char* what) {
+  if (bytes == 0) return;
+  glNamedBufferSubData(buffer, 0, GLsizeiptr(bytes), data);
+  check_gl(what);
+  if (upload_matches(buffer, bytes, data)) return;
+  static bool warned = false;
+  if (!warned) {
+    warned = true;
+    std::fprintf(stderr, "warning: render: upload of %s (%zu bytes) did not reach the GL buffer; retrying after glFinish\n",
+                 what, bytes);
+  }
+  glFinish();
+  glNamedBufferSubData(buffer, 0, GLsizeiptr(bytes), data);
+  glFinish();
+  check_gl(what);
+  if (!upload_matches(buffer, bytes, data))
+    throw RenderError(fmt::format("render: upload of {} ({} bytes) into GL buffer {} did not take effect: the buffer "
+                                  "reads back different bytes (a GL driver problem; GL: {})",
+                                  what, bytes, buffer, renderer_name()));
+}
+
+void require_complete(GLuint fbo, const char* name) {
+  const GLenum st = glCheckNamedFramebufferStatus(fbo, GL_DRAW_FRAMEBUFFER);
+  if (st != GL_FRAMEBUFFER_COMPLETE)
+    throw RenderError(fmt::format("render: framebuffer '{}' is incomplete before drawing (status 0x{:x})", name, unsigned(st)));
+}
+
+void reset_pixel_store() {
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glPixelStorei(GL_PACK_ROW_LENGTH, 0);
+  glPixelStorei(GL_PACK_SKIP_ROWS, 0);
+  glPixelStorei(GL_PACK_SKIP_PIXELS, 0);
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
+  glPixelStorei(GL_UNPACK_SKIP_ROWS, 0);
+  glPixelStorei(GL_UNPACK_SKIP_PIXELS, 0);
 }
 
 Framebuffer make_framebuffer(const char* name, const GLuint* colors, int ncolors, GLuint depth) {

@@ -79,8 +79,21 @@ using VertexArray = GlName<del_vertex_arrays>;
 
 // Immutable 2D texture (nearest filtering, clamp to edge) of the given internal format.
 Texture make_texture(GLenum internal_format, int w, int h);
-// Buffer with mutable storage of `bytes` (GL_DYNAMIC_DRAW), zero filled.
+// Buffer with mutable storage of `bytes` (GL_DYNAMIC_DRAW), zero filled from host memory
+// at allocation (glNamedBufferData with data; no GPU-side glClearBufferData that a
+// following upload could race with).
 Buffer make_buffer(size_t bytes);
+// glNamedBufferSubData of host data, then reads the first and last (up to) 16 bytes back
+// (copied on the GPU) and compares them with the source. On NVIDIA's EGL driver the position
+// buffer read as zero after such an upload (every particle at the origin; cause not yet
+// confirmed there, see docs/render.md); a mismatch is
+// retried once after glFinish (with a warning on stderr) and otherwise throws RenderError
+// naming `what`. Costs one small synchronous read-back.
+void upload_checked(GLuint buffer, size_t bytes, const void* data, const char* what);
+// Throws RenderError when the framebuffer is not complete for drawing (checked per pass).
+void require_complete(GLuint fbo, const char* name);
+// Sets pack/unpack alignment to 1 and row length/skips to 0 (read-backs of any width).
+void reset_pixel_store();
 // Framebuffer with colour attachments 0..n-1 and an optional depth texture; checks
 // completeness (RenderError names the status).
 Framebuffer make_framebuffer(const char* name, const GLuint* colors, int ncolors, GLuint depth);

@@ -191,6 +191,7 @@ std::vector<uint32_t> ScreenSpaceDetector::id_image() const {
   std::vector<uint32_t> out(size_t(m_w) * size_t(m_h));
   if (out.empty()) return out;
   m_gl->ctx->make_current();
+  reset_pixel_store();
   glGetTextureImage(m_gl->ids.id(), 0, GL_RED_INTEGER, GL_UNSIGNED_INT, GLsizei(out.size() * 4), out.data());
   check_gl("screen_space: reading the ID image");
   return out;
@@ -275,9 +276,11 @@ void ScreenSpaceDetector::detect(const sph::StrategyContext& ctx) {
   }
 
   // upload
+  // Host uploads are checked on the GPU side (upload_checked): on NVIDIA a lost position
+  // upload put every particle at the origin and flagged them all.
   if (!cuda) {
-    glNamedBufferSubData(g.pos.id(), 0, GLsizeiptr(12) * n, ctx.P.pos);
-    glNamedBufferSubData(g.hsup.id(), 0, GLsizeiptr(4) * n, ctx.P.h);
+    upload_checked(g.pos.id(), 12 * size_t(n), ctx.P.pos, "screen_space positions");
+    upload_checked(g.hsup.id(), 4 * size_t(n), ctx.P.h, "screen_space support radii");
   } else {
 #if defined(SPINDRIFT_HAVE_CUDA)
     if (m_interop) {
@@ -286,9 +289,9 @@ void ScreenSpaceDetector::detect(const sph::StrategyContext& ctx) {
     } else {
       g.staging.resize(12 * size_t(n));
       cuda_gl::copy_to_host(g.staging.data(), ctx.P.pos, 12 * size_t(n), "screen_space positions");
-      glNamedBufferSubData(g.pos.id(), 0, GLsizeiptr(12) * n, g.staging.data());
+      upload_checked(g.pos.id(), 12 * size_t(n), g.staging.data(), "screen_space positions");
       cuda_gl::copy_to_host(g.staging.data(), ctx.P.h, 4 * size_t(n), "screen_space support radii");
-      glNamedBufferSubData(g.hsup.id(), 0, GLsizeiptr(4) * n, g.staging.data());
+      upload_checked(g.hsup.id(), 4 * size_t(n), g.staging.data(), "screen_space support radii");
     }
 #endif
   }
@@ -306,8 +309,11 @@ void ScreenSpaceDetector::detect(const sph::StrategyContext& ctx) {
   const auto view = cf.view_matrix();
 
   // ID pass
+  require_complete(g.fbo.id(), "screen_space ID buffer");
   glBindFramebuffer(GL_FRAMEBUFFER, g.fbo.id());
   glViewport(0, 0, w, h);
+  glDisable(GL_SCISSOR_TEST);
+  glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
   const GLuint zero_u[4] = {0, 0, 0, 0};
   const GLfloat zero_f[4] = {0.f, 0.f, 0.f, 0.f};
   glClearBufferuiv(GL_COLOR, 0, zero_u);
@@ -318,6 +324,9 @@ void ScreenSpaceDetector::detect(const sph::StrategyContext& ctx) {
   glDepthFunc(GL_GREATER);
   glDisable(GL_BLEND);
   glDisable(GL_CULL_FACE);
+  glDepthRange(0.0, 1.0);
+  // a_level (location 2) has no array here: give it a defined integer current value
+  glVertexAttribI4i(2, 0, 0, 0, 0);
   const Program& ip = g.id_prog;
   ip.set_mat4("u_view", view.data());
   ip.set("u_focal", float(cf.focal_x), float(cf.focal_y));
@@ -365,6 +374,7 @@ void ScreenSpaceDetector::detect(const sph::StrategyContext& ctx) {
 
   // flags back into P.surface
   if (!cuda) {
+    reset_pixel_store();
     glGetNamedBufferSubData(g.flags.id(), 0, GLsizeiptr(n), ctx.P.surface);
   } else {
 #if defined(SPINDRIFT_HAVE_CUDA)

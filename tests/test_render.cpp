@@ -100,6 +100,20 @@ CameraState camera(Vec3d eye, Vec3d target, int w = 480, int h = 360, double fov
 
 std::string source(const std::string& rel) { return std::string(SPINDRIFT_SOURCE_DIR) + "/" + rel; }
 
+// GL debug output for every test of this binary (set before the first context is made):
+// a GL error or undefined behaviour that the driver reports (KHR_debug) fails the binary
+// (ctest runs one test per process), on Mesa here as on NVIDIA, instead of passing silently.
+struct GlDebugOn {
+  GlDebugOn() { setenv("SPINDRIFT_GL_DEBUG", "1", 0); }
+} const gl_debug_on;
+
+class GlDebugCheck : public ::testing::Environment {
+  void TearDown() override {
+    for (const std::string& m : render::gl_debug_problems()) ADD_FAILURE() << m;
+  }
+};
+::testing::Environment* const gl_debug_check = ::testing::AddGlobalTestEnvironment(new GlDebugCheck);
+
 }  // namespace
 
 TEST(EglContext, Creates) {
@@ -435,6 +449,30 @@ TEST(FluidRenderer, SingleSphereSilhouetteMatchesTheProjectedDisc) {
   // thickness at the centre is the diameter
   auto t = fr.thickness();
   EXPECT_NEAR(t[size_t(H / 2) * W + W / 2], 2 * r, 1e-3);
+}
+
+TEST(FluidRenderer, SpheresAwayFromTheOriginAreDrawnWhereTheyProject) {
+  // The sphere at the origin above would pass with every position read as zero (what the
+  // NVIDIA driver showed when a position upload was lost); two spheres off the axis must
+  // each cover the pixel their centre projects to, and nothing at the image centre.
+  render::FluidRenderer fr;
+  fr.settings().smoothing_iterations = 0;
+  const int W = 400, H = 300;
+  const float pos[6] = {0.15f, 0.08f, 0.f, -0.12f, -0.05f, 0.05f};
+  const float rad[2] = {0.03f, 0.03f};
+  const CameraState cam = camera({0.0, 0.0, 1.0}, {0.0, 0.0, 0.0}, W, H);
+  fr.render(pos, rad, nullptr, 2, cam);
+  auto m = fr.silhouette();
+  auto z = fr.depth();
+  const render::CameraFrame f = render::camera_frame(cam);
+  for (int k = 0; k < 2; ++k) {
+    double p[3] = {pos[3 * k], pos[3 * k + 1], pos[3 * k + 2]};
+    auto v = f.to_view(p);
+    int px = int((f.focal_x * v[0] / -v[2] * 0.5 + 0.5) * W), py = int((f.focal_y * v[1] / -v[2] * 0.5 + 0.5) * H);
+    EXPECT_EQ(m[size_t(py) * W + px], 1) << "sphere " << k << " not at pixel " << px << "," << py;
+    EXPECT_NEAR(z[size_t(py) * W + px], -v[2] - rad[k], 2e-3) << k;
+  }
+  EXPECT_EQ(m[size_t(H / 2) * W + W / 2], 0) << "fluid at the image centre: positions read as zero?";
 }
 
 TEST(FluidRenderer, CurvatureFlowReducesDepthRoughnessOfANoisyPlane) {

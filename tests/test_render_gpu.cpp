@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -16,6 +17,7 @@
 #include "core/config/scene.h"
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
+#include "render/egl_context.h"
 #include "render/screen_space_detector.h"
 #include "strategies/builtin.h"
 
@@ -26,6 +28,17 @@ namespace {
 Params params(const std::string& toml) { return Params(parse_toml(toml, "gpu.toml"), "strategies.surface", "gpu.toml"); }
 
 #define CU(x) ASSERT_EQ((x), cudaSuccess) << #x
+
+// GL debug output on (see test_render.cpp): driver-reported GL errors fail the test.
+struct GlDebugOn {
+  GlDebugOn() { setenv("SPINDRIFT_GL_DEBUG", "1", 0); }
+} const gl_debug_on;
+class GlDebugCheck : public ::testing::Environment {
+  void TearDown() override {
+    for (const std::string& m : render::gl_debug_problems()) ADD_FAILURE() << m;
+  }
+};
+::testing::Environment* const gl_debug_check = ::testing::AddGlobalTestEnvironment(new GlDebugCheck);
 
 // n^3 lattice block (spacing dx, h = 2 dx) with a wavy top, so that the flags are not trivial.
 void block(int n, float dx, std::vector<Vec3>& pos, std::vector<float>& h) {
