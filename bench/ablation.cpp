@@ -224,6 +224,12 @@ class Bench {
     size_t next_sample = 0;
     auto sec = [](clk::duration d) { return std::chrono::duration<double>(d).count(); };
 
+    // A sample time is reached at the first step at or after it; one within half a step of
+    // the end time (t = end when end / dt is not an integer) is taken at the last step.
+    bool last_step = false;
+    auto reached = [&](double ts) {
+      return world->time() + 1e-9 >= ts || (last_step && ts <= end + 0.5 * sc.dt + 1e-12);
+    };
     auto emit = [&](bool sample_now) {
       world->sync();
       step_wall += sec(clk::now() - seg);
@@ -257,7 +263,7 @@ class Bench {
                         double(st.per_level[1]), double(st.splits), double(st.merges), step_wall, wall_total,
                         double(world->device_bytes()), st.max_density_error, st.mean_density_error,
                         st.avg_neighbors, st.max_speed});
-      while (sample_now && next_sample < r.samples.size() && world->time() + 1e-9 >= r.samples[next_sample].t) {
+      while (sample_now && next_sample < r.samples.size() && reached(r.samples[next_sample].t)) {
         Sample& s = r.samples[next_sample++];
         s.have = true;
         s.t_actual = world->time();
@@ -278,8 +284,9 @@ class Bench {
     for (int64_t s = 0; s < total_steps; ++s) {
       world->step();
       const double t = world->time();
+      last_step = s + 1 == total_steps;
       const bool at_frame = t + 1e-9 >= next_frame * frame_dt;
-      const bool at_sample = next_sample < r.samples.size() && t + 1e-9 >= r.samples[next_sample].t;
+      const bool at_sample = next_sample < r.samples.size() && reached(r.samples[next_sample].t);
       if (at_frame || at_sample || s + 1 == total_steps) {
         emit(at_sample);
         while (next_frame * frame_dt <= t + 1e-9) ++next_frame;
