@@ -47,3 +47,10 @@ if(SPINDRIFT_HAVE_CUDA)  # GPU machine only: interop against host staging, detec
 endif()
 # Plugins and the C API (issue 6): test_plugins, test_api, test_api_cpp, test_install.
 include(${CMAKE_CURRENT_SOURCE_DIR}/embedding.cmake)
+# Ablation benchmark (issue 7): quality measures on synthetic cases, and bench/ablation on
+# bench/configs/ci_smoke.txt (CPU) checked against its stats.csv and against spindrift run.
+spindrift_test(test_ablation)
+target_link_libraries(test_ablation PRIVATE ablation_quality spindrift_render)
+add_dependencies(test_ablation ablation spindrift)
+target_compile_definitions(test_ablation PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  ABLATION_BIN="$<TARGET_FILE:ablation>" SPINDRIFT_BIN="$<TARGET_FILE:spindrift>")
