@@ -186,6 +186,9 @@ Failure read_failure(const std::string& path) {
     hid_t a = H5Aopen(file, name, H5P_DEFAULT);
     hid_t t = H5Tcopy(H5T_C_S1);
     H5Tset_size(t, H5T_VARIABLE);
+    hid_t ft = H5Aget_type(a);
+    H5Tset_cset(t, H5Tget_cset(ft));  // the writer stores UTF-8; HDF5 1.10 does not convert
+    H5Tclose(ft);
     char* p = nullptr;
     H5Aread(a, t, &p);
     std::string s = p ? p : "";

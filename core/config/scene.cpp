@@ -468,7 +468,11 @@ void read_guards(const Params& root, SceneConfig& sc) {
   g.enabled = p.get_bool("enabled", true);
   g.finite = p.get_bool("finite", true);
   g.density_min = p.get_double_in("density_min", 0.0, 0.0, 1.0, false, true);
-  g.density_max = p.get_double_in("density_max", 2.0, 0.0, kInf);
+  // Two scales: a fine particle that comes within a fine spacing of a coarse one gets
+  // a transient density spike from the averaged kernel (Eq. 6) of the coarse mass,
+  // measured up to rho/rho0 = 2.5 in the paper's split runs that recover from it
+  // (docs/physics.md), so the default bound is 3 there and 2 for one scale.
+  g.density_max = p.get_double_in("density_max", sc.adaptivity.enabled ? 3.0 : 2.0, 0.0, kInf);
   if (g.density_max != 0.0 && g.density_max <= 1.0)
     p.fail("density_max", "must be above 1 (a ratio rho/rho0; 0 turns the bound off), got " + num(g.density_max));
   // Default: the speed at which a particle crosses the smallest support radius in one

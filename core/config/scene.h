@@ -109,7 +109,10 @@ struct SceneConfig {
   double artificial_viscosity = 0.0;  // optional Monaghan alpha (0 = off)
   int density_kernel = 0;    // 0 "spiky" (default, energy-consistent), 1 "poly6" (Mueller 2003)
   bool gradient_correction = true;  // scalar kernel-gradient normalisation of pressure forces
-  int lanes_per_particle = 8;  // [performance]: GPU threads sharing one particle's neighbour loop
+  // [performance]: GPU threads sharing one particle's neighbour loop (CUDA only). 1 is
+  // fastest on the H100 at 33k and 275k particles (bench/RESULTS.md); 4 helps mixed-scale
+  // neighbourhoods a little.
+  int lanes_per_particle = 1;
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};
 

@@ -52,6 +52,15 @@ struct CpuExec {
     return p;
   }
   static void free(void* p) { std::free(p); }
+  // Host memory for asynchronous device-to-host copies, and events that order them
+  // (on the CPU every copy is complete when it returns).
+  static void* alloc_pinned(size_t bytes, const char* what) { return alloc(bytes, what); }
+  static void free_pinned(void* p) { std::free(p); }
+  static void to_host_async(void* h, const void* d, size_t bytes) { if (bytes) std::memcpy(h, d, bytes); }
+  static void* event_create() { return nullptr; }
+  static void event_record(void*) {}
+  static void event_wait(void*) {}
+  static void event_destroy(void*) {}
   static void copy(void* dst, const void* src, size_t bytes) { if (bytes) std::memcpy(dst, src, bytes); }
   static void to_host(void* h, const void* d, size_t bytes) { copy(h, d, bytes); }
   static void from_host(void* d, const void* h, size_t bytes) { copy(d, h, bytes); }

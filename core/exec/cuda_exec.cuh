@@ -119,6 +119,28 @@ struct CudaExec {
     return p;
   }
   static void free(void* p) { if (p) cudaFree(p); }
+  // Page-locked host memory for asynchronous device-to-host copies, and events that
+  // tell when such a copy has landed (no device-wide synchronisation).
+  static void* alloc_pinned(size_t bytes, const char* what) {
+    void* p = nullptr;
+    cudaError_t e = cudaMallocHost(&p, bytes ? bytes : 64);
+    if (e != cudaSuccess) detail::cuda_check(e, "page-locked host allocation", std::string(what) + ", " + std::to_string(bytes) + " bytes");
+    return p;
+  }
+  static void free_pinned(void* p) { if (p) cudaFreeHost(p); }
+  static void to_host_async(void* h, const void* d, size_t bytes) {
+    if (bytes) detail::cuda_check(cudaMemcpyAsync(h, d, bytes, cudaMemcpyDeviceToHost), "asynchronous copy to host");
+  }
+  static void* event_create() {
+    cudaEvent_t ev = nullptr;
+    detail::cuda_check(cudaEventCreateWithFlags(&ev, cudaEventDisableTiming), "event creation");
+    return ev;
+  }
+  static void event_record(void* ev) { detail::cuda_check(cudaEventRecord(static_cast<cudaEvent_t>(ev)), "event record"); }
+  static void event_wait(void* ev) {
+    detail::cuda_check(cudaEventSynchronize(static_cast<cudaEvent_t>(ev)), "event wait (an earlier kernel failed)");
+  }
+  static void event_destroy(void* ev) { if (ev) cudaEventDestroy(static_cast<cudaEvent_t>(ev)); }
   static void copy(void* dst, const void* src, size_t bytes) {
     if (bytes) detail::cuda_check(cudaMemcpyAsync(dst, src, bytes, cudaMemcpyDeviceToDevice), "device copy");
   }

@@ -31,8 +31,23 @@ struct GuardLimits {
 };
 
 // record[0]: offender count, record[1]: lowest offending index (INT_MAX: none),
-// record[2]: OR of the reasons seen (any offender), record[3]: unused.
-constexpr int kGuardRecordInts = 4;
+// record[2]: OR of the reasons seen (any offender), record[3..]: the offender as
+// GuardCapturePass copies it (so that a lagged read still names the particle as it was).
+constexpr int kGuardRecordInts = 20;
+enum GuardSlot : int {
+  kGsReasons = 3, kGsIdLo = 4, kGsIdHi = 5, kGsLevel = 6, kGsState = 7, kGsPos = 8, kGsVel = 11,
+  kGsDensity = 14, kGsPressure = 15, kGsMass = 16, kGsH = 17, kGsBlend = 18,
+};
+SPH_HD SPH_INLINE int guard_bits(float v) {
+  union { float f; int i; } u;
+  u.f = v;
+  return u.i;
+}
+SPH_HD SPH_INLINE float guard_float(int v) {
+  union { int i; float f; } u;
+  u.i = v;
+  return u.f;
+}
 constexpr int kGuardNone = 0x7fffffff;
 
 SPH_HD SPH_INLINE bool guard_finite(float v) { return v == v && v - v == 0.f; }  // NaN and inf fail
@@ -79,6 +94,32 @@ struct GuardResetPass {
     record[1] = kGuardNone;
     record[2] = 0;
     record[3] = 0;
+  }
+};
+
+// One thread, after GuardPass: copies the lowest-index offender into the record.
+struct GuardCapturePass {
+  ParticleView P;
+  GuardLimits g;
+  int* record;
+  SPH_HD void operator()(int) const {
+    if (record[0] == 0 || record[1] == kGuardNone) return;
+    const int i = record[1];
+    record[kGsReasons] = guard_reasons(g, P.pos[i], P.vel[i], P.rho[i]);
+    const int64_t id = P.id[i];
+    record[kGsIdLo] = int(uint32_t(uint64_t(id) & 0xffffffffu));
+    record[kGsIdHi] = int(uint32_t(uint64_t(id) >> 32));
+    record[kGsLevel] = P.level[i];
+    record[kGsState] = P.state[i];
+    for (int a = 0; a < 3; ++a) {
+      record[kGsPos + a] = guard_bits(P.pos[i][a]);
+      record[kGsVel + a] = guard_bits(P.vel[i][a]);
+    }
+    record[kGsDensity] = guard_bits(P.rho[i]);
+    record[kGsPressure] = guard_bits(P.p[i]);
+    record[kGsMass] = guard_bits(P.mass[i]);
+    record[kGsH] = guard_bits(P.h[i]);
+    record[kGsBlend] = guard_bits(P.blend[i]);
   }
 };
 

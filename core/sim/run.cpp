@@ -273,25 +273,27 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
     last_checkpoint = f;
   };
 
-  // Guards: a device pass every check_every steps; a trip writes failure.h5 and stops.
+  // Guards: a device pass every check_every steps, read back one check later (no host
+  // synchronisation per step, so kernel launches stay queued ahead of the GPU); a trip
+  // writes failure.h5 and stops. The message names the particle as it was at the step
+  // that tripped; failure.h5 holds its neighbourhood at the step the trip was read.
   const GuardLimits limits = guard_limits(scene);
   const bool guards_on = limits.enabled_mask != 0;
-  auto guard = [&] {
-    GuardTrip t = world->check_guards(limits);
+  auto guard = [&](GuardTrip t) {
     if (t.offenders == 0) return;
     if (t.reasons == 0) t.reasons = t.reasons_any;
     GuardFinding f = describe(scene, limits, t);
     std::string msg = fmt::format(
         "guard '{}' tripped at t = {:.6f} s (step {}): particle id {} (level {}) at position ({:.6g}, {:.6g}, {:.6g}) "
         "with velocity ({:.6g}, {:.6g}, {:.6g}): {} = {:.6g} {}; {} particle{} tripped a guard this step",
-        f.guard, world->time(), world->steps(), t.id, t.level, t.pos[0], t.pos[1], t.pos[2], t.vel[0], t.vel[1],
+        f.guard, double(t.step) * scene.dt, t.step, t.id, t.level, t.pos[0], t.pos[1], t.pos[2], t.vel[0], t.vel[1],
         t.vel[2], f.quantity, f.value, f.detail, t.offenders, t.offenders == 1 ? "" : "s");
     if (out) {
       FailureDump d;
       d.quantity = f.quantity;
       d.value = f.value;
-      d.time = world->time();
-      d.step = world->steps();
+      d.time = double(t.step) * scene.dt;
+      d.step = t.step;
       d.trip = t;
       d.radius = 2.0 * scene.h();
       FrameSnapshot all = world->snapshot();
@@ -323,9 +325,12 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
   }
   for (int64_t s = world->steps(); s < total_steps; ++s) {
     world->step();
-    if (guards_on && world->steps() % scene.guards.check_every == 0) guard();
+    if (guards_on && world->steps() % scene.guards.check_every == 0) guard(world->check_guards_lagged(limits));
     double t = world->time();
     if (t + 1e-9 >= frame * frame_dt || s + 1 == total_steps) {
+      // No frame or checkpoint of a state that trips: a synchronous check first (the
+      // frame output synchronises anyway).
+      if (guards_on) guard(world->check_guards(limits));
       emit(s + 1 == total_steps);
       const int64_t f = frame - 1;
       const int64_t every = scene.checkpoint.every_frames;

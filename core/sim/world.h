@@ -92,6 +92,12 @@ class World {
   virtual void restore_state(const WorldState& s) = 0;
   // One guard pass over the particles and an 8-byte read of its record (a sync on the GPU).
   virtual GuardTrip check_guards(const GuardLimits& g) = 0;
+  // The same without waiting: queues a guard pass over the current state and returns
+  // the result of the previous call's pass (offenders = 0 on the first call). The run
+  // loop calls it after every step, so a trip is seen one step after it happened, with
+  // no host synchronisation per step. flush_guards() returns a pending result.
+  virtual GuardTrip check_guards_lagged(const GuardLimits& g) = 0;
+  virtual GuardTrip flush_guards() = 0;
 };
 
 // Factory entry points per backend (world_cpu.cpp, world_cuda.cu).

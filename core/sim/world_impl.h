@@ -292,46 +292,69 @@ class WorldImpl final : public World {
     m_steps = s.steps;
     m_time = double(m_steps) * m_scene.dt;  // as step() computes it
     m_bound = std::max<int64_t>(int64_t(n), 1);
+    m_guard_pending = false;
     Exec::sync();
   }
 
-  GuardTrip check_guards(const GuardLimits& g) override {
+  // Queues reset, guard pass and capture of the first offender into the device record.
+  void launch_guards(const GuardLimits& g) {
     if (m_guard_record.capacity() == 0) m_guard_record.reserve(kGuardRecordInts, "guard record");
     int* rec = m_guard_record.data();
     Exec::for_each("guard reset", 1, GuardResetPass{rec});
     GuardPass pass{m_store.template get<Vec3>(F_POS), m_store.template get<Vec3>(F_VEL),
                    m_store.template get<float>(F_DENSITY), m_store.template get<int8_t>(F_STATE),
                    m_store.template get<float>(F_BLEND), g, rec};
-    Exec::for_each_dev("guards", d_total(), int64_t(m_capacity), pass);
-    int r[kGuardRecordInts];
-    Exec::to_host(r, rec, sizeof(r));  // synchronises
+    Exec::for_each_dev("guards", d_total(), m_bound, pass);
+    Exec::for_each("guard capture", 1, GuardCapturePass{view(), g, rec});
+  }
+  static GuardTrip decode_guards(const int* r, int64_t step) {
     GuardTrip t;
     t.offenders = r[0];
-    if (r[0] == 0 || r[1] == kGuardNone) return t;
-    const int i = r[1];
-    t.index = i;
-    t.reasons_any = r[2];
-    Vec3 x, v;
-    Exec::to_host(&x, m_store.template get<Vec3>(F_POS) + i, sizeof(Vec3));
-    Exec::to_host(&v, m_store.template get<Vec3>(F_VEL) + i, sizeof(Vec3));
-    auto one = [&](auto* dst, int field) { Exec::to_host(dst, static_cast<char*>(m_store.raw(field)) + size_t(i) * sizeof(*dst), sizeof(*dst)); };
-    int8_t lvl = 0, st = 0;
-    one(&t.density, F_DENSITY);
-    one(&t.pressure, F_PRESSURE);
-    one(&t.mass, F_MASS);
-    one(&t.h, F_H);
-    one(&t.blend, F_BLEND);
-    one(&t.id, F_ID);
-    one(&lvl, F_LEVEL);
-    one(&st, F_STATE);
-    t.level = lvl;
-    t.state = st;
-    for (int a = 0; a < 3; ++a) {
-      t.pos[a] = x[a];
-      t.vel[a] = v[a];
+    if (r[0] == 0 || r[1] == kGuardNone) {
+      t.offenders = 0;
+      return t;
     }
-    t.reasons = guard_reasons(g, x, v, t.density);
+    t.step = step;
+    t.index = r[1];
+    t.reasons_any = r[2];
+    t.reasons = r[kGsReasons];
+    t.id = int64_t(uint64_t(uint32_t(r[kGsIdLo])) | (uint64_t(uint32_t(r[kGsIdHi])) << 32));
+    t.level = r[kGsLevel];
+    t.state = r[kGsState];
+    for (int a = 0; a < 3; ++a) {
+      t.pos[a] = guard_float(r[kGsPos + a]);
+      t.vel[a] = guard_float(r[kGsVel + a]);
+    }
+    t.density = guard_float(r[kGsDensity]);
+    t.pressure = guard_float(r[kGsPressure]);
+    t.mass = guard_float(r[kGsMass]);
+    t.h = guard_float(r[kGsH]);
+    t.blend = guard_float(r[kGsBlend]);
     return t;
+  }
+  GuardTrip check_guards(const GuardLimits& g) override {
+    GuardTrip pending = flush_guards();
+    if (pending.offenders) return pending;
+    launch_guards(g);
+    int r[kGuardRecordInts];
+    Exec::to_host(r, m_guard_record.data(), sizeof(r));  // synchronises
+    return decode_guards(r, m_steps);
+  }
+  GuardTrip check_guards_lagged(const GuardLimits& g) override {
+    GuardTrip prev = flush_guards();
+    if (!m_guard_host.host) m_guard_host.allocate(kGuardRecordInts * sizeof(int));
+    launch_guards(g);
+    Exec::to_host_async(m_guard_host.host, m_guard_record.data(), kGuardRecordInts * sizeof(int));
+    Exec::event_record(m_guard_host.event);
+    m_guard_pending = true;
+    m_guard_step = m_steps;
+    return prev;
+  }
+  GuardTrip flush_guards() override {
+    if (!m_guard_pending) return GuardTrip{};
+    m_guard_pending = false;
+    Exec::event_wait(m_guard_host.event);
+    return decode_guards(static_cast<const int*>(m_guard_host.host), m_guard_step);
   }
   static StateArray state_array(const std::string& name, int type, int elem, const void* dev, size_t count) {
     StateArray a;
@@ -851,6 +874,21 @@ class WorldImpl final : public World {
   bool m_timing = false;
   PhaseTimes m_times;
   std::optional<CameraState> m_camera;  // host override of the scene camera
+  // Lagged guard reads: a pinned host copy of the record and the event of its copy.
+  struct PinnedRecord {
+    void* host = nullptr;
+    void* event = nullptr;
+    void allocate(size_t bytes) {
+      host = Exec::alloc_pinned(bytes, "guard record (host)");
+      event = Exec::event_create();
+    }
+    ~PinnedRecord() {
+      Exec::free_pinned(host);
+      Exec::event_destroy(event);
+    }
+  } m_guard_host;
+  bool m_guard_pending = false;
+  int64_t m_guard_step = 0;
 };
 
 }  // namespace sph

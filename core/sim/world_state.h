@@ -40,6 +40,7 @@ struct GuardTrip {
   int state = 0;
   float pos[3] = {0, 0, 0}, vel[3] = {0, 0, 0};
   float density = 0, pressure = 0, mass = 0, h = 0, blend = 0;
+  int64_t step = -1;  // the step whose state tripped (World::steps() at the check)
 };
 
 }  // namespace sph
