@@ -7,14 +7,22 @@ OUTD=${OUT:-/tmp/out}
 mkdir -p "$OUTD"
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
 cmake -S . -B build-gpu $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -30 "$OUTD/cmake.log"; exit 1; }
-cmake --build build-gpu -j 16 > "$OUTD/build.log" 2>&1 || { grep -E "error" -A3 "$OUTD/build.log" | head -40; exit 1; }
+# -k 0: a target that fails to build does not stop the others (its tests are then missing).
+cmake --build build-gpu -j 16 -- -k 0 > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -30; }
+[ -x build-gpu/apps/spindrift ] || exit 1
 echo "== ctest -L gpu"
 ctest --test-dir build-gpu -L gpu --output-on-failure > "$OUTD/ctest_gpu.log" 2>&1
 grep -E "tests passed|Failed|\*\*\*|Not Run" "$OUTD/ctest_gpu.log" | head -30
 echo "== render tests on the NVIDIA EGL driver"
-ctest --test-dir build-gpu -R "EglContext|EglMissing|ScreenSpace|FluidRenderer" --output-on-failure > "$OUTD/ctest_render.log" 2>&1
-grep -E "tests passed|Failed|\*\*\*" "$OUTD/ctest_render.log" | head -20
+ctest --test-dir build-gpu -R "Egl|ScreenSpace|FluidRenderer" --output-on-failure > "$OUTD/ctest_render.log" 2>&1
+grep -E "tests passed|Failed|\*\*\*|warning: render|GL debug|RenderError" "$OUTD/ctest_render.log" | head -20
 echo "== profile"
 bash bench/gpu_profile.sh build-gpu 2>&1 | tee "$OUTD/profile.log"
 echo "== paper scenarios (2 s simulated)"
 bash bench/paper_runs.sh build-gpu cuda 2>&1 | tee "$OUTD/paper.log"
+echo "== run-loop overhead: high_res through the CLI, checkpoints and guards on/off"
+for v in "" "--set checkpoint.every_frames=0" "--set checkpoint.every_frames=0 --set guards.enabled=false"; do
+  echo "-- high_res $v"
+  build-gpu/apps/spindrift run scenes/paper/high_res.toml --backend cuda --out /tmp/hr --progress none \
+    --set output.write_frames=false $v 2>&1 | grep -E "^wall"
+done
