@@ -26,3 +26,5 @@ for v in "" "--set checkpoint.every_frames=0" "--set checkpoint.every_frames=0 -
   build-gpu/apps/spindrift run scenes/paper/high_res.toml --backend cuda --out /tmp/hr --progress none \
     --set output.write_frames=false $v 2>&1 | grep -E "^wall"
 done
+echo "== ablation (issue 7), at most 240 s"
+timeout 240 bash bench/gpu_ablation.sh build-gpu 2>&1 | tail -40
