@@ -31,5 +31,7 @@ while IFS= read -r -d '' f; do
   i=$((i + 1))
 done < <(find scenes -name '*.toml' -print0 | sort -z)
 echo "fuzz: $i seed scenes; running for ${secs}s"
-"./$bin" "$dir/corpus" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -max_len=16384 \
+run_bin="$bin"
+[[ "$bin" = /* ]] || run_bin="./$bin"
+"$run_bin" "$dir/corpus" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -max_len=16384 \
   -artifact_prefix="$dir/artifacts/" -print_final_stats=1 "$@"
