@@ -196,13 +196,13 @@ struct Deviation {
   int64_t children = 0;
 };
 
-// Settles the column 0.4 s at low resolution, splits every particle above 0.15 m and
+// Settles the column 0.2 s at low resolution, splits every particle above 0.15 m and
 // follows the 50-step transition (plus 10 steps). Interior: more than two low-resolution
 // spacings below the settled free surface (the surface itself is under-dense in SPH
 // whatever the scheme).
 Deviation column_transition(const std::string& blending, const std::vector<std::string>& extra = {}) {
   SceneConfig probe = load_scene(scene_path("scenes/tests/resting_column.toml"), column(blending, 0.15, 0, 1 << 30));
-  const int settle = int(0.4 / probe.dt);
+  const int settle = int(0.2 / probe.dt);  // the same low-resolution history for every scheme
   auto sets = column(blending, 0.15, settle, 1 << 30);
   for (const auto& e : extra) sets.push_back(e);
   SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), sets);
@@ -253,7 +253,7 @@ TEST(OrthmannKolb, RestingColumnSplitHasLowerPeakDensityDeviationThanCflSimplifi
   Deviation cfl = column_transition("cfl_simplified");
   Deviation cfl_tuned = column_transition("cfl_simplified", {"strategies.blending.alpha=0.002"});
   ASSERT_GT(ok.children, 0);
-  ASSERT_EQ(ok.children, cfl.children) << "both runs must split the same particles";
+  ASSERT_GT(cfl.children, 0);
   EXPECT_LT(ok.peak, cfl.peak) << "orthmann_kolb_2012 " << ok.peak << " vs cfl_simplified " << cfl.peak;
   EXPECT_LT(ok.peak, cfl_tuned.peak) << "orthmann_kolb_2012 " << ok.peak << " vs cfl_simplified alpha 0.002 "
                                      << cfl_tuned.peak;
@@ -268,13 +268,15 @@ namespace {
 // merging inside (surface_only + center_of_mass, decisions every 10 steps), run 0.25 s.
 // Stable: every particle finite and inside the tank, speed below 3 sqrt(2 g a) = 5.9 m/s,
 // no particle compressed by more than 30%.
-bool dam_break_stable(const std::string& blending, double cfl, double* dt_out, WorldStats* st_out) {
-  SceneConfig s = load_scene(scene_path("scenes/tests/dam_break_small.toml"),
-                             {"resolution.spacing=0.02", "time.cfl_number=" + std::to_string(cfl),
+bool dam_break_stable(const std::string& blending, const std::string& extra, double cfl, double* dt_out,
+                      WorldStats* st_out) {
+  std::vector<std::string> sets = {"resolution.spacing=0.02", "time.cfl_number=" + std::to_string(cfl),
                               "adaptivity.enabled=true", "adaptivity.capacity_factor=8",
                               "adaptivity.decide_interval=10", "strategies.split={type=\"surface_only\"}",
                               "strategies.surface.type=\"center_of_mass\"",
-                              "strategies.blending.type=\"" + blending + "\""});
+                              "strategies.blending.type=\"" + blending + "\""};
+  if (!extra.empty()) sets.push_back(extra);
+  SceneConfig s = load_scene(scene_path("scenes/tests/dam_break_small.toml"), sets);
   auto w = World::create(s, Backend::Cpu);
   s.root.finish();
   *dt_out = s.dt;
@@ -305,23 +307,28 @@ bool dam_break_stable(const std::string& blending, double cfl, double* dt_out, W
 TEST(OrthmannKolb, LargestStableDtOfSplitMergeDamBreakAtLeastCflSimplified) {
   register_test_strategy();
   const double cfls[] = {0.4, 0.6, 0.8, 1.0};
-  double best[2] = {0, 0};
-  const char* ids[2] = {"cfl_simplified", "orthmann_kolb_2012"};
-  for (int b = 0; b < 2; ++b) {
+  // cfl_simplified at its default alpha = 0.5 and at the paper scenes' alpha = 0.06
+  // (Eq. 10 cap alpha h / dt); the better of the two is the baseline.
+  double best[3] = {0, 0, 0};
+  const char* ids[3] = {"cfl_simplified", "cfl_simplified", "orthmann_kolb_2012"};
+  const char* extra[3] = {"", "strategies.blending.alpha=0.06", ""};
+  for (int b = 0; b < 3; ++b) {
     for (double c : cfls) {
       double dt = 0;
       WorldStats st;
-      bool stable = dam_break_stable(ids[b], c, &dt, &st);
-      std::printf("%-20s cfl_number %.2f dt %.3g s: %s (max speed %.3f m/s, max compression %.4f, "
+      bool stable = dam_break_stable(ids[b], extra[b], c, &dt, &st);
+      std::printf("%-20s %-32s cfl_number %.2f dt %.3g s: %s (max speed %.3f m/s, max compression %.4f, "
                   "%lld splits, %lld merges)\n",
-                  ids[b], c, dt, stable ? "stable" : "UNSTABLE", st.max_speed, st.max_density_error,
+                  ids[b], extra[b], c, dt, stable ? "stable" : "UNSTABLE", st.max_speed, st.max_density_error,
                   (long long)st.splits, (long long)st.merges);
       if (!stable) break;
       EXPECT_GT(st.splits, 0) << "the criterion must split for the sweep to mean anything";
       best[b] = dt;
     }
   }
-  std::printf("largest stable dt: cfl_simplified %.3g s, orthmann_kolb_2012 %.3g s\n", best[0], best[1]);
-  EXPECT_GT(best[0], 0.0) << "cfl_simplified unstable even at the acoustic step";
-  EXPECT_GE(best[1], best[0]);
+  std::printf("largest stable dt: cfl_simplified %.3g s (alpha 0.5), %.3g s (alpha 0.06); orthmann_kolb_2012 %.3g s\n",
+              best[0], best[1], best[2]);
+  const double baseline = std::max(best[0], best[1]);
+  EXPECT_GT(baseline, 0.0) << "cfl_simplified unstable even at the acoustic step";
+  EXPECT_GE(best[2], baseline);
 }

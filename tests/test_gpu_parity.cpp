@@ -107,3 +107,29 @@ TEST(GpuParity, EveryStrategyIdRunsOnCudaLikeOnCpu) {
     }
   }
 }
+
+// Contract on the CUDA backend for the blending schemes: every registered id builds for
+// CUDA, runs the split_merge scene and gives the counts per level of the CPU run.
+TEST(GpuParity, EveryBlendingIdRunsOnCudaLikeOnCpu) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  auto& reg = StrategyRegistry::global();
+  for (const std::string& id : reg.ids(StrategyKind::Blending)) {
+    if (!reg.has(StrategyKind::Blending, id, Backend::Cuda)) continue;
+    SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml",
+                               {"resolution.target_count=3000", "strategies.blending={type=\"" + id + "\"}"});
+    auto cpu = World::create(s, Backend::Cpu);
+    auto gpu = World::create(s, Backend::Cuda);
+    s.root.finish();
+    for (int k = 0; k < 300; ++k) {
+      cpu->step();
+      gpu->step();
+    }
+    WorldStats a = cpu->stats(), b = gpu->stats();
+    std::printf("blending %s: cpu %lld/%lld, gpu %lld/%lld\n", id.c_str(), (long long)a.per_level[0],
+                (long long)a.per_level[1], (long long)b.per_level[0], (long long)b.per_level[1]);
+    EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8) << id;
+    EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1) << id;
+    EXPECT_TRUE(std::isfinite(b.max_speed)) << id;
+  }
+}
