@@ -480,6 +480,7 @@ void read_guards(const Params& root, SceneConfig& sc) {
   g.speed_limit = p.get_double_in("speed_limit", sc.h_min() / sc.dt, 0.0, kInf);
   g.domain = p.get_bool("domain", true);
   g.domain_margin = p.get_double_in("domain_margin", sc.h(), 0.0, kInf);
+  g.open_top_height = p.get_double_in("open_top_height", sc.domain_max[sc.up_axis] - sc.domain_min[sc.up_axis], 0.0, kInf);
   g.check_every = p.get_int_in("check_every", 1, 1, 1000000);
 }
 

@@ -72,6 +72,7 @@ struct GuardConfig {
   double density_max = 2.0;     // upper bound of rho/rho0 (0: off)
   double speed_limit = 0.0;     // m/s (resolved at load: default h_min / dt; 0: off)
   double domain_margin = 0.0;   // m the guard box extends beyond [domain] (resolved: default h)
+  double open_top_height = 0.0; // m the guard box extends above an open top (default: the domain height)
   bool domain = true;           // particles leaving the domain (open top: + the domain height)
   int64_t check_every = 1;      // steps between guard passes (a trip stops within this many)
 };

@@ -111,7 +111,7 @@ GuardLimits guard_limits(const SceneConfig& s) {
     L.lo[a] = float(s.domain_min[a] - g.domain_margin);
     L.hi[a] = float(s.domain_max[a] + g.domain_margin);
   }
-  if (s.open_top) L.hi[s.up_axis] += float(s.domain_max[s.up_axis] - s.domain_min[s.up_axis]);
+  if (s.open_top) L.hi[s.up_axis] += float(g.open_top_height);
   return L;
 }
 
@@ -156,7 +156,7 @@ GuardFinding describe(const SceneConfig& s, const GuardLimits& L, const GuardTri
     f.detail = fmt::format("m lies outside the guard box [{:.4g}, {:.4g}] m along {} (the domain grown by "
                            "guards.domain_margin = {:.4g} m{})",
                            L.lo[a], L.hi[a], ax[a], s.guards.domain_margin,
-                           s.open_top && a == s.up_axis ? ", plus the domain height above the open top" : "");
+                           s.open_top && a == s.up_axis ? ", plus guards.open_top_height above the open top" : "");
   }
   return f;
 }
