@@ -65,12 +65,35 @@ struct GridView {
   SPH_HD SPH_INLINE void for_each_candidate(Vec3 x, float r, RowSplit& rows, F&& f) const {
     Int3 lo = g.cell_of(Vec3{x.x - r, x.y - r, x.z - r});
     Int3 hi = g.cell_of(Vec3{x.x + r, x.y + r, x.z + r});
-    for (int cz = lo.z; cz <= hi.z; ++cz)
+    // Rows of cells are culled against the sphere of radius r (slightly inflated, so that
+    // rounding never drops a candidate within r): a row whose nearest point is farther
+    // than r is skipped, and a row's x range shrinks to the chord of the sphere. Only
+    // candidates beyond r are dropped, which contribute nothing: results are unchanged.
+    const float rr = r * 1.0001f + 1e-7f, rr2 = rr * rr;
+    for (int cz = lo.z; cz <= hi.z; ++cz) {
+      const float z0 = g.origin.z + float(cz) * g.cell;
+      const float dz = x.z < z0 ? z0 - x.z : (x.z > z0 + g.cell ? x.z - z0 - g.cell : 0.f);
       for (int cy = lo.y; cy <= hi.y; ++cy) {
+        const float y0 = g.origin.y + float(cy) * g.cell;
+        const float dy = x.y < y0 ? y0 - x.y : (x.y > y0 + g.cell ? x.y - y0 - g.cell : 0.f);
+        const float d2 = dy * dy + dz * dz;
+        // Border cells also hold the (clamped) particles beyond the grid: never cull there.
+        const bool border = cy == 0 || cz == 0 || cy == g.ny - 1 || cz == g.nz - 1;
+        int xl = lo.x, xh = hi.x;
+        if (!border) {
+          if (d2 > rr2) continue;
+          const float rx = sqrtf(rr2 - d2);
+          xl = g.clampi(int(floorf((x.x - rx - g.origin.x) * g.inv_cell)), g.nx);
+          xh = g.clampi(int(floorf((x.x + rx - g.origin.x) * g.inv_cell)), g.nx);
+          if (xl < lo.x) xl = lo.x;
+          if (xh > hi.x) xh = hi.x;
+          if (xl == 0) xl = lo.x;           // border cells along x: keep the full range
+          if (xh == g.nx - 1) xh = hi.x;
+        }
         if (!rows.take()) continue;
         // cells along x are contiguous in key space: one merged range per row
-        uint32_t k0 = g.key_offset + g.linear(lo.x, cy, cz);
-        uint32_t k1 = g.key_offset + g.linear(hi.x, cy, cz);
+        uint32_t k0 = g.key_offset + g.linear(xl, cy, cz);
+        uint32_t k1 = g.key_offset + g.linear(xh, cy, cz);
         uint32_t s = kEmptyCell, e = 0;
         for (uint32_t k = k0; k <= k1; ++k) {
           uint32_t ks = start[k];
@@ -82,6 +105,7 @@ struct GridView {
         if (s == kEmptyCell) continue;
         for (uint32_t j = s; j < e; ++j) f(j);
       }
+    }
   }
 };
 
