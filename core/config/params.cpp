@@ -650,7 +650,10 @@ void Params::finish() const {
 // (between tokens), e.g. `name = "x" é` (found by fuzz/fuzz_scene.cpp; reproducer in
 // fuzz/findings/). TOML 1.0 allows non-ASCII only inside strings and comments, so text
 // with a non-ASCII byte anywhere else is refused here, with its place, before the
-// library sees it. Strings and comments are followed with the TOML 1.0 lexical rules.
+// library sees it. Strings and comments are followed with the TOML 1.0 lexical rules,
+// conservatively: a quote opens a string only where TOML allows one (after = [ , { . or
+// at the start of a line, spaces aside), so malformed text such as `0"""é` (a second
+// fuzz finding) is refused here rather than read differently by the library.
 void reject_non_ascii_outside_strings(const std::string& text, const std::string& file) {
   int line = 1, col = 1;
   const size_t n = text.size();
@@ -662,24 +665,29 @@ void reject_non_ascii_outside_strings(const std::string& text, const std::string
       else if ((static_cast<unsigned char>(text[i]) & 0xC0) != 0x80) ++col;
     }
   };
+  char prev = '\n';  // the last character outside strings and comments that is not a space
   while (i < n) {
     const char c = text[i];
+    const bool opens = prev == '\n' || prev == '=' || prev == '[' || prev == ',' || prev == '{' || prev == '.';
     if (c == '#') {
       while (i < n && text[i] != '\n') advance(1);
-    } else if (starts("\"\"\"") || starts("'''")) {
+    } else if (opens && (starts("\"\"\"") || starts("'''"))) {
       const char* close = c == '"' ? "\"\"\"" : "'''";
       advance(3);
       while (i < n && !starts(close)) advance(c == '"' && text[i] == '\\' ? 2 : 1);
       advance(3);
-    } else if (c == '"' || c == '\'') {
+      prev = '"';
+    } else if (opens && (c == '"' || c == '\'')) {
       advance(1);
       while (i < n && text[i] != c && text[i] != '\n') advance(c == '"' && text[i] == '\\' ? 2 : 1);
       advance(1);
+      prev = '"';
     } else if (static_cast<unsigned char>(c) >= 0x80) {
       throw ConfigError(file + ":" + std::to_string(line) + ":" + std::to_string(col) +
                         ": non-ASCII character outside a string or comment; TOML allows it only inside quotes "
                         "or after #");
     } else {
+      if (c != ' ' && c != '\t' && c != '\r') prev = c;
       advance(1);
     }
   }
