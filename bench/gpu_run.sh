@@ -13,6 +13,14 @@ cmake --build build-gpu -j 16 -- -k 0 > "$OUTD/build.log" 2>&1 || { echo "build 
 echo "== ctest -L gpu"
 ctest --test-dir build-gpu -L gpu --output-on-failure > "$OUTD/ctest_gpu.log" 2>&1
 grep -E "tests passed|Failed|\*\*\*|Not Run" "$OUTD/ctest_gpu.log" | head -30
+echo "== compute-sanitizer on the split/merge parity test (merge kernels with atomics)"
+if command -v compute-sanitizer > /dev/null; then
+  for tool in memcheck racecheck; do
+    timeout 150 compute-sanitizer --tool $tool --error-exitcode 9 build-gpu/tests/test_gpu_parity \
+      --gtest_filter=GpuParity.SplitMergeCountsPerLevelAgree > "$OUTD/sanitizer_$tool.log" 2>&1
+    echo "$tool: exit $? ($(grep -E "ERROR SUMMARY|RACECHECK SUMMARY" "$OUTD/sanitizer_$tool.log" | tail -1))"
+  done
+fi
 echo "== render tests on the NVIDIA EGL driver"
 ctest --test-dir build-gpu -R "Egl|ScreenSpace|FluidRenderer" --output-on-failure > "$OUTD/ctest_render.log" 2>&1
 grep -E "tests passed|Failed|\*\*\*|warning: render|GL debug|RenderError" "$OUTD/ctest_render.log" | head -20
