@@ -13,6 +13,8 @@ cmake --build build-gpu -j 16 -- -k 0 > "$OUTD/build.log" 2>&1 || { echo "build 
 echo "== ctest -L gpu"
 ctest --test-dir build-gpu -L gpu --output-on-failure > "$OUTD/ctest_gpu.log" 2>&1
 grep -E "tests passed|Failed|\*\*\*|Not Run" "$OUTD/ctest_gpu.log" | head -30
+echo "== detector cost (test_render_gpu's printed figures)"
+build-gpu/tests/test_render_gpu 2>&1 | grep -vE "^\[ *(RUN|OK|-+|=+|PASSED) *\]|^Running|^Note" | head -30
 echo "== compute-sanitizer on the split/merge parity test (merge kernels with atomics)"
 if command -v compute-sanitizer > /dev/null; then
   for tool in memcheck racecheck; do
