@@ -38,3 +38,6 @@ for v in "" "--set checkpoint.every_frames=0" "--set checkpoint.every_frames=0 -
 done
 echo "== ablation (issue 7), at most 240 s"
 timeout 240 bash bench/gpu_ablation.sh build-gpu 2>&1 | tail -40
+# Bring back the summary files only (the per-configuration folders are too many files).
+[ -d "$OUTD/ablation/configs" ] && tar czf /tmp/ablation_configs.tgz -C "$OUTD/ablation" configs && rm -rf "$OUTD/ablation/configs"
+ls "$OUTD/ablation" 2>/dev/null
