@@ -34,7 +34,7 @@ gtest_discover_tests(test_api_cpp DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "cpu")
 # and run an out-of-tree project (tests/install/consumer) with find_package(spindrift).
 add_test(NAME test_install COMMAND ${CMAKE_COMMAND}
   -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/install/consumer
-  -DWORK_DIR=${PROJECT_BINARY_DIR}/install-test -DGENERATOR=${CMAKE_GENERATOR}
+  -DWORK_DIR=${PROJECT_BINARY_DIR}/install-test -DGENERATOR=${CMAKE_GENERATOR} -DSANITIZE=${SPINDRIFT_SANITIZE}
   -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_install_test.cmake)
 set_tests_properties(test_install PROPERTIES LABELS "cpu" TIMEOUT 900)
 

@@ -121,7 +121,12 @@ spd_create_options options_or_default(const spd_create_options* o) {
   return r;
 }
 
-sph::Backend backend_of(spd_backend b) {
+// The field is read as an int: a host may store any integer there, and loading an
+// out-of-range value as the enum type is undefined behaviour in C++ (UBSan: -fsanitize=enum).
+sph::Backend backend_of(const spd_backend& field) {
+  static_assert(sizeof(spd_backend) == sizeof(int), "spd_backend is an int-sized C enum");
+  int b = 0;
+  std::memcpy(&b, &field, sizeof b);
   switch (b) {
     case SPD_BACKEND_AUTO: return sph::resolve_backend("auto");
     case SPD_BACKEND_CPU: return sph::Backend::Cpu;

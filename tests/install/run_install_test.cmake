@@ -22,7 +22,15 @@ foreach(f include/spindrift.h include/spindrift.hpp include/spindrift/plugins/sd
     endif()
   endif()
 endforeach()
+# A sanitizer build of the engine needs an instrumented consumer (the ASan runtime must
+# come first in the program's library list).
+set(san_flags)
+if(SANITIZE)
+  set(f "-fsanitize=address,undefined")
+  set(san_flags "-DCMAKE_C_FLAGS=${f}" "-DCMAKE_CXX_FLAGS=${f}" "-DCMAKE_EXE_LINKER_FLAGS=${f}"
+                "-DCMAKE_SHARED_LINKER_FLAGS=${f}" "-DCMAKE_MODULE_LINKER_FLAGS=${f}")
+endif()
 run(${CMAKE_COMMAND} -S ${SOURCE_DIR} -B ${WORK_DIR}/build -G ${GENERATOR} -DCMAKE_BUILD_TYPE=Release
-    -DCMAKE_PREFIX_PATH=${prefix})
+    -DCMAKE_PREFIX_PATH=${prefix} ${san_flags})
 run(${CMAKE_COMMAND} --build ${WORK_DIR}/build)
 run(${WORK_DIR}/build/consumer ${WORK_DIR}/build)
