@@ -12,7 +12,7 @@ echo "== ctest -L gpu"
 ctest --test-dir build-gpu -L gpu -V > "$OUTD/ctest_gpu.log" 2>&1
 grep -E "tests passed|Failed|\*\*\*|^soak|parity|ms per call|ms/step|share" "$OUTD/ctest_gpu.log" | head -40
 echo "== compute-sanitizer memcheck, split/merge parity test"
-timeout 100 compute-sanitizer --tool memcheck --error-exitcode 9 build-gpu/tests/test_gpu_parity \
+timeout 70 compute-sanitizer --tool memcheck --error-exitcode 9 build-gpu/tests/test_gpu_parity \
   --gtest_filter=GpuParity.SplitMergeCountsPerLevelAgree > "$OUTD/memcheck.log" 2>&1
 echo "memcheck exit $? : $(grep -E 'ERROR SUMMARY' "$OUTD/memcheck.log" | tail -1)"
 SB=build-gpu/bench/scene_bench
