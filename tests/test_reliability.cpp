@@ -359,8 +359,18 @@ TEST(CrashSafety, SigkillAtRandomMomentsLeavesEveryFrameReadable) {
     EXPECT_EQ(wait_code(pid), 128 + SIGKILL);
     SCOPED_TRACE("killed after " + std::to_string(ms) + " ms");
     EXPECT_GE(check_output_intact(out), 1u);
-    // The newest checkpoint (if any was written yet) resumes.
-    if (fs::exists(out + "/checkpoints") && !fs::is_empty(out + "/checkpoints")) {
+    // The newest checkpoint (if one was completed yet: a kill during the first write
+    // leaves only checkpoint_*.h5.tmp, which --resume ignores) resumes; without one,
+    // --resume refuses with exit 2 and says why.
+    bool complete = false;
+    if (fs::exists(out + "/checkpoints"))
+      for (const auto& e : fs::directory_iterator(out + "/checkpoints"))
+        if (e.path().extension() == ".h5") complete = true;
+    if (!complete) {
+      Result r = run("run --resume " + out + " --backend cpu --progress none --end 0.1");
+      EXPECT_EQ(r.code, 2) << r.out;
+      EXPECT_NE(r.out.find("no checkpoint found"), std::string::npos) << r.out;
+    } else {
       Result r = run("run --resume " + out + " --backend cpu --progress none --end 0.1");
       EXPECT_TRUE(r.code == 0) << r.out;
       check_output_intact(out);
