@@ -325,12 +325,13 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
   }
   for (int64_t s = world->steps(); s < total_steps; ++s) {
     world->step();
-    if (guards_on && world->steps() % scene.guards.check_every == 0) guard(world->check_guards_lagged(limits));
     double t = world->time();
-    if (t + 1e-9 >= frame * frame_dt || s + 1 == total_steps) {
-      // No frame or checkpoint of a state that trips: a synchronous check first (the
-      // frame output synchronises anyway).
-      if (guards_on) guard(world->check_guards(limits));
+    const bool frame_step = t + 1e-9 >= frame * frame_dt || s + 1 == total_steps;
+    // No frame or checkpoint of a state that trips: a frame step is checked synchronously
+    // (the frame output synchronises anyway); other steps are read one check later.
+    if (guards_on && frame_step) guard(world->check_guards(limits));
+    else if (guards_on && world->steps() % scene.guards.check_every == 0) guard(world->check_guards_lagged(limits));
+    if (frame_step) {
       emit(s + 1 == total_steps);
       const int64_t f = frame - 1;
       const int64_t every = scene.checkpoint.every_frames;
