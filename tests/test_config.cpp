@@ -633,5 +633,29 @@ TEST(SceneConfig, NonAsciiOutsideStringsIsRefusedWithItsPlace) {
   EXPECT_EQ(sc.name, "caf\xc3\xa9 \" \xe3\x80\x81");
 }
 
+// Third toml++ 3.3 fuzz finding: a backslash followed (spaces aside) by a non-ASCII
+// character inside a basic string. It is refused with its place, in single-line and
+// multi-line strings and in --set; escaped backslashes before non-ASCII text still load.
+TEST(SceneConfig, BackslashBeforeNonAsciiInsideAStringIsRefusedWithItsPlace) {
+  auto with = [](const std::string& from, const std::string& to) {
+    std::string t = kBase;
+    t.replace(t.find(from), from.size(), to);
+    return t;
+  };
+  const std::string bom = "\xef\xbb\xbf";
+  for (const std::string& bad : std::vector<std::string>{"name = \"tank \\\\\\" + bom + "\"",
+                                 "name = \"\"\"1, 0 \\\\\\\\\\\\\\" + bom + "li\"\"\"",
+                                 "name = \"\"\"a \\  \xc3\xa9\"\"\""}) {
+    std::string e = load_error(with("name = \"tank\"", bad));
+    EXPECT_NE(e.find(std::string(kFile) + ":"), npos) << e;
+    EXPECT_NE(e.find("backslash followed by a non-ASCII character"), npos) << bad << " -> " << e;
+  }
+  std::string e2 = error_of([&] { load_scene_from_string(kBase, kFile, {"name=\"a \\" + bom + "\""}); });
+  EXPECT_NE(e2.find("--set"), npos) << e2;
+  EXPECT_NE(e2.find("backslash followed by a non-ASCII character"), npos) << e2;
+  SceneConfig sc = load_scene_from_string(with("name = \"tank\"", "name = \"a\\\\\xc3\xa9\""), kFile);
+  EXPECT_EQ(sc.name, "a\\\xc3\xa9");
+}
+
 }  // namespace
 }  // namespace sph

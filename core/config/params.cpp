@@ -665,6 +665,20 @@ void reject_non_ascii_outside_strings(const std::string& text, const std::string
       else if ((static_cast<unsigned char>(text[i]) & 0xC0) != 0x80) ++col;
     }
   };
+  // toml++ 3.3.0 also reaches TOML_UNREACHABLE when, inside a basic string, a backslash
+  // is followed (spaces and tabs aside) by a non-ASCII character: it asks whether that
+  // character is whitespace that ends a line-ending backslash (third fuzz finding,
+  // fuzz/findings/toml_unreachable_backslash_in_multiline_string.bin). No valid TOML has
+  // that: `\` then a non-ASCII character is no escape, and a line-ending backslash must
+  // be followed by a newline. So it is refused here too, with its place.
+  auto check_escape = [&]() {
+    size_t j = i + 1;
+    while (j < n && (text[j] == ' ' || text[j] == '\t')) ++j;
+    if (j < n && static_cast<unsigned char>(text[j]) >= 0x80)
+      throw ConfigError(file + ":" + std::to_string(line) + ":" + std::to_string(col) +
+                        ": a backslash followed by a non-ASCII character is not a valid escape in a TOML "
+                        "string; write the character without the backslash, or \\ for a backslash");
+  };
   char prev = '\n';  // the last character outside strings and comments that is not a space
   while (i < n) {
     const char c = text[i];
@@ -674,12 +688,20 @@ void reject_non_ascii_outside_strings(const std::string& text, const std::string
     } else if (opens && (starts("\"\"\"") || starts("'''"))) {
       const char* close = c == '"' ? "\"\"\"" : "'''";
       advance(3);
-      while (i < n && !starts(close)) advance(c == '"' && text[i] == '\\' ? 2 : 1);
+      while (i < n && !starts(close)) {
+        const bool escape = c == '"' && text[i] == '\\';
+        if (escape) check_escape();
+        advance(escape ? 2 : 1);
+      }
       advance(3);
       prev = '"';
     } else if (opens && (c == '"' || c == '\'')) {
       advance(1);
-      while (i < n && text[i] != c && text[i] != '\n') advance(c == '"' && text[i] == '\\' ? 2 : 1);
+      while (i < n && text[i] != c && text[i] != '\n') {
+        const bool escape = c == '"' && text[i] == '\\';
+        if (escape) check_escape();
+        advance(escape ? 2 : 1);
+      }
       advance(1);
       prev = '"';
     } else if (static_cast<unsigned char>(c) >= 0x80) {
