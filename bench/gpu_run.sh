@@ -11,8 +11,8 @@ cmake -S . -B build-gpu $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/c
 cmake --build build-gpu -j 16 -- -k 0 > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -30; }
 [ -x build-gpu/apps/spindrift ] || exit 1
 echo "== ctest -L gpu"
-ctest --test-dir build-gpu -L gpu --output-on-failure > "$OUTD/ctest_gpu.log" 2>&1
-grep -E "tests passed|Failed|\*\*\*|Not Run" "$OUTD/ctest_gpu.log" | head -30
+ctest --test-dir build-gpu -L gpu -V > "$OUTD/ctest_gpu.log" 2>&1
+grep -E "tests passed|Failed|\*\*\*|Not Run|^[0-9]+: (soak|parity|blend)" "$OUTD/ctest_gpu.log" | head -40
 echo "== detector cost (test_render_gpu's printed figures)"
 build-gpu/tests/test_render_gpu 2>&1 | grep -vE "^\[ *(RUN|OK|-+|=+|PASSED) *\]|^Running|^Note" | head -30
 echo "== compute-sanitizer on the split/merge parity test (merge kernels with atomics)"
@@ -36,8 +36,11 @@ for v in "" "--set checkpoint.every_frames=0" "--set checkpoint.every_frames=0 -
   build-gpu/apps/spindrift run scenes/paper/high_res.toml --backend cuda --out /tmp/hr --progress none \
     --set output.write_frames=false $v 2>&1 | grep -E "^wall"
 done
-echo "== ablation (issue 7), at most 240 s"
-timeout 240 bash bench/gpu_ablation.sh build-gpu 2>&1 | tail -40
+# ABLATION_S=0 skips the ablation (when device time is short).
+if [ "${ABLATION_S:-240}" -gt 0 ]; then
+  echo "== ablation (issue 7), at most ${ABLATION_S:-240} s"
+  timeout "${ABLATION_S:-240}" bash bench/gpu_ablation.sh build-gpu 2>&1 | tail -40
+fi
 # Bring back the summary files only (the per-configuration folders are too many files).
 [ -d "$OUTD/ablation/configs" ] && tar czf /tmp/ablation_configs.tgz -C "$OUTD/ablation" configs && rm -rf "$OUTD/ablation/configs"
 ls "$OUTD/ablation" 2>/dev/null
