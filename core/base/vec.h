@@ -35,4 +35,28 @@ struct Int3 {
   int x = 0, y = 0, z = 0;
 };
 
+// Four packed floats, 16-byte aligned, so that a neighbour's data arrives in one
+// 128-bit load (the packed neighbour arrays of DensityPass and ForcesPass).
+struct alignas(16) Vec4 {
+  float x = 0.f, y = 0.f, z = 0.f, w = 0.f;
+};
+SPH_HD SPH_INLINE Vec3 xyz(const Vec4& v) { return {v.x, v.y, v.z}; }
+// Read-only loads of packed neighbour data: one LDG.128 through the read-only path on
+// the GPU, a plain load on the CPU.
+SPH_HD SPH_INLINE Vec4 load4(const Vec4* p, unsigned i) {
+#ifdef __CUDA_ARCH__
+  const float4 v = __ldg(reinterpret_cast<const float4*>(p) + i);
+  return Vec4{v.x, v.y, v.z, v.w};
+#else
+  return p[i];
+#endif
+}
+SPH_HD SPH_INLINE float load_w(const Vec4* p, unsigned i) {
+#ifdef __CUDA_ARCH__
+  return __ldg(&p[i].w);
+#else
+  return p[i].w;
+#endif
+}
+
 }  // namespace sph

@@ -73,11 +73,11 @@ class WorldImpl final : public World {
     // resampling criteria (Section 4.3), integration with blending (Eqs. 7, 10), then
     // splitting and merging (Sections 5.1, 5.2).
     ParticleView P = view();
-    DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data()};
-    Exec::for_each_team_dev("density", d_live(), m_bound, m_lanes, dens);
+    density(P);
     if (m_adaptive) m_blending->after_density(context());  // no-op for cfl_simplified
+    Exec::for_each_dev("pack aux", d_live(), m_bound, PackAuxPass{P, m_gnorm.data(), pack()});
     auto t4 = lap(t3, m_times.density);
-    ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data()};
+    ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
     Exec::for_each_team_dev("forces", d_live(), m_bound, m_lanes, forces);
     auto t5 = lap(t4, m_times.forces);
     const bool decide = m_adaptive && m_steps % m_scene.adaptivity.decide_interval == 0;
@@ -106,6 +106,15 @@ class WorldImpl final : public World {
     ++m_steps;
     ++m_times.steps;
     m_time = double(m_steps) * m_scene.dt;
+  }
+
+  NeighborPack pack() { return NeighborPack{m_posh.data(), m_velw.data(), m_aux.data()}; }
+  // Packs what neighbours read (positions, supports, velocities, weights), then the
+  // density pass (Eqs. 4-5, 6, 8) over the packed arrays.
+  void density(const ParticleView& P) {
+    Exec::for_each_dev("pack", d_live(), m_bound, PackPass{P, pack()});
+    DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()};
+    Exec::for_each_team_dev("density", d_live(), m_bound, m_lanes, dens);
   }
 
   StrategyContext context() {
@@ -676,6 +685,9 @@ class WorldImpl final : public World {
     m_vals.reserve(m_capacity, "sorted values");
     m_acc.reserve(m_capacity, "acceleration");
     m_gnorm.reserve(m_capacity, "gradient normalisation");
+    m_posh.reserve(m_capacity, "packed neighbour positions");
+    m_velw.reserve(m_capacity, "packed neighbour velocities");
+    m_aux.reserve(m_capacity, "packed neighbour densities");
     m_cell_start.reserve(m_num_keys + 1, "cell start");
     m_cell_end.reserve(m_num_keys + 1, "cell end");
     m_counters.reserve(kNumCounters, "counters");
@@ -714,12 +726,11 @@ class WorldImpl final : public World {
 
     init_boundary(st);
 
-    m_bytes += m_store.bytes_per_particle() * m_capacity + (4 * 4 + 12) * m_capacity +
+    m_bytes += m_store.bytes_per_particle() * m_capacity + (4 * 4 + 12 + 4 + 3 * 16) * m_capacity +
               2 * 4 * size_t(m_num_keys);
     // Grids and a first density evaluation, so that the state at t = 0 is complete.
     rebuild();
-    DensityPass dens{view(), {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data()};
-    Exec::for_each_team_dev("density", d_live(), m_bound, m_lanes, dens);
+    density(view());
     Exec::sync();
     m_times = PhaseTimes{};
   }
@@ -843,6 +854,7 @@ class WorldImpl final : public World {
   Buffer<uint32_t, Exec> m_keys_in, m_vals_in, m_keys, m_vals, m_cell_start, m_cell_end;
   Buffer<Vec3, Exec> m_acc;
   Buffer<float, Exec> m_gnorm;
+  Buffer<Vec4, Exec> m_posh, m_velw, m_aux;  // NeighborPack, rebuilt every step
   Buffer<int, Exec> m_counters;
   RadixSorter<Exec> m_sorter;
   Scanner<Exec> m_scanner;
