@@ -19,15 +19,19 @@ namespace {
 struct Built {
   std::vector<Vec3> sorted;
   std::vector<int8_t> level_sorted;
-  std::vector<uint32_t> start, end, perm;
+  std::vector<uint32_t> start, end, perm, off;
+  std::vector<uint8_t> near;  // SphConsts::level1_near
   GridGeom geom[2];
   int live = -1;
 };
 
-Built build(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin, int ncell0) {
+// Level-0 cells of h0 / cells_per_h (performance.cells_per_h), level-1 cells of h0 / 2.
+Built build(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin, int ncell0,
+            int cells_per_h = 1) {
   Built b;
   int n = int(pts.size());
-  b.geom[0] = GridGeom{origin, h0, 1.f / h0, ncell0, ncell0, ncell0, 0};
+  const int c = cells_per_h;
+  b.geom[0] = GridGeom{origin, h0 / float(c), float(c) / h0, c * ncell0, c * ncell0, c * ncell0, 0};
   b.geom[1] = GridGeom{origin, 0.5f * h0, 2.f / h0, 2 * ncell0, 2 * ncell0, 2 * ncell0, b.geom[0].ncells()};
   uint32_t nkeys = b.geom[0].ncells() + b.geom[1].ncells();
   std::vector<int8_t> state(n, kStateDefault);
@@ -44,25 +48,47 @@ Built build(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, floa
   b.end.assign(nkeys + 1, 0);
   CellRangesPass cr{ks.data(), b.start.data(), b.end.data(), n, nkeys, &b.live};
   CpuExec::for_each("ranges", n, cr);
+  // Dense offsets as the core builds them: counts, then an exclusive scan.
+  std::vector<int> count(nkeys), off(nkeys + 1);
+  CpuExec::for_each("counts", int(nkeys), CellCountPass{b.start.data(), b.end.data(), count.data()});
+  Scanner<CpuExec>().exclusive_sum(count.data(), off.data(), int(nkeys), off.data() + nkeys);
+  b.off.assign(off.begin(), off.end());
   b.perm = vs;
   for (int i = 0; i < n; ++i) {
     b.sorted.push_back(pts[vs[i]]);
     b.level_sorted.push_back(level[vs[i]]);
   }
+  b.near.assign(b.geom[0].ncells(), 0);
+  MarkLevel1Pass mark{b.sorted.data(), b.level_sorted.data(), b.geom[0], b.near.data(), c};
+  CpuExec::for_each("mark", n, mark);
   return b;
 }
 
 void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin,
+                               int ncell, int cells_per_h, bool offsets);
+// Every search variant: start/end walked or dense offsets, level-0 cells of h0, h0 / 2
+// and h0 / 3 (with the level-1 occupancy skip marked to match).
+void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin,
                                int ncell) {
-  Built b = build(pts, level, h0, origin, ncell);
+  for (int variant = 0; variant < 4; ++variant) {
+    SCOPED_TRACE(variant == 0 ? "start/end ranges" : "dense offsets, cells_per_h " + std::to_string(variant));
+    check_against_brute_force(pts, level, h0, origin, ncell, variant == 0 ? 1 : variant, variant > 0);
+  }
+}
+void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin,
+                               int ncell, int cells_per_h, bool offsets) {
+  Built b = build(pts, level, h0, origin, ncell, cells_per_h);
   int n = int(pts.size());
   ASSERT_EQ(b.live, n);
-  GridView grids[2] = {GridView{b.geom[0], b.start.data(), b.end.data()},
-                       GridView{b.geom[1], b.start.data(), b.end.data()}};
+  const uint32_t* off = offsets ? b.off.data() : nullptr;
+  GridView grids[2] = {GridView{b.geom[0], b.start.data(), b.end.data(), off},
+                       GridView{b.geom[1], b.start.data(), b.end.data(), off}};
   SphConsts C{};
   C.level_h[0] = h0;
   C.level_h[1] = 0.5f * h0;
   C.num_levels = 2;
+  C.level1_near = b.near.data();
+  C.level0_geom = b.geom[0];
   int64_t pairs = 0;
   for (int i = 0; i < n; ++i) {
     float hi = C.level_h[b.level_sorted[i]];

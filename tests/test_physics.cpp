@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -12,6 +13,8 @@
 #include "core/config/scene.h"
 #include "core/sim/probes.h"
 #include "core/sim/world.h"
+#include "core/strategy/registry.h"
+#include "strategies/builtin.h"
 
 using namespace sph;
 
@@ -186,4 +189,64 @@ TEST(DamBreak, MassConservedFrontMonotoneBehindRitterAndNearMartinMoyce) {
               cmp);
   RecordProperty("martin_moyce_rms_error", std::to_string(rms));
   EXPECT_LT(rms, 0.2);
+}
+
+// performance.cells_per_h (level-0 search cells of h_L / c) changes which candidates a
+// particle visits, never which neighbours it finds: the neighbour counts are identical
+// and densities agree to rounding at t = 0; after 100 steps of a dam break, positions
+// still agree to a thousandth of a spacing. Also on a split-and-merge scene, where the
+// level-1 occupancy mask must reach c cells.
+TEST(SearchTuning, CellsPerHChangesOnlyRounding) {
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* rel : {"scenes/tests/dam_break_small.toml", "scenes/paper/split_merge.toml"}) {
+    SCOPED_TRACE(rel);
+    const bool adaptive = std::string(rel).find("split") != std::string::npos;
+    std::vector<std::string> sets;
+    if (adaptive) sets = {"resolution.target_count=4000", "adaptivity.decide_interval=1", "strategies.split.type=surface_only"};
+    SceneConfig base = load_scene(scene_path(rel), sets);
+    auto ref = World::create(base, Backend::Cpu);
+    const int steps = adaptive ? 60 : 100;
+    FrameSnapshot r0 = ref->snapshot();
+    for (int k = 0; k < steps; ++k) ref->step();
+    FrameSnapshot r1 = ref->snapshot();
+    for (int c : {2, 3}) {
+      SCOPED_TRACE("cells_per_h " + std::to_string(c));
+      SceneConfig s = base;
+      s.cells_per_h = c;
+      auto w = World::create(s, Backend::Cpu);
+      // The sort order follows the cells, so particles are matched by id.
+      auto by_id = [](const FrameSnapshot& f) {
+        std::map<int64_t, size_t> m;
+        for (size_t i = 0; i < f.count(); ++i) m[f.id[i]] = i;
+        return m;
+      };
+      FrameSnapshot a0 = w->snapshot();
+      ASSERT_EQ(a0.count(), r0.count());
+      auto m0 = by_id(r0);
+      for (size_t i = 0; i < a0.count(); ++i) {
+        const size_t j = m0.at(a0.id[i]);
+        ASSERT_EQ(a0.neighbors[i], r0.neighbors[j]) << "particle id " << a0.id[i];
+        ASSERT_NEAR(a0.density[i], r0.density[j], 1e-5 * s.rho0) << "particle id " << a0.id[i];
+      }
+      for (int k = 0; k < steps; ++k) w->step();
+      FrameSnapshot a1 = w->snapshot();
+      if (adaptive) {
+        // Split decisions may flip on rounding; the counts per level stay close.
+        WorldStats sa = w->stats(), sr = ref->stats();
+        EXPECT_GT(sr.per_level[1], 0);
+        EXPECT_NEAR(double(sa.per_level[1]), double(sr.per_level[1]), 0.05 * sr.per_level[1] + 16);
+        continue;
+      }
+      ASSERT_EQ(a1.count(), r1.count());
+      auto m1 = by_id(r1);
+      double max_dx = 0;
+      for (size_t i = 0; i < a1.count(); ++i) {
+        const size_t j = m1.at(a1.id[i]);
+        double d2 = 0;
+        for (int a = 0; a < 3; ++a) d2 += std::pow(double(a1.position[3 * i + a]) - r1.position[3 * j + a], 2);
+        max_dx = std::max(max_dx, std::sqrt(d2));
+      }
+      EXPECT_LT(max_dx, 1e-3 * s.spacing);
+    }
+  }
 }

@@ -143,6 +143,9 @@ void read_performance(const Params& root, SceneConfig& sc) {
   int64_t lanes = p.get_int_in("lanes_per_particle", sc.lanes_per_particle, 1, 32);
   if (lanes & (lanes - 1)) p.fail("lanes_per_particle", "must be 1, 2, 4, 8, 16 or 32, not " + std::to_string(lanes));
   sc.lanes_per_particle = int(lanes);
+  // Level-0 search cells of h_L / cells_per_h: 1 is the classic 27-cell search, 2 and 3
+  // visit fewer candidates per neighbour in more rows (docs/benchmarks.md has the timings).
+  sc.cells_per_h = int(p.get_int_in("cells_per_h", sc.cells_per_h, 1, 3));
 }
 
 void read_physics(const Params& ph, SceneConfig& sc) {

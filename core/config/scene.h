@@ -114,6 +114,7 @@ struct SceneConfig {
   // fastest on the H100 at 33k and 275k particles (bench/RESULTS.md); 4 helps mixed-scale
   // neighbourhoods a little.
   int lanes_per_particle = 1;
+  int cells_per_h = 1;  // level-0 search cells of h_L / cells_per_h ([performance])
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};
 

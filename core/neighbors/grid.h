@@ -51,6 +51,10 @@ struct GridView {
   GridGeom g;
   const uint32_t* start = nullptr;  // indexed by key (shared key space)
   const uint32_t* end = nullptr;
+  // Optional dense offsets (an exclusive scan of the cell counts, one entry per key plus
+  // one): cell k holds [off[k], off[k+1]). With them a row of cells is one range read
+  // with two loads, however many cells it spans; without them, start/end are walked.
+  const uint32_t* off = nullptr;
 
   // Calls f(j) for every particle j in the cells overlapping the cube [x-r, x+r].
   // With r <= cell this is the classic 27-cell loop; larger r visits more cells.
@@ -95,14 +99,19 @@ struct GridView {
         uint32_t k0 = g.key_offset + g.linear(xl, cy, cz);
         uint32_t k1 = g.key_offset + g.linear(xh, cy, cz);
         uint32_t s = kEmptyCell, e = 0;
-        for (uint32_t k = k0; k <= k1; ++k) {
-          uint32_t ks = start[k];
-          if (ks != kEmptyCell) {
-            if (s == kEmptyCell) s = ks;
-            e = end[k];
+        if (off) {
+          s = off[k0];
+          e = off[k1 + 1];
+        } else {
+          for (uint32_t k = k0; k <= k1; ++k) {
+            uint32_t ks = start[k];
+            if (ks != kEmptyCell) {
+              if (s == kEmptyCell) s = ks;
+              e = end[k];
+            }
           }
+          if (s == kEmptyCell) continue;
         }
-        if (s == kEmptyCell) continue;
         for (uint32_t j = s; j < e; ++j) f(j);
       }
     }

@@ -116,7 +116,7 @@ struct SphConsts {
   int num_levels;
   int density_kernel;  // DensityKernel
   int grad_correction; // scalar kernel-gradient normalisation of pressure forces
-  // Per level-0 cell: 1 if a level-1 particle lies in it or in one of its 26 neighbours.
+  // Per level-0 cell: 1 if a level-1 particle lies within h_L of it (MarkLevel1Pass).
   // A level-0 particle skips the level-1 grid (125 cells of h_H) where this is 0.
   const uint8_t* level1_near;
   GridGeom level0_geom;
@@ -154,18 +154,20 @@ struct TeamAcc {
   float v[K];
 };
 
-// Marks the level-0 cells around every level-1 particle (see SphConsts::level1_near).
+// Marks the level-0 cells around every level-1 particle (see SphConsts::level1_near):
+// reach cells each way, the number of level-0 cells that h_L spans (performance.cells_per_h).
 struct MarkLevel1Pass {
   const Vec3* pos;
   const int8_t* level;
   GridGeom g0;
   uint8_t* near;
+  int reach = 1;
   SPH_HD void operator()(int i) const {
     if (level[i] != 1) return;
     Int3 c = g0.cell_of(pos[i]);
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
+    for (int dz = -reach; dz <= reach; ++dz)
+      for (int dy = -reach; dy <= reach; ++dy)
+        for (int dx = -reach; dx <= reach; ++dx) {
           int x = c.x + dx, y = c.y + dy, z = c.z + dz;
           if (x < 0 || y < 0 || z < 0 || x >= g0.nx || y >= g0.ny || z >= g0.nz) continue;
           near[g0.linear(x, y, z)] = 1;  // benign race: every writer stores 1
@@ -243,6 +245,14 @@ struct PackAuxPass {
     const float rho = P.rho[i], p = P.p[i];
     K.aux[i] = Vec4{rho, p / (rho * rho), gnorm[i], p};
   }
+};
+
+// Particles per cell (for the dense offsets of GridView::off, by an exclusive scan).
+struct CellCountPass {
+  const uint32_t* start;
+  const uint32_t* end;
+  int* count;
+  SPH_HD void operator()(int k) const { count[k] = start[k] == kEmptyCell ? 0 : int(end[k] - start[k]); }
 };
 
 // Scalar kernel-gradient normalisation, the trace of Bonet and Lok's (1999) correction

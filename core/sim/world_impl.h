@@ -221,6 +221,9 @@ class WorldImpl final : public World {
     Exec::fill_bytes(m_cell_start.data(), 0xff, sizeof(uint32_t) * m_num_keys);
     CellRangesPass ranges{m_keys.data(), m_cell_start.data(), m_cell_end.data(), nb, m_invalid_key, d_live()};
     Exec::for_each("cell ranges", nb, ranges);
+    // Dense offsets by an exclusive scan of the counts: a row of cells is then one range.
+    Exec::for_each("cell counts", m_num_keys, CellCountPass{m_cell_start.data(), m_cell_end.data(), m_cell_count.data()});
+    m_cell_scanner.exclusive_sum(m_cell_count.data(), m_cell_off.data(), int(m_num_keys), m_cell_off.data() + m_num_keys);
     auto t2 = lap(t1, m_times.cells);
     // 3. reorder every registered field into cell order (compacts removed particles).
     m_store.permute(m_vals.data(), nb);
@@ -228,7 +231,7 @@ class WorldImpl final : public World {
     if (m_adaptive) {
       Exec::fill_bytes(m_level1_near.data(), 0, m_geom[0].ncells());
       MarkLevel1Pass mark{m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL), m_geom[0],
-                          m_level1_near.data()};
+                          m_level1_near.data(), m_scene.cells_per_h};
       Exec::for_each_dev("mark level 1", d_live(), m_bound, mark);
     }
     return lap(t2, m_times.reorder);
@@ -575,7 +578,10 @@ class WorldImpl final : public World {
                         s.template get<int8_t>(F_SURFACE), s.template get<float>(F_ENERGY),
                         s.template get<int>(F_NBRS)};
   }
-  GridView grid_view(int l) { return GridView{m_geom[l], m_cell_start.data(), m_cell_end.data()}; }
+  GridView grid_view(int l) {
+    return GridView{m_geom[l], m_cell_start.data(), m_cell_end.data(),
+                    reinterpret_cast<const uint32_t*>(m_cell_off.data())};
+  }
 
   static GridGeom make_geom(const SceneConfig& s, float cell, float margin, uint32_t offset) {
     GridGeom g;
@@ -660,7 +666,10 @@ class WorldImpl final : public World {
     // its eight children one in each octant (the merge cells of Fig. 3).
     float margin = hL * std::ceil((2.f * hL + float(3 * s.boundary_spacing_ratio * s.spacing)) / hL);
     m_margin = margin;
-    m_geom[0] = make_geom(s, hL, margin, 0);
+    // performance.cells_per_h splits the level-0 cells further (h_L / c each way): the
+    // cells a search sphere touches then hug it more closely (fewer candidates per
+    // neighbour), at the price of more rows. Merging uses the level-1 grid, unchanged.
+    m_geom[0] = make_geom(s, hL / float(s.cells_per_h), margin, 0);
     m_consts.level0_geom = m_geom[0];
     m_geom[1] = levels > 1 ? make_geom(s, 0.5f * hL, margin, m_geom[0].ncells()) : GridGeom{};
     if (levels == 1) {
@@ -690,6 +699,9 @@ class WorldImpl final : public World {
     m_aux.reserve(m_capacity, "packed neighbour densities");
     m_cell_start.reserve(m_num_keys + 1, "cell start");
     m_cell_end.reserve(m_num_keys + 1, "cell end");
+    m_cell_count.reserve(m_num_keys + 1, "cell counts");
+    m_cell_off.reserve(m_num_keys + 1, "cell offsets");
+    m_cell_scanner.reserve(m_num_keys);
     m_counters.reserve(kNumCounters, "counters");
     m_sorter.reserve(std::max<size_t>(m_capacity, 1));
 
@@ -727,7 +739,7 @@ class WorldImpl final : public World {
     init_boundary(st);
 
     m_bytes += m_store.bytes_per_particle() * m_capacity + (4 * 4 + 12 + 4 + 3 * 16) * m_capacity +
-              2 * 4 * size_t(m_num_keys);
+              4 * 4 * size_t(m_num_keys);
     // Grids and a first density evaluation, so that the state at t = 0 is complete.
     rebuild();
     density(view());
@@ -799,7 +811,7 @@ class WorldImpl final : public World {
       BoundarySet& B = m_bnd[l];
       const int n = int(st.bpos[l].size() / 3);
       B.count = n;
-      B.geom = make_geom(m_scene, m_consts.level_h[l], m_margin, 0);
+      B.geom = make_geom(m_scene, m_consts.level_h[l] / float(l == 0 ? m_scene.cells_per_h : 1), m_margin, 0);
       const GridGeom& g = B.geom;
       std::vector<Vec3> bp(n);
       for (int i = 0; i < n; ++i) bp[i] = Vec3{st.bpos[l][3 * i], st.bpos[l][3 * i + 1], st.bpos[l][3 * i + 2]};
@@ -821,11 +833,15 @@ class WorldImpl final : public World {
       B.obj.upload(so);
       B.start.upload(start);
       B.end.upload(end);
+      std::vector<uint32_t> off(g.ncells() + 1, 0);  // dense offsets (GridView::off)
+      for (uint32_t k = 0; k < g.ncells(); ++k)
+        off[k + 1] = off[k] + (start[k] == kEmptyCell ? 0u : end[k] - start[k]);
+      B.off.upload(off);
       B.force.reserve(std::max(n, 1), "boundary forces");
       BoundaryLevel& V = m_bview.level[l];
       V.pos = B.pos.data();
       V.object = B.obj.data();
-      V.grid = GridView{g, B.start.data(), B.end.data()};
+      V.grid = GridView{g, B.start.data(), B.end.data(), B.off.data()};
       V.count = n;
       // Boundary volume. Akinci et al. 2012 set psi_b = 1 / sum_k W_bk over boundary
       // neighbours; walls here are lattices at least h_l thick, for which that sum is the
@@ -836,7 +852,7 @@ class WorldImpl final : public World {
       const double dx_l = m_scene.spacing * (l == 0 ? 1.0 : 0.5);
       V.psi = float(wall_volume(dx_l, m_consts.level_h[l], m_scene.boundary_spacing_ratio * dx_l,
                                 m_consts.density_kernel));
-      m_bytes += size_t(n) * (12 + 4 + 12) + 8 * size_t(g.ncells());
+      m_bytes += size_t(n) * (12 + 4 + 12) + 12 * size_t(g.ncells());
     }
     if (m_consts.num_levels == 1) m_bview.level[1] = m_bview.level[0];  // unused; keeps views valid
   }
@@ -858,6 +874,8 @@ class WorldImpl final : public World {
   Buffer<int, Exec> m_counters;
   RadixSorter<Exec> m_sorter;
   Scanner<Exec> m_scanner;
+  Scanner<Exec> m_cell_scanner;                // dense cell offsets (GridView::off)
+  Buffer<int, Exec> m_cell_count, m_cell_off;  // per key, plus one
   // adaptivity
   bool m_adaptive = false;
   float m_delta_lambda = 0.02f;
@@ -874,7 +892,7 @@ class WorldImpl final : public World {
     GridGeom geom;
     Buffer<Vec3, Exec> pos, force;
     Buffer<int, Exec> obj;
-    Buffer<uint32_t, Exec> start, end;
+    Buffer<uint32_t, Exec> start, end, off;
   };
   BoundarySet m_bnd[2];
   BoundaryView m_bview;
