@@ -14,6 +14,7 @@
 #include "core/memory/buffer.h"
 #include "core/particles/store.h"
 #include "core/physics/sph_passes.h"
+#include "core/sim/stats_pass.h"
 #include "core/sim/world.h"
 
 namespace sph {
@@ -428,53 +429,36 @@ class WorldImpl final : public World {
   }
 
   WorldStats stats() override {
-    Exec::sync();
+    // Reduced on the device (core/sim/stats_pass.h): a dozen numbers come back, not the
+    // particle arrays. Particles appended this step (split children, merged particles)
+    // have no density yet and are only counted; removed ones (delete state, Lambda 0)
+    // leave at the next sort and are skipped.
+    if (m_stats_acc.capacity() == 0) m_stats_acc.reserve(kNumStatsSlots, "statistics");
+    Exec::fill_bytes(m_stats_acc.data(), 0, sizeof(unsigned long long) * kNumStatsSlots);
+    auto& S = m_store;
+    StatsView V{S.template get<float>(F_DENSITY), S.template get<int8_t>(F_LEVEL), S.template get<int8_t>(F_STATE),
+                S.template get<float>(F_BLEND),   S.template get<int>(F_NBRS),     S.template get<Vec3>(F_VEL),
+                d_total(),                        d_live(),                        float(m_scene.rho0),
+                m_stats_acc.data()};
+    Exec::for_each("statistics", kStatsThreads, StatsCountPass{V});
+    Exec::for_each("statistics", kStatsThreads, StatsErrorPass{V});
+    unsigned long long a[kNumStatsSlots];
+    Exec::to_host(a, m_stats_acc.data(), sizeof(a));
+    auto as_float = [](unsigned long long bits) {
+      union {
+        uint32_t u;
+        float f;
+      } c{uint32_t(bits)};
+      return c.f;
+    };
     WorldStats st;
-    int n = total_count();
-    auto rho = download<float>(F_DENSITY, n);
-    auto lvl = download<int8_t>(F_LEVEL, n);
-    auto state = download<int8_t>(F_STATE, n);
-    auto nb = download<int>(F_NBRS, n);
-    auto vel = download<Vec3>(F_VEL, n);
-    auto blend = download<float>(F_BLEND, n);
-    // Particles appended this step (split children, merged particles) have no density
-    // yet; removed ones (delete state, Lambda 0) leave at the next sort: skip both.
-    const int live = live_count();
-    int kept = 0;
-    for (int i = 0; i < n; ++i) {
-      if (is_removed(state[i], blend[i])) continue;
-      if (i >= live) {
-        st.per_level[lvl[i] & 1]++;
-        if (state[i] >= 0 && state[i] < 3) st.per_state[state[i]]++;
-        ++st.count;
-        continue;
-      }
-      rho[kept] = rho[i];
-      lvl[kept] = lvl[i];
-      state[kept] = state[i];
-      nb[kept] = nb[i];
-      vel[kept] = vel[i];
-      ++kept;
-    }
-    st.count += kept;
-    n = kept;
-    double nbsum = 0;
-    for (int i = 0; i < n; ++i) nbsum += nb[i];
-    st.avg_neighbors = n ? nbsum / n : 0;
-    double errsum = 0;
-    int64_t nin = 0;
-    for (int i = 0; i < n; ++i) {
-      st.per_level[lvl[i] & 1]++;
-      if (state[i] >= 0 && state[i] < 3) st.per_state[state[i]]++;
-      double e = (rho[i] - m_scene.rho0) / m_scene.rho0;
-      st.max_density_error = std::max(st.max_density_error, e);
-      if (nb[i] >= 0.75 * st.avg_neighbors) {
-        errsum += std::fabs(e);
-        ++nin;
-      }
-      st.max_speed = std::max(st.max_speed, double(length(vel[i])));
-    }
-    st.mean_density_error = nin ? errsum / nin : 0;
+    st.count = int64_t(a[S_KEPT] + a[S_APPENDED]);
+    for (int l = 0; l < 2; ++l) st.per_level[l] = int64_t(a[S_LEVEL0 + l]);
+    for (int k = 0; k < 3; ++k) st.per_state[k] = int64_t(a[S_STATE0 + k]);
+    st.avg_neighbors = a[S_KEPT] ? double(a[S_NB_SUM]) / double(a[S_KEPT]) : 0.0;
+    st.max_density_error = as_float(a[S_MAX_ERR]);
+    st.max_speed = as_float(a[S_MAX_SPEED]);
+    st.mean_density_error = a[S_NIN] ? double(a[S_ERR_SUM]) / 4294967296.0 / double(a[S_NIN]) : 0.0;
     int counters[kNumCounters];
     Exec::to_host(counters, m_counters.data(), sizeof(counters));
     st.splits = counters[C_SPLITS];
@@ -872,6 +856,7 @@ class WorldImpl final : public World {
   Buffer<float, Exec> m_gnorm;
   Buffer<Vec4, Exec> m_posh, m_velw, m_aux;  // NeighborPack, rebuilt every step
   Buffer<int, Exec> m_counters;
+  Buffer<unsigned long long, Exec> m_stats_acc;  // StatsSlot, sized on first use
   RadixSorter<Exec> m_sorter;
   Scanner<Exec> m_scanner;
   Scanner<Exec> m_cell_scanner;                // dense cell offsets (GridView::off)

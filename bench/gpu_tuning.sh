@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Neighbour-search tuning on the GPU machine, against a baseline tree on the same card:
+#   git archive OLD_COMMIT | tar -x -C base/    (here, before the call; base/ is untracked)
+#   source .device/prelude.sh && BASE_DIR=base bash bench/gpu_tuning.sh
+# Builds both trees in parallel, runs ctest -L gpu on the current one, then per-phase
+# times of high_res, split_merge (step 600) and dam_break_pillar for the baseline and
+# for performance.cells_per_h = 1, 2, 3, and the paper's scenarios through the CLI.
+set -uo pipefail
+OUTD=${OUT:-/tmp/out}
+mkdir -p "$OUTD"
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
+build() {  # SRC BUILD TAG JOBS TARGETS...
+  local src=$1 dir=$2 tag=$3 jobs=$4
+  shift 4
+  cmake -S "$src" -B "$dir" $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake_$tag.log" 2>&1 &&
+    cmake --build "$dir" -j "$jobs" "$@" -- -k 0 > "$OUTD/build_$tag.log" 2>&1 || echo "build $tag failed (see build_$tag.log)"
+}
+[ -n "${BASE_DIR:-}" ] && build "$BASE_DIR" build-base base 4 --target scene_bench &
+build . build-gpu cur 12
+wait
+echo "== ctest -L gpu"
+ctest --test-dir build-gpu -L gpu > "$OUTD/ctest_gpu.log" 2>&1
+grep -E "tests passed|Failed|\*\*\*" "$OUTD/ctest_gpu.log" | head -20
+run() { local b=$1; shift; echo "-- $*"; "$b/bench/scene_bench" "$@" 2>&1 | grep -E "neighbours|levels|ms/step|phases"; }
+scenes=("scenes/paper/high_res.toml --steps 1000" "scenes/paper/split_merge.toml --warmup 600 --steps 200"
+        "scenes/dam_break_pillar.toml --steps 500")
+if [ -x build-base/bench/scene_bench ]; then
+  echo "== baseline tree ($BASE_DIR)"
+  for sc in "${scenes[@]}"; do run build-base $sc --backend cuda; done
+fi
+for c in 1 2 3; do
+  echo "== current tree, cells_per_h $c"
+  for sc in "${scenes[@]}"; do run build-gpu $sc --backend cuda --set performance.cells_per_h=$c; done
+done
+for c in 1 2; do
+  echo "== paper scenarios through the CLI, cells_per_h $c"
+  bash bench/paper_runs.sh build-gpu cuda --set performance.cells_per_h=$c 2>&1 | grep -E "^==|^wall|^final"
+done
