@@ -8,6 +8,6 @@ BK=${2:-cuda}
 for s in low_res high_res split_only split_merge; do
   echo "== $s"
   "$B/apps/spindrift" run "scenes/paper/$s.toml" --backend "$BK" --out "/tmp/paper_$s" --progress none \
-    --set output.write_frames=false "${@:3}" 2>&1 | tail -3
+    --set output.write_frames=false "${@:3}" 2>&1 | tail -4
   awk -F, 'END{print "final: time "$1", level0 "$4", level1 "$5", splits "$8", merges "$9", mean density error "$14}' "/tmp/paper_$s/stats.csv"
 done

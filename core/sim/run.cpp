@@ -222,7 +222,8 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
   auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
 
   int64_t frame = 0;
-  double io_wall = 0;  // wall time spent on output and statistics, not in steps
+  double io_wall = 0;    // wall time spent on output and statistics, not in steps
+  double ckpt_wall = 0;  // wall time spent writing checkpoints, not in steps
   int64_t prev_splits = 0, prev_merges = 0;
   auto emit = [&](bool force_write) {
     world->sync();
@@ -261,6 +262,8 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
   int64_t last_checkpoint = -1;
   auto checkpoint = [&](int64_t f) {
     if (!out || f == last_checkpoint) return;
+    world->sync();
+    const auto tc = std::chrono::steady_clock::now();
     CheckpointMeta m;
     m.frame = f;
     m.end_time = end;
@@ -271,6 +274,7 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
     write_checkpoint(checkpoint_path(opt.out_dir, f), m, world->save_state());
     prune_checkpoints(opt.out_dir, scene.checkpoint.keep);
     last_checkpoint = f;
+    ckpt_wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();
   };
 
   // Guards: a device pass every check_every steps, read back one check later (no host
@@ -346,7 +350,9 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
   WorldStats st = world->stats();  // synchronises: all device work is included in the wall time
   progress.update(world->time(), world->steps(), st.count, true);
   sum.wall_s = wall();
-  const double step_wall = sum.wall_s - io_wall;
+  const double step_wall = sum.wall_s - io_wall - ckpt_wall;
+  sum.output_s = io_wall;
+  sum.checkpoint_s = ckpt_wall;
   sum.steps = world->steps();
   sum.frames = frame;
   sum.sim_s = world->time();
@@ -359,10 +365,12 @@ std::string format_summary(const RunSummary& s) {
   return fmt::format(
       "particles {} (level0 {}, level1 {}; peak {}), steps {}, frames {}, simulated {:.3f} s\n"
       "wall {:.2f} s, {:.3f} ms/step, {:.3g} particle-steps/s, device {}\n"
-      "max density error {:.2f}%, mean density error {:.2f}%, avg neighbours {:.1f}",
+      "max density error {:.2f}%, mean density error {:.2f}%, avg neighbours {:.1f}\n"
+      "output and statistics {:.2f} s ({:.1f} ms per frame), checkpoints {:.2f} s",
       s.particles_end, s.per_level_end[0], s.per_level_end[1], s.peak_particles, s.steps, s.frames, s.sim_s,
       s.wall_s, s.ms_per_step, s.particle_steps_per_s, s.device, 100 * s.max_density_error,
-      100 * s.mean_density_error, s.avg_neighbors);
+      100 * s.mean_density_error, s.avg_neighbors, s.output_s, s.frames ? 1e3 * s.output_s / double(s.frames) : 0.0,
+      s.checkpoint_s);
 }
 
 }  // namespace sph

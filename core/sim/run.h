@@ -28,6 +28,8 @@ struct RunSummary {
   int64_t peak_particles = 0;
   double wall_s = 0, sim_s = 0, ms_per_step = 0, particle_steps_per_s = 0;
   double max_density_error = 0, mean_density_error = 0, avg_neighbors = 0;
+  double output_s = 0;      // wall time in frame output, probes and statistics (not in ms_per_step)
+  double checkpoint_s = 0;  // wall time writing checkpoints (not in ms_per_step)
   std::string device;
   bool interrupted = false;  // SIGINT: stopped cleanly after the last written frame
 };

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 #include <optional>
 
@@ -544,7 +545,16 @@ class WorldImpl final : public World {
   template <class T>
   std::vector<T> download(int field, int n) {
     std::vector<T> v(n);
-    Exec::to_host(v.data(), m_store.template get<T>(field), sizeof(T) * size_t(n));
+    const size_t bytes = sizeof(T) * size_t(n);
+    if constexpr (Exec::backend == Backend::Cuda) {
+      // Through a pinned staging buffer: a pageable device-to-host copy runs at a few
+      // GB/s, and frames and probes download every particle array (issue 8).
+      m_stage.ensure(bytes);
+      Exec::to_host(m_stage.host, m_store.template get<T>(field), bytes);
+      if (bytes) std::memcpy(v.data(), m_stage.host, bytes);
+    } else {
+      Exec::to_host(v.data(), m_store.template get<T>(field), bytes);
+    }
     return v;
   }
   template <class T>
@@ -902,6 +912,20 @@ class WorldImpl final : public World {
       Exec::event_destroy(event);
     }
   } m_guard_host;
+  // Pinned host staging for downloads (download()), grown to the largest one.
+  struct PinnedStage {
+    void* host = nullptr;
+    size_t bytes = 0;
+    void ensure(size_t b) {
+      if (b <= bytes) return;
+      Exec::free_pinned(host);
+      host = nullptr;
+      bytes = 0;
+      host = Exec::alloc_pinned(b, "download staging (host)");
+      bytes = b;
+    }
+    ~PinnedStage() { Exec::free_pinned(host); }
+  } m_stage;
   bool m_guard_pending = false;
   int64_t m_guard_step = 0;
 };
