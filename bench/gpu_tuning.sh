@@ -21,7 +21,7 @@ wait
 echo "== ctest -L gpu"
 ctest --test-dir build-gpu -L gpu > "$OUTD/ctest_gpu.log" 2>&1
 grep -E "tests passed|Failed|\*\*\*" "$OUTD/ctest_gpu.log" | head -20
-run() { local b=$1; shift; echo "-- $*"; "$b/bench/scene_bench" "$@" 2>&1 | grep -E "neighbours|levels|ms/step|phases"; }
+run() { local b=$1; shift; echo "-- $*"; "$b/bench/scene_bench" "$@" 2>&1 | grep -E "neighbours|device bytes|levels|ms/step|phases"; }
 scenes=("scenes/paper/high_res.toml --steps 1000" "scenes/paper/split_merge.toml --warmup 600 --steps 200"
         "scenes/dam_break_pillar.toml --steps 500")
 if [ -x build-base/bench/scene_bench ]; then
@@ -32,7 +32,10 @@ for c in 1 2 3; do
   echo "== current tree, cells_per_h $c"
   for sc in "${scenes[@]}"; do run build-gpu $sc --backend cuda --set performance.cells_per_h=$c; done
 done
+echo "== scale: the high_res scene at 4 million particles (cells_per_h ${SCALE_C:-1})"
+run build-gpu scenes/paper/high_res.toml --backend cuda --steps 100 --set resolution.target_count=4000000 \
+  --set time.dt=0.0004 --set performance.cells_per_h=${SCALE_C:-1}
 for c in 1 2; do
   echo "== paper scenarios through the CLI, cells_per_h $c"
-  bash bench/paper_runs.sh build-gpu cuda --set performance.cells_per_h=$c 2>&1 | grep -E "^==|^wall|^final"
+  bash bench/paper_runs.sh build-gpu cuda --set performance.cells_per_h=$c 2>&1 | grep -E "^==|^wall|^final|^output"
 done

@@ -1,5 +1,6 @@
 // Scene benchmark: ms/step, particle-steps/s and per-phase times for a scene on one
 // backend. Usage: scene_bench SCENE.toml [--backend cpu|cuda] [--steps N] [--set k=v]...
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -52,8 +53,11 @@ int main(int argc, char** argv) {
     PhaseTimes p = w->phase_times();
     double ms = total / steps;
     std::printf("scene %s  backend %s  device %s\n", scene_path.c_str(), backend_name(b), dev.c_str());
-    std::printf("particles %lld  boundary+grid bytes ~%zu MB  avg neighbours %.1f  dt %.3g s\n",
-                (long long)st.count, w->device_bytes() >> 20, st.avg_neighbors, sc.dt);
+    std::printf("particles %lld  avg neighbours %.1f  dt %.3g s\n", (long long)st.count, st.avg_neighbors, sc.dt);
+    // World::device_bytes(): every particle field, work array, grid and boundary set.
+    std::printf("device bytes ~%zu MB: %.0f B per particle of capacity %zu, %.0f B per live particle\n",
+                w->device_bytes() >> 20, double(w->device_bytes()) / double(w->capacity()), w->capacity(),
+                double(w->device_bytes()) / double(std::max<int64_t>(st.count, 1)));
     std::printf("ms/step %.4f  particle-steps/s %.3e  (%d steps)\n", ms, st.count / (ms * 1e-3), steps);
     double n = double(p.steps);
     std::printf("levels: low %lld  high %lld  (after %d warm-up steps)\n", (long long)st.per_level[0],
