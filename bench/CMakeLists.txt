@@ -10,3 +10,8 @@ target_link_libraries(ablation PRIVATE ablation_quality spindrift_render spindri
   CLI11::CLI11 fmt::fmt)
 target_compile_definitions(ablation PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(ablation PRIVATE -Wall -Wextra)
+# The card's memory ceilings (issue 8), CUDA builds only.
+if(SPINDRIFT_HAVE_CUDA)
+  add_executable(bandwidth bandwidth.cu)
+  target_link_libraries(bandwidth PRIVATE CUDA::cudart)
+endif()

@@ -18,6 +18,8 @@ build() {  # SRC BUILD TAG JOBS TARGETS...
 [ -n "${BASE_DIR:-}" ] && build "$BASE_DIR" build-base base 4 --target scene_bench &
 build . build-gpu cur 12
 wait
+echo "== memory ceilings (bench/bandwidth)"
+build-gpu/bench/bandwidth 2048
 echo "== ctest -L gpu"
 ctest --test-dir build-gpu -L gpu > "$OUTD/ctest_gpu.log" 2>&1
 grep -E "tests passed|Failed|\*\*\*" "$OUTD/ctest_gpu.log" | head -20
@@ -39,3 +41,12 @@ for c in 1 2; do
   echo "== paper scenarios through the CLI, cells_per_h $c"
   bash bench/paper_runs.sh build-gpu cuda --set performance.cells_per_h=$c 2>&1 | grep -E "^==|^wall|^final|^output"
 done
+echo "== ncu: density and forces of high_res (cells_per_h ${NCU_C:-1}), DRAM and L2 bytes, occupancy"
+if command -v ncu > /dev/null; then
+  timeout 150 ncu --clock-control none --kernel-name regex:team_kernel_dev --launch-skip 40 --launch-count 2 \
+    --metrics gpu__time_duration.sum,dram__bytes_read.sum,dram__bytes_write.sum,lts__t_bytes.sum,l1tex__t_bytes.sum,sm__warps_active.avg.pct_of_peak_sustained_active,launch__registers_per_thread,smsp__inst_executed.sum \
+    build-gpu/bench/scene_bench scenes/paper/high_res.toml --backend cuda --steps 30 \
+    --set performance.cells_per_h=${NCU_C:-1} > "$OUTD/ncu.log" 2>&1
+  grep -E "team_kernel_dev|gpu__time|dram__|lts__|l1tex__|warps_active|registers|inst_executed" "$OUTD/ncu.log" | \
+    sed -E 's/\(int, F\).*//' | head -24
+fi
