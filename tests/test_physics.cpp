@@ -250,3 +250,56 @@ TEST(SearchTuning, CellsPerHChangesOnlyRounding) {
     }
   }
 }
+
+// World::stats() is reduced on the device (core/sim/stats_pass.h); it must agree with
+// the same numbers computed on the host from a snapshot, on a single-scale dam break and
+// on a split-and-merge scene with particles in every state.
+TEST(WorldStatsReduction, AgreesWithTheHostComputationFromASnapshot) {
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* rel : {"scenes/tests/dam_break_small.toml", "scenes/paper/split_merge.toml"}) {
+    SCOPED_TRACE(rel);
+    const bool adaptive = std::string(rel).find("split") != std::string::npos;
+    std::vector<std::string> sets;
+    if (adaptive) sets = {"resolution.target_count=4000", "adaptivity.decide_interval=1", "strategies.split.type=surface_only"};
+    SceneConfig s = load_scene(scene_path(rel), sets);
+    auto w = World::create(s, Backend::Cpu);
+    for (int k = 0; k < 40; ++k) w->step();
+    w->step();  // the snapshot must see the state stats() sees: no step in between
+    WorldStats st = w->stats();
+    FrameSnapshot f = w->snapshot();
+    ASSERT_EQ(st.count, int64_t(f.count()));
+    int64_t lvl[2] = {0, 0}, stt[3] = {0, 0, 0};
+    double nb = 0, max_err = 0, max_speed = 0;
+    for (size_t i = 0; i < f.count(); ++i) {
+      lvl[f.level[i] & 1]++;
+      if (adaptive) stt[f.state[i]]++;
+      nb += f.neighbors[i];
+      max_err = std::max(max_err, (double(f.density[i]) - s.rho0) / s.rho0);
+      double v2 = 0;
+      for (int a = 0; a < 3; ++a) v2 += double(f.velocity[3 * i + a]) * f.velocity[3 * i + a];
+      max_speed = std::max(max_speed, std::sqrt(v2));
+    }
+    EXPECT_EQ(st.per_level[0], lvl[0]);
+    EXPECT_EQ(st.per_level[1], lvl[1]);
+    if (adaptive) {
+      for (int k = 0; k < 3; ++k) EXPECT_EQ(st.per_state[k], stt[k]) << "state " << k;
+      EXPECT_GT(st.per_level[1], 0);
+    }
+    // Particles appended by the last split have no density yet and are left out of
+    // the density and neighbour statistics; with decide_interval 1 there are some.
+    const double avg = nb / double(f.count());
+    EXPECT_NEAR(st.avg_neighbors, avg, adaptive ? 0.1 * avg : 1e-9 * avg);
+    EXPECT_NEAR(st.max_speed, max_speed, 1e-6 * max_speed);
+    if (!adaptive) {
+      EXPECT_NEAR(st.max_density_error, max_err, 1e-6);
+      double sum = 0;
+      int64_t nin = 0;
+      for (size_t i = 0; i < f.count(); ++i)
+        if (f.neighbors[i] >= 0.75 * avg) {
+          sum += std::fabs((double(f.density[i]) - s.rho0) / s.rho0);
+          ++nin;
+        }
+      EXPECT_NEAR(st.mean_density_error, sum / double(nin), 1e-6 * sum / double(nin) + 1e-9);
+    }
+  }
+}
