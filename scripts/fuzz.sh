@@ -30,6 +30,11 @@ while IFS= read -r -d '' f; do
     > "$dir/corpus/seed_${i}_set"
   i=$((i + 1))
 done < <(find scenes -name '*.toml' -print0 | sort -z)
+# Regression first: every reproducer of an earlier finding must now run clean.
+for f in fuzz/findings/*.bin; do
+  [ -e "$f" ] || continue
+  "$bin" "$f" > "$dir/regression.log" 2>&1 || { cat "$dir/regression.log"; echo "fuzz: $f fails again" >&2; exit 1; }
+done
 echo "fuzz: $i seed scenes; running for ${secs}s"
 run_bin="$bin"
 [[ "$bin" = /* ]] || run_bin="./$bin"

@@ -650,6 +650,13 @@ TEST(SceneConfig, BackslashBeforeNonAsciiInsideAStringIsRefusedWithItsPlace) {
     EXPECT_NE(e.find(std::string(kFile) + ":"), npos) << e;
     EXPECT_NE(e.find("backslash followed by a non-ASCII character"), npos) << bad << " -> " << e;
   }
+  // Fourth finding: a line-ending backslash, then a line that starts with a non-ASCII
+  // character (valid TOML that toml++ 3.3 cannot read safely): refused with its place.
+  std::string e3 = load_error(with("name = \"tank\"", "name = \"\"\"a \\\n  \xef\xba\xbf b\"\"\""));
+  EXPECT_NE(e3.find(std::string(kFile) + ":"), npos) << e3;
+  EXPECT_NE(e3.find("line-ending backslash"), npos) << e3;
+  SceneConfig sc2 = load_scene_from_string(with("name = \"tank\"", "name = \"\"\"a \\\n  b\xc3\xa9\"\"\""), kFile);
+  EXPECT_EQ(sc2.name, "a b\xc3\xa9");
   std::string e2 = error_of([&] { load_scene_from_string(kBase, kFile, {"name=\"a \\" + bom + "\""}); });
   EXPECT_NE(e2.find("--set"), npos) << e2;
   EXPECT_NE(e2.find("backslash followed by a non-ASCII character"), npos) << e2;

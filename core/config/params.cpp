@@ -666,18 +666,25 @@ void reject_non_ascii_outside_strings(const std::string& text, const std::string
     }
   };
   // toml++ 3.3.0 also reaches TOML_UNREACHABLE when, inside a basic string, a backslash
-  // is followed (spaces and tabs aside) by a non-ASCII character: it asks whether that
-  // character is whitespace that ends a line-ending backslash (third fuzz finding,
-  // fuzz/findings/toml_unreachable_backslash_in_multiline_string.bin). No valid TOML has
-  // that: `\` then a non-ASCII character is no escape, and a line-ending backslash must
-  // be followed by a newline. So it is refused here too, with its place.
+  // is followed (whitespace and newlines aside) by a non-ASCII character: it asks whether
+  // that character is whitespace that a line-ending backslash trims (third and fourth
+  // fuzz findings, fuzz/findings/toml_unreachable_backslash_*.bin). `\` directly before a
+  // non-ASCII character is no valid escape; a line-ending backslash whose next line
+  // starts with one is valid TOML that this library version cannot read safely. Both are
+  // refused here, with their place and what to write instead.
   auto check_escape = [&]() {
     size_t j = i + 1;
     while (j < n && (text[j] == ' ' || text[j] == '\t')) ++j;
     if (j < n && static_cast<unsigned char>(text[j]) >= 0x80)
       throw ConfigError(file + ":" + std::to_string(line) + ":" + std::to_string(col) +
                         ": a backslash followed by a non-ASCII character is not a valid escape in a TOML "
-                        "string; write the character without the backslash, or \\ for a backslash");
+                        "string; write the character without the backslash, or \\\\ for a backslash");
+    while (j < n && (text[j] == ' ' || text[j] == '\t' || text[j] == '\r' || text[j] == '\n')) ++j;
+    if (j < n && static_cast<unsigned char>(text[j]) >= 0x80)
+      throw ConfigError(file + ":" + std::to_string(line) + ":" + std::to_string(col) +
+                        ": a line-ending backslash in a multi-line string followed by a line that starts with a "
+                        "non-ASCII character cannot be read safely by the TOML library (toml++ 3.3); put an "
+                        "ASCII character first on that line or remove the backslash");
   };
   char prev = '\n';  // the last character outside strings and comments that is not a space
   while (i < n) {
