@@ -626,6 +626,9 @@ TEST(SceneConfig, NonAsciiOutsideStringsIsRefusedWithItsPlace) {
   std::string e = load_error(with("spacing = 0.02", "spacing = 0.02 \xc3\xa9"));
   EXPECT_NE(e.find(std::string(kFile) + ":9:"), npos) << e;
   EXPECT_NE(e.find("non-ASCII character outside a string or comment"), npos) << e;
+  // Fifth finding: a quote after a number's dot opens no string (it is no dotted key).
+  std::string e5 = load_error(with("spacing = 0.02", "spacing = 0.\"x`\xef\xb9\xbf"));
+  EXPECT_NE(e5.find("non-ASCII character outside a string or comment"), npos) << e5;
   std::string e2 = error_of([&] { load_scene_from_string(kBase, kFile, {"resolution.spacing=0.02 \xe3\x80\x81"}); });
   EXPECT_NE(e2.find("--set"), npos) << e2;
   std::string ok = with("name = \"tank\"", "name = \"caf\xc3\xa9 \\\" \xe3\x80\x81\" # caf\xc3\xa9 \xe3\x80\x81");

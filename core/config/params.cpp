@@ -654,7 +654,7 @@ void Params::finish() const {
 // conservatively: a quote opens a string only where TOML allows one (after = [ , { . or
 // at the start of a line, spaces aside), so malformed text such as `0"""é` (a second
 // fuzz finding) is refused here rather than read differently by the library.
-void reject_non_ascii_outside_strings(const std::string& text, const std::string& file) {
+void reject_non_ascii_outside_strings(const std::string& text, const std::string& file, bool value_only = false) {
   int line = 1, col = 1;
   const size_t n = text.size();
   size_t i = 0;
@@ -686,13 +686,21 @@ void reject_non_ascii_outside_strings(const std::string& text, const std::string
                         "non-ASCII character cannot be read safely by the TOML library (toml++ 3.3); put an "
                         "ASCII character first on that line or remove the backslash");
   };
+  // Where a quote may open a string depends on the side of '=' (fifth fuzz finding:
+  // `0."x` is a number followed by junk, not a dotted key with a quoted part). Contexts:
+  // T top level, H table header, A array (values only), I inline table.
+  std::vector<char> ctx{'T'};
+  bool key_side = !value_only;  // in T or I: before the '='
   char prev = '\n';  // the last character outside strings and comments that is not a space
   while (i < n) {
     const char c = text[i];
-    const bool opens = prev == '\n' || prev == '=' || prev == '[' || prev == ',' || prev == '{' || prev == '.';
+    const char top = ctx.back();
+    const bool keyish = top == 'H' || ((top == 'T' || top == 'I') && key_side);
+    const bool opens = keyish ? (prev == '\n' || prev == '.' || prev == '{' || prev == ',' || prev == '[')
+                              : (prev == '=' || prev == '[' || prev == ',' || prev == '\n');
     if (c == '#') {
       while (i < n && text[i] != '\n') advance(1);
-    } else if (opens && (starts("\"\"\"") || starts("'''"))) {
+    } else if (opens && !keyish && (starts("\"\"\"") || starts("'''"))) {
       const char* close = c == '"' ? "\"\"\"" : "'''";
       advance(3);
       while (i < n && !starts(close)) {
@@ -716,6 +724,31 @@ void reject_non_ascii_outside_strings(const std::string& text, const std::string
                         ": non-ASCII character outside a string or comment; TOML allows it only inside quotes "
                         "or after #");
     } else {
+      switch (c) {
+        case '\n':
+          if (top == 'T') key_side = true;
+          break;
+        case '=':
+          if (top == 'T' || top == 'I') key_side = false;
+          break;
+        case '[':
+          ctx.push_back((top == 'T' && key_side) || top == 'H' ? 'H' : 'A');
+          break;
+        case '{':
+          ctx.push_back('I');
+          key_side = true;
+          break;
+        case ']':
+        case '}':
+          if (ctx.size() > 1) ctx.pop_back();
+          key_side = top == 'H' && ctx.back() == 'T';  // after a header, a new key; after a value, none
+          break;
+        case ',':
+          if (top == 'I') key_side = true;
+          break;
+        default:
+          break;
+      }
       if (c != ' ' && c != '\t' && c != '\r') prev = c;
       advance(1);
     }
@@ -780,7 +813,7 @@ void apply_override(ParamNode& root, const std::string& assignment) {
   SourceLoc loc{"--set " + assignment, 0, 0};
   std::shared_ptr<ParamNode> value;
   try {
-    reject_non_ascii_outside_strings(text, "--set '" + assignment + "'");
+    reject_non_ascii_outside_strings(text, "--set '" + assignment + "'", true);
     toml::table t = toml::parse("v = " + text, std::string_view("--set"));
     if (t.size() != 1 || !t.contains("v")) throw bad("the value must be a single TOML value");
     const toml::node& v = *t.get("v");
