@@ -89,11 +89,15 @@ bool wait_for_file(const std::string& path, double seconds) {
 }
 
 // Every frame on disk opens and has consistent arrays; fluid.xdmf is complete and lists
-// only frames that exist. Returns the number of frames.
-size_t check_output_intact(const std::string& out) {
+// only frames that exist. Returns the number of frames. After a SIGKILL (killed), the
+// frame being written may remain as NNNNNN.h5.tmp, which is no frame; otherwise nothing
+// but frames may be there.
+size_t check_output_intact(const std::string& out, bool killed = false) {
   size_t n = 0;
   for (const auto& e : fs::directory_iterator(out + "/frames")) {
     const std::string name = e.path().filename().string();
+    const bool partial = name.size() == 13 && name.substr(6) == ".h5.tmp";
+    if (killed && partial) continue;
     EXPECT_EQ(e.path().extension(), ".h5") << "stray file in frames/: " << name;  // no .tmp left over
     if (e.path().extension() != ".h5") continue;
     sph::FrameSnapshot f;
@@ -358,7 +362,7 @@ TEST(CrashSafety, SigkillAtRandomMomentsLeavesEveryFrameReadable) {
     kill(pid, SIGKILL);
     EXPECT_EQ(wait_code(pid), 128 + SIGKILL);
     SCOPED_TRACE("killed after " + std::to_string(ms) + " ms");
-    EXPECT_GE(check_output_intact(out), 1u);
+    EXPECT_GE(check_output_intact(out, true), 1u);
     // The newest checkpoint (if one was completed yet: a kill during the first write
     // leaves only checkpoint_*.h5.tmp, which --resume ignores) resumes; without one,
     // --resume refuses with exit 2 and says why.

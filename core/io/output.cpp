@@ -672,6 +672,12 @@ void OutputWriter::resume(int64_t last_frame, size_t rows, const std::vector<std
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(m_dir + "/frames", ec)) {
     const std::string name = e.path().filename().string();
+    // A frame whose write was cut short (SIGKILL, power cut) left NNNNNN.h5.tmp: it never
+    // became a frame, so it goes.
+    if (name.size() == 13 && name.substr(6) == ".h5.tmp") {
+      remove_quietly(e.path().string());
+      continue;
+    }
     if (name.size() != 9 || name.substr(6) != ".h5") continue;
     if (!std::all_of(name.begin(), name.begin() + 6, [](char c) { return c >= '0' && c <= '9'; })) continue;
     found.emplace_back(std::stoll(name.substr(0, 6)), e.path().string());
