@@ -18,7 +18,7 @@ build() {  # SRC BUILD TAG JOBS TARGETS...
     cmake --build "$dir" -j "$jobs" "$@" -- -k 0 > "$OUTD/build_$tag.log" 2>&1 || echo "build $tag failed (see build_$tag.log)"
 }
 [ -n "${BASE_DIR:-}" ] && build "$BASE_DIR" build-base base 4 --target scene_bench &
-build . build-gpu cur 12
+build . build-gpu cur "${JOBS:-12}"
 wait
 echo "== memory ceilings (bench/bandwidth)"
 build-gpu/bench/bandwidth 2048
@@ -35,9 +35,6 @@ for c in 1 2 3; do
   for sc in "$HR" "$SM"; do run build-gpu $sc --backend cuda --set performance.cells_per_h=$c; done
 done
 run build-gpu $DB --backend cuda
-echo "== ctest -L gpu (the 10 s GPU soak excluded)"
-ctest --test-dir build-gpu -L gpu -E SoakGpu > "$OUTD/ctest_gpu.log" 2>&1
-grep -E "tests passed|Failed|\*\*\*" "$OUTD/ctest_gpu.log" | head -20
 for c in 1 2; do
   for s in high_res split_merge; do
     echo "== CLI $s, cells_per_h $c"
@@ -45,6 +42,9 @@ for c in 1 2; do
       --set output.write_frames=false --set performance.cells_per_h=$c 2>&1 | tail -4
   done
 done
+echo "== ctest -L gpu (the 10 s GPU soak excluded)"
+ctest --test-dir build-gpu -L gpu -E SoakGpu > "$OUTD/ctest_gpu.log" 2>&1
+grep -E "tests passed|Failed|\*\*\*" "$OUTD/ctest_gpu.log" | head -20
 echo "== scale: the high_res scene at 4 million particles"
 run build-gpu scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 \
   --set time.dt=0.0004 --set performance.cells_per_h=${SCALE_C:-1}
