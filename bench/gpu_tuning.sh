@@ -18,7 +18,7 @@ build() {  # SRC BUILD TAG JOBS TARGETS...
     cmake --build "$dir" -j "$jobs" "$@" -- -k 0 > "$OUTD/build_$tag.log" 2>&1 || echo "build $tag failed (see build_$tag.log)"
 }
 [ -n "${BASE_DIR:-}" ] && build "$BASE_DIR" build-base base 4 --target scene_bench &
-build . build-gpu cur "${JOBS:-12}"
+build . build-gpu cur "${JOBS:-12}" --target scene_bench spindrift bandwidth
 wait
 echo "== memory ceilings (bench/bandwidth)"
 build-gpu/bench/bandwidth 2048
@@ -43,6 +43,7 @@ for c in 1 2; do
   done
 done
 echo "== ctest -L gpu (the 10 s GPU soak excluded)"
+cmake --build build-gpu -j 16 -- -k 0 > "$OUTD/build_all.log" 2>&1 || echo "full build failed"
 ctest --test-dir build-gpu -L gpu -E SoakGpu > "$OUTD/ctest_gpu.log" 2>&1
 grep -E "tests passed|Failed|\*\*\*" "$OUTD/ctest_gpu.log" | head -20
 echo "== scale: the high_res scene at 4 million particles"
