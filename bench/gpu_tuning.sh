@@ -42,13 +42,13 @@ for c in 1 2; do
       --set output.write_frames=false --set performance.cells_per_h=$c 2>&1 | tail -4
   done
 done
+echo "== scale: the high_res scene at 4 million particles"
+run build-gpu scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 \
+  --set time.dt=0.0004 --set performance.cells_per_h=${SCALE_C:-1}
 echo "== ctest -L gpu (the 10 s GPU soak excluded)"
 cmake --build build-gpu -j 16 -- -k 0 > "$OUTD/build_all.log" 2>&1 || echo "full build failed"
 ctest --test-dir build-gpu -L gpu -E SoakGpu > "$OUTD/ctest_gpu.log" 2>&1
 grep -E "tests passed|Failed|\*\*\*" "$OUTD/ctest_gpu.log" | head -20
-echo "== scale: the high_res scene at 4 million particles"
-run build-gpu scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 \
-  --set time.dt=0.0004 --set performance.cells_per_h=${SCALE_C:-1}
 echo "== ncu: density and forces of high_res (cells_per_h ${NCU_C:-1})"
 if command -v ncu > /dev/null; then
   timeout 120 ncu --clock-control none --kernel-name regex:team_kernel_dev --launch-skip 40 --launch-count 2 \
