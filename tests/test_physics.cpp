@@ -191,6 +191,16 @@ TEST(DamBreak, MassConservedFrontMonotoneBehindRitterAndNearMartinMoyce) {
   EXPECT_LT(rms, 0.2);
 }
 
+// A single-scale dam break and a small split-and-merge scene that splits from the first
+// steps (surface-only criterion, a decision every step).
+const char* const kSingleAndAdaptive[] = {"scenes/tests/dam_break_small.toml", "scenes/paper/split_merge.toml"};
+static SceneConfig load_small(const std::string& rel) {
+  std::vector<std::string> sets;
+  if (rel.find("split") != std::string::npos)
+    sets = {"resolution.target_count=4000", "adaptivity.decide_interval=1", "strategies.split.type=surface_only"};
+  return load_scene(scene_path(rel), sets);
+}
+
 // performance.cells_per_h (level-0 search cells of h_L / c) changes which candidates a
 // particle visits, never which neighbours it finds: the neighbour counts are identical
 // and densities agree to rounding at t = 0; after 100 steps of a dam break, positions
@@ -198,12 +208,10 @@ TEST(DamBreak, MassConservedFrontMonotoneBehindRitterAndNearMartinMoyce) {
 // level-1 occupancy mask must reach c cells.
 TEST(SearchTuning, CellsPerHChangesOnlyRounding) {
   register_builtin_strategies(StrategyRegistry::global());
-  for (const char* rel : {"scenes/tests/dam_break_small.toml", "scenes/paper/split_merge.toml"}) {
+  for (const char* rel : kSingleAndAdaptive) {
     SCOPED_TRACE(rel);
     const bool adaptive = std::string(rel).find("split") != std::string::npos;
-    std::vector<std::string> sets;
-    if (adaptive) sets = {"resolution.target_count=4000", "adaptivity.decide_interval=1", "strategies.split.type=surface_only"};
-    SceneConfig base = load_scene(scene_path(rel), sets);
+    SceneConfig base = load_small(rel);
     auto ref = World::create(base, Backend::Cpu);
     const int steps = adaptive ? 60 : 100;
     FrameSnapshot r0 = ref->snapshot();
@@ -256,12 +264,10 @@ TEST(SearchTuning, CellsPerHChangesOnlyRounding) {
 // on a split-and-merge scene with particles in every state.
 TEST(WorldStatsReduction, AgreesWithTheHostComputationFromASnapshot) {
   register_builtin_strategies(StrategyRegistry::global());
-  for (const char* rel : {"scenes/tests/dam_break_small.toml", "scenes/paper/split_merge.toml"}) {
+  for (const char* rel : kSingleAndAdaptive) {
     SCOPED_TRACE(rel);
     const bool adaptive = std::string(rel).find("split") != std::string::npos;
-    std::vector<std::string> sets;
-    if (adaptive) sets = {"resolution.target_count=4000", "adaptivity.decide_interval=1", "strategies.split.type=surface_only"};
-    SceneConfig s = load_scene(scene_path(rel), sets);
+    SceneConfig s = load_small(rel);
     auto w = World::create(s, Backend::Cpu);
     for (int k = 0; k < 40; ++k) w->step();
     w->step();  // the snapshot must see the state stats() sees: no step in between
