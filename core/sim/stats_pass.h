@@ -37,6 +37,15 @@ SPH_HD SPH_INLINE unsigned long long float_bits(float f) {
   return c.u;
 }
 
+// The inverse of float_bits, for the host side of World::stats().
+inline float float_of_bits(unsigned long long bits) {
+  union {
+    uint32_t u;
+    float f;
+  } c{uint32_t(bits)};
+  return c.f;
+}
+
 struct StatsView {
   const float* rho;
   const int8_t* level;

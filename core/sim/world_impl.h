@@ -445,20 +445,13 @@ class WorldImpl final : public World {
     Exec::for_each("statistics", kStatsThreads, StatsErrorPass{V});
     unsigned long long a[kNumStatsSlots];
     Exec::to_host(a, m_stats_acc.data(), sizeof(a));
-    auto as_float = [](unsigned long long bits) {
-      union {
-        uint32_t u;
-        float f;
-      } c{uint32_t(bits)};
-      return c.f;
-    };
     WorldStats st;
     st.count = int64_t(a[S_KEPT] + a[S_APPENDED]);
     for (int l = 0; l < 2; ++l) st.per_level[l] = int64_t(a[S_LEVEL0 + l]);
     for (int k = 0; k < 3; ++k) st.per_state[k] = int64_t(a[S_STATE0 + k]);
     st.avg_neighbors = a[S_KEPT] ? double(a[S_NB_SUM]) / double(a[S_KEPT]) : 0.0;
-    st.max_density_error = as_float(a[S_MAX_ERR]);
-    st.max_speed = as_float(a[S_MAX_SPEED]);
+    st.max_density_error = float_of_bits(a[S_MAX_ERR]);
+    st.max_speed = float_of_bits(a[S_MAX_SPEED]);
     st.mean_density_error = a[S_NIN] ? double(a[S_ERR_SUM]) / 4294967296.0 / double(a[S_NIN]) : 0.0;
     int counters[kNumCounters];
     Exec::to_host(counters, m_counters.data(), sizeof(counters));
