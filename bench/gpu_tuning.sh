@@ -4,7 +4,7 @@
 #   source .device/prelude.sh && BASE_DIR=base bash bench/gpu_tuning.sh
 # Builds both trees in parallel; the card's memory ceilings; per-phase times of
 # high_res, split_merge (step 600) and dam_break_pillar for the baseline and for
-# performance.cells_per_h = 1, 2, 3; ctest -L gpu; the CLI runs of high_res and
+# performance.cells_per_h = 1, 2, 3 against lanes_per_particle 1, 2, 4, 8; ctest -L gpu; the CLI runs of high_res and
 # split_merge; a 4M-particle scale run; an ncu pass over the density and force kernels.
 # Ordered so that the most important figures come first when device time is short.
 set -uo pipefail
@@ -30,16 +30,23 @@ if [ -x build-base/bench/scene_bench ]; then
   echo "== baseline tree ($BASE_DIR)"
   for sc in "$HR" "$SM" "$DB"; do run build-base $sc --backend cuda; done
 fi
+# Search cells (cells_per_h) against lanes per particle (threads sharing a particle's
+# candidates, strided within each row of cells).
 for c in 1 2 3; do
-  echo "== current tree, cells_per_h $c"
-  for sc in "$HR" "$SM"; do run build-gpu $sc --backend cuda --set performance.cells_per_h=$c; done
+  for L in 1 2 4 8; do
+    [ $c = 3 ] && [ $L != 1 ] && continue
+    echo "== current tree, cells_per_h $c, lanes $L"
+    for sc in "$HR" "$SM" "$DB"; do
+      run build-gpu $sc --backend cuda --set performance.cells_per_h=$c --set performance.lanes_per_particle=$L
+    done
+  done
 done
-run build-gpu $DB --backend cuda
-for c in 1 2; do
+for t in "${CLI_A:-1 1}" "${CLI_B:-2 4}"; do
+  set -- $t
   for s in high_res split_merge; do
-    echo "== CLI $s, cells_per_h $c"
+    echo "== CLI $s, cells_per_h $1, lanes $2"
     build-gpu/apps/spindrift run scenes/paper/$s.toml --backend cuda --out /tmp/cli_$s --progress none \
-      --set output.write_frames=false --set performance.cells_per_h=$c 2>&1 | tail -4
+      --set output.write_frames=false --set performance.cells_per_h=$1 --set performance.lanes_per_particle=$2 2>&1 | tail -4
   done
 done
 echo "== scale: the high_res scene at 4 million particles"

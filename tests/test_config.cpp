@@ -373,6 +373,22 @@ TEST(SceneConfig, DtAutoOrNumber) {
   EXPECT_NE(msg.find("key 'time.end'"), npos) << msg;
 }
 
+TEST(SceneConfig, PerformanceKeys) {
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).lanes_per_particle, 1);
+  SceneConfig sc = load_scene_from_string(kBase, kFile, {"performance.lanes_per_particle=\"auto\"",
+                                                         "performance.cells_per_h=2"});
+  EXPECT_EQ(sc.lanes_per_particle, 0);  // auto
+  EXPECT_EQ(sc.cells_per_h, 2);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.lanes_per_particle=8"}).lanes_per_particle, 8);
+  std::string msg = load_error(kBase, {"performance.lanes_per_particle=3"});
+  EXPECT_NE(msg.find("performance.lanes_per_particle"), npos) << msg;
+  EXPECT_NE(msg.find("not 3"), npos) << msg;
+  msg = load_error(kBase, {"performance.lanes_per_particle=\"many\""});
+  EXPECT_NE(msg.find("\"auto\" or one of 1, 2, 4, 8, 16, 32, not \"many\""), npos) << msg;
+  msg = load_error(kBase, {"performance.cells_per_h=4"});
+  EXPECT_NE(msg.find("performance.cells_per_h"), npos) << msg;
+}
+
 TEST(SceneConfig, DtAboveCflBound) {
   std::string text = replaced(kBase, "dt = \"auto\"", "dt = 0.002");
   std::string msg = load_error(text);

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 #include <unordered_map>
+#include <vector>
 
 #include "core/config/scene.h"
 #include "core/exec/backend.h"
@@ -13,39 +15,46 @@
 
 using namespace sph;
 
+// Also with the tuning knobs that reorder the neighbour sums (teams of lanes, finer
+// search cells): the CPU backend emulates the GPU's team reduction (CpuExec).
 TEST(GpuParity, DamBreakSmallSameStateAfterSteps) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
-  SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/tests/dam_break_small.toml");
-  auto cpu = World::create(s, Backend::Cpu);
-  auto gpu = World::create(s, Backend::Cuda);
-  const int steps = 200;
-  for (int k = 0; k < steps; ++k) {
-    cpu->step();
-    gpu->step();
-  }
-  FrameSnapshot a = cpu->snapshot(), b = gpu->snapshot();
-  ASSERT_EQ(a.count(), b.count());
-  std::unordered_map<int64_t, size_t> idx;
-  for (size_t i = 0; i < b.count(); ++i) idx[b.id[i]] = i;
-  double max_dx = 0, max_drho = 0, sum_dx = 0;
-  for (size_t i = 0; i < a.count(); ++i) {
-    size_t j = idx.at(a.id[i]);
-    double d2 = 0;
-    for (int c = 0; c < 3; ++c) {
-      double d = double(a.position[3 * i + c]) - b.position[3 * j + c];
-      d2 += d * d;
+  const std::vector<std::vector<std::string>> tunings = {
+      {}, {"performance.lanes_per_particle=4", "performance.cells_per_h=2"}};
+  for (const auto& tuning : tunings) {
+    SCOPED_TRACE(tuning.empty() ? "defaults" : tuning[0] + ", " + tuning[1]);
+    SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/tests/dam_break_small.toml", tuning);
+    auto cpu = World::create(s, Backend::Cpu);
+    auto gpu = World::create(s, Backend::Cuda);
+    const int steps = 200;
+    for (int k = 0; k < steps; ++k) {
+      cpu->step();
+      gpu->step();
     }
-    max_dx = std::max(max_dx, std::sqrt(d2));
-    sum_dx += std::sqrt(d2);
-    max_drho = std::max(max_drho, std::fabs(double(a.density[i]) - b.density[j]) / s.rho0);
+    FrameSnapshot a = cpu->snapshot(), b = gpu->snapshot();
+    ASSERT_EQ(a.count(), b.count());
+    std::unordered_map<int64_t, size_t> idx;
+    for (size_t i = 0; i < b.count(); ++i) idx[b.id[i]] = i;
+    double max_dx = 0, max_drho = 0, sum_dx = 0;
+    for (size_t i = 0; i < a.count(); ++i) {
+      size_t j = idx.at(a.id[i]);
+      double d2 = 0;
+      for (int c = 0; c < 3; ++c) {
+        double d = double(a.position[3 * i + c]) - b.position[3 * j + c];
+        d2 += d * d;
+      }
+      max_dx = std::max(max_dx, std::sqrt(d2));
+      sum_dx += std::sqrt(d2);
+      max_drho = std::max(max_drho, std::fabs(double(a.density[i]) - b.density[j]) / s.rho0);
+    }
+    std::printf("parity after %d steps: max |dx| = %.3g m (%.3g spacings), mean %.3g m, max |drho|/rho0 = %.3g\n",
+                steps, max_dx, max_dx / s.spacing, sum_dx / a.count(), max_drho);
+    // Stated tolerance: float rounding differs (FMA contraction, summation order inside a
+    // cell is the same, but fmaf vs separate ops), and a dam break amplifies it; after 200
+    // steps every particle is within 5% of a spacing and densities within 0.5%.
+    EXPECT_LT(max_dx, 0.05 * s.spacing);
+    EXPECT_LT(max_drho, 0.005);
   }
-  std::printf("parity after %d steps: max |dx| = %.3g m (%.3g spacings), mean %.3g m, max |drho|/rho0 = %.3g\n",
-              steps, max_dx, max_dx / s.spacing, sum_dx / a.count(), max_drho);
-  // Stated tolerance: float rounding differs (FMA contraction, summation order inside a
-  // cell is the same, but fmaf vs separate ops), and a dam break amplifies it; after 200
-  // steps every particle is within 5% of a spacing and densities within 0.5%.
-  EXPECT_LT(max_dx, 0.05 * s.spacing);
-  EXPECT_LT(max_drho, 0.005);
 }
 
 // The paper's split-and-merge scenario, reduced to about 4,000 starting particles: the

@@ -65,18 +65,30 @@ Built build(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, floa
 }
 
 void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin,
-                               int ncell, int cells_per_h, bool offsets);
+                               int ncell, int cells_per_h, bool offsets, int lanes);
 // Every search variant: start/end walked or dense offsets, level-0 cells of h0, h0 / 2
-// and h0 / 3 (with the level-1 occupancy skip marked to match).
+// and h0 / 3 (with the level-1 occupancy skip marked to match), and teams of lanes that
+// share a particle's candidates (performance.lanes_per_particle): together the lanes
+// must visit every neighbour exactly once.
 void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin,
                                int ncell) {
-  for (int variant = 0; variant < 4; ++variant) {
-    SCOPED_TRACE(variant == 0 ? "start/end ranges" : "dense offsets, cells_per_h " + std::to_string(variant));
-    check_against_brute_force(pts, level, h0, origin, ncell, variant == 0 ? 1 : variant, variant > 0);
+  struct Variant {
+    const char* name;
+    int cells_per_h;
+    bool offsets;
+    int lanes;
+  };
+  const Variant variants[] = {{"start/end ranges", 1, false, 1},       {"dense offsets, cells_per_h 1", 1, true, 1},
+                              {"dense offsets, cells_per_h 2", 2, true, 1}, {"dense offsets, cells_per_h 3", 3, true, 1},
+                              {"dense offsets, cells_per_h 2, 4 lanes", 2, true, 4},
+                              {"start/end ranges, 8 lanes", 1, false, 8}, {"dense offsets, 32 lanes", 1, true, 32}};
+  for (const Variant& v : variants) {
+    SCOPED_TRACE(v.name);
+    check_against_brute_force(pts, level, h0, origin, ncell, v.cells_per_h, v.offsets, v.lanes);
   }
 }
 void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin,
-                               int ncell, int cells_per_h, bool offsets) {
+                               int ncell, int cells_per_h, bool offsets, int lanes) {
   Built b = build(pts, level, h0, origin, ncell, cells_per_h);
   int n = int(pts.size());
   ASSERT_EQ(b.live, n);
@@ -93,11 +105,14 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
   for (int i = 0; i < n; ++i) {
     float hi = C.level_h[b.level_sorted[i]];
     std::set<uint32_t> found, expect;
-    for_each_fluid_candidate(grids, C, b.sorted[i], hi, [&](uint32_t j) {
-      float hj = C.level_h[b.level_sorted[j]];
-      float hm = std::max(hi, hj);
-      if (length2(b.sorted[i] - b.sorted[j]) <= hm * hm) EXPECT_TRUE(found.insert(j).second) << "duplicate " << j;
-    });
+    for (int lane = 0; lane < lanes; ++lane) {
+      RowSplit rows{lane, lanes - 1};
+      for_each_fluid_candidate(grids, C, b.sorted[i], hi, rows, [&](uint32_t j) {
+        float hj = C.level_h[b.level_sorted[j]];
+        float hm = std::max(hi, hj);
+        if (length2(b.sorted[i] - b.sorted[j]) <= hm * hm) EXPECT_TRUE(found.insert(j).second) << "duplicate " << j;
+      });
+    }
     for (int j = 0; j < n; ++j) {
       float hj = C.level_h[b.level_sorted[j]];
       float hm = std::max(hi, hj);

@@ -206,7 +206,9 @@ static SceneConfig load_small(const std::string& rel) {
 // and densities agree to rounding at t = 0; after 100 steps of a dam break, positions
 // still agree to a thousandth of a spacing. Also on a split-and-merge scene, where the
 // level-1 occupancy mask must reach c cells.
-TEST(SearchTuning, CellsPerHChangesOnlyRounding) {
+// performance.cells_per_h and lanes_per_particle change the order of the neighbour sums
+// only: the same neighbours, densities within rounding, trajectories within 1e-3 spacings.
+TEST(SearchTuning, CellsPerHAndLanesChangeOnlyRounding) {
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* rel : kSingleAndAdaptive) {
     SCOPED_TRACE(rel);
@@ -217,10 +219,14 @@ TEST(SearchTuning, CellsPerHChangesOnlyRounding) {
     FrameSnapshot r0 = ref->snapshot();
     for (int k = 0; k < steps; ++k) ref->step();
     FrameSnapshot r1 = ref->snapshot();
-    for (int c : {2, 3}) {
-      SCOPED_TRACE("cells_per_h " + std::to_string(c));
+    struct Variant {
+      int cells_per_h, lanes;
+    };
+    for (Variant v : {Variant{2, 1}, Variant{3, 1}, Variant{1, 4}}) {
+      SCOPED_TRACE("cells_per_h " + std::to_string(v.cells_per_h) + ", lanes " + std::to_string(v.lanes));
       SceneConfig s = base;
-      s.cells_per_h = c;
+      s.cells_per_h = v.cells_per_h;
+      s.lanes_per_particle = v.lanes;
       auto w = World::create(s, Backend::Cpu);
       // The sort order follows the cells, so particles are matched by id.
       auto by_id = [](const FrameSnapshot& f) {

@@ -398,6 +398,10 @@ const ParamNode* Params::find(const std::string& key) const {
 }
 
 bool Params::has(const std::string& key) const { return find(key) != nullptr; }
+bool Params::is_string(const std::string& key) const {
+  const ParamNode* n = find(key);
+  return n && std::holds_alternative<std::string>(n->value);
+}
 
 std::vector<std::string> Params::keys() const {
   std::vector<std::string> out;

@@ -52,6 +52,7 @@ class Params {
   std::string key_path(const std::string& key) const;  // "physics.rho0"
 
   bool has(const std::string& key) const;
+  bool is_string(const std::string& key) const;  // present and a string
   std::vector<std::string> keys() const;
 
   double get_double(const std::string& key, std::optional<double> def = std::nullopt) const;

@@ -140,9 +140,21 @@ void read_domain(const Params& root, SceneConfig& sc) {
 // Tuning that changes speed, not results beyond rounding (docs/ARCHITECTURE.md).
 void read_performance(const Params& root, SceneConfig& sc) {
   Params p = section(root, "performance");
-  int64_t lanes = p.get_int_in("lanes_per_particle", sc.lanes_per_particle, 1, 32);
-  if (lanes & (lanes - 1)) p.fail("lanes_per_particle", "must be 1, 2, 4, 8, 16 or 32, not " + std::to_string(lanes));
-  sc.lanes_per_particle = int(lanes);
+  // lanes_per_particle: 1, 2, 4, 8, 16 or 32 threads per particle, or "auto" (0 here):
+  // as many as keep the live particles times lanes within what the GPU holds at once.
+  if (!p.has("lanes_per_particle")) {
+    // the default (SceneConfig::lanes_per_particle)
+  } else if (p.is_string("lanes_per_particle")) {
+    std::string v = p.get_string("lanes_per_particle");
+    if (v != "auto")
+      p.fail("lanes_per_particle", "must be \"auto\" or one of 1, 2, 4, 8, 16, 32, not \"" + v + "\"");
+    sc.lanes_per_particle = 0;
+  } else {
+    int64_t lanes = p.get_int_in("lanes_per_particle", std::nullopt, 1, 32);
+    if (lanes & (lanes - 1))
+      p.fail("lanes_per_particle", "must be \"auto\" or one of 1, 2, 4, 8, 16, 32, not " + std::to_string(lanes));
+    sc.lanes_per_particle = int(lanes);
+  }
   // Level-0 search cells of h_L / cells_per_h: 1 is the classic 27-cell search, 2 and 3
   // visit fewer candidates per neighbour in more rows (docs/benchmarks.md has the timings).
   sc.cells_per_h = int(p.get_int_in("cells_per_h", sc.cells_per_h, 1, 3));

@@ -29,6 +29,15 @@ int sm_count() {
   }();
   return n;
 }
+int64_t resident_threads() {
+  static int64_t n = [] {
+    cudaDeviceProp p{};
+    cudaGetDeviceProperties(&p, 0);
+    return int64_t(p.multiProcessorCount > 0 ? p.multiProcessorCount : 1) *
+           int64_t(p.maxThreadsPerMultiProcessor > 0 ? p.maxThreadsPerMultiProcessor : 1024);
+  }();
+  return n;
+}
 }  // namespace detail
 
 }  // namespace sph

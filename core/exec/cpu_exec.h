@@ -28,20 +28,46 @@ struct CpuExec {
     for_each(name, *d_count, f);
   }
 
-  // A pass whose neighbour loop a team of lanes can share (see CudaExec): on the CPU one
-  // lane does the whole particle, f.gather(i, rows, acc) then f.finish(i, acc).
+  // A pass whose neighbour loop a team of lanes can share (see CudaExec). One lane does
+  // the whole particle, f.gather(i, rows, acc) then f.finish(i, acc). With T > 1 lanes
+  // the team is emulated: T gathers over the lanes' shares of the candidates, added in
+  // the butterfly order of the GPU's xor shuffles, so that the CPU backend computes the
+  // same sums in the same order as the GPU for every lanes_per_particle.
   template <class F>
-  static void for_each_team_dev(const char* /*name*/, const int* d_count, int64_t /*capacity*/, int /*lanes*/,
+  static void for_each_team_dev(const char* /*name*/, const int* d_count, int64_t /*capacity*/, int lanes,
                                 const F& f) {
     const int64_t n = *d_count;
+    if (lanes <= 1) {
+#pragma omp parallel for schedule(static)
+      for (int64_t i = 0; i < n; ++i) {
+        typename F::Acc a{};
+        RowSplit rows;
+        f.gather(int(i), rows, a);
+        f.finish(int(i), a);
+      }
+      return;
+    }
+    if (lanes > 32 || (lanes & (lanes - 1)))
+      throw DeviceError("lanes per particle must be 1, 2, 4, 8, 16 or 32, not " + std::to_string(lanes));
 #pragma omp parallel for schedule(static)
     for (int64_t i = 0; i < n; ++i) {
-      typename F::Acc a{};
-      RowSplit rows;
-      f.gather(int(i), rows, a);
-      f.finish(int(i), a);
+      typename F::Acc a[32], b[32];
+      for (int l = 0; l < lanes; ++l) {
+        a[l] = typename F::Acc{};
+        RowSplit rows{l, lanes - 1};
+        f.gather(int(i), rows, a[l]);
+      }
+      for (int off = lanes / 2; off > 0; off >>= 1) {  // a[l] += shfl_xor(a[l], off)
+        for (int l = 0; l < lanes; ++l)
+          for (int k = 0; k < F::Acc::N; ++k) b[l].v[k] = a[l].v[k] + a[l ^ off].v[k];
+        for (int l = 0; l < lanes; ++l) a[l] = b[l];
+      }
+      f.finish(int(i), a[0]);
     }
   }
+
+  // No GPU: lanes_per_particle = "auto" means one lane.
+  static int64_t resident_threads() { return 0; }
 
   static void* alloc(size_t bytes, const char* what) {
     if (bytes == 0) bytes = 64;

@@ -25,7 +25,7 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
   for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < n; i += gridDim.x * blockDim.x) f(i);
 }
 // A team of T lanes (T a power of two up to 32, aligned within a warp) per particle:
-// each lane gathers over its share of the neighbour rows, the partial sums are added
+// each lane gathers over its share of every row's candidates (RowSplit), the partial sums are added
 // with warp shuffles, and lane 0 writes the result. Grid-stride over a device count.
 template <int T, class F>
 __global__ void team_kernel_dev(const int* __restrict__ count, F f) {
@@ -36,7 +36,7 @@ __global__ void team_kernel_dev(const int* __restrict__ count, F f) {
   for (int64_t t = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; t / T < n; t += stride) {
     const int i = int(t / T);
     typename F::Acc a{};
-    RowSplit rows{0, lane, T - 1};
+    RowSplit rows{lane, T - 1};
     f.gather(i, rows, a);
 #pragma unroll
     for (int off = T / 2; off > 0; off >>= 1)
@@ -53,6 +53,7 @@ inline void cuda_check(cudaError_t e, const char* phase, const std::string& deta
   }
 }
 int sm_count();
+int64_t resident_threads();  // SMs times the threads one SM holds at once
 }  // namespace detail
 
 struct CudaExec {
@@ -103,6 +104,9 @@ struct CudaExec {
       detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity) + " with " + std::to_string(T) +
                                       " lanes per particle");
   }
+
+  // Threads the GPU holds at once (lanes_per_particle = "auto" fills them).
+  static int64_t resident_threads() { return detail::resident_threads(); }
 
   static void* alloc(size_t bytes, const char* what) {
     void* p = nullptr;

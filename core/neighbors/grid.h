@@ -38,12 +38,14 @@ struct GridGeom {
   }
 };
 
-// Deals rows of cells to the lanes of a team round-robin (lane, lane + n, ...). The
-// counter runs on across several grids, so that the rows of all of them are shared out
-// evenly. One lane (the default) takes every row.
+// Shares one particle's candidates among the T lanes of a team (threads of one warp):
+// in every row of cells, lane l takes the candidates s + l, s + l + T, ... of the row's
+// range [s, e). Consecutive lanes read consecutive particles, so the loads of a team
+// (and of the neighbouring particles in the warp, which scan the same rows) stay
+// coalesced, and every lane gets about 1/T of the candidates of every row. One lane
+// (the default) takes every candidate in order.
 struct RowSplit {
-  int row = 0, lane = 0, mask = 0;  // mask = lanes - 1 (lanes is a power of two)
-  SPH_HD SPH_INLINE bool take() { return ((row++) & mask) == lane; }
+  int lane = 0, mask = 0;  // mask = T - 1 (T is a power of two)
 };
 
 // Read-only view of one grid's cell ranges (indices into the sorted particle order).
@@ -63,8 +65,7 @@ struct GridView {
     RowSplit all;
     for_each_candidate(x, r, all, f);
   }
-  // The same, visiting only the rows of cells that `rows` hands to this lane: a team of
-  // lanes (threads of one warp) shares one particle's candidates row by row.
+  // The same, visiting only this lane's share of the candidates (see RowSplit).
   template <class F>
   SPH_HD SPH_INLINE void for_each_candidate(Vec3 x, float r, RowSplit& rows, F&& f) const {
     Int3 lo = g.cell_of(Vec3{x.x - r, x.y - r, x.z - r});
@@ -94,7 +95,6 @@ struct GridView {
           if (xl == 0) xl = lo.x;           // border cells along x: keep the full range
           if (xh == g.nx - 1) xh = hi.x;
         }
-        if (!rows.take()) continue;
         // cells along x are contiguous in key space: one merged range per row
         uint32_t k0 = g.key_offset + g.linear(xl, cy, cz);
         uint32_t k1 = g.key_offset + g.linear(xh, cy, cz);
@@ -112,7 +112,7 @@ struct GridView {
           }
           if (s == kEmptyCell) continue;
         }
-        for (uint32_t j = s; j < e; ++j) f(j);
+        for (uint32_t j = s + uint32_t(rows.lane); j < e; j += uint32_t(rows.mask) + 1u) f(j);
       }
     }
   }

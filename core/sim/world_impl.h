@@ -80,7 +80,7 @@ class WorldImpl final : public World {
     Exec::for_each_dev("pack aux", d_live(), m_bound, PackAuxPass{P, m_gnorm.data(), pack()});
     auto t4 = lap(t3, m_times.density);
     ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
-    Exec::for_each_team_dev("forces", d_live(), m_bound, m_lanes, forces);
+    Exec::for_each_team_dev("forces", d_live(), m_bound, lanes(), forces);
     auto t5 = lap(t4, m_times.forces);
     const bool decide = m_adaptive && m_steps % m_scene.adaptivity.decide_interval == 0;
     if (decide) {
@@ -111,12 +111,23 @@ class WorldImpl final : public World {
   }
 
   NeighborPack pack() { return NeighborPack{m_posh.data(), m_velw.data(), m_aux.data()}; }
+  // Threads per particle of the density and force passes: the scene's lanes_per_particle,
+  // or for "auto" the most (up to 8) that keep the particles times lanes within what the
+  // GPU holds at once, so that a small scene still fills the card. The CPU backend
+  // emulates a team (CpuExec); "auto" is one lane there.
+  int lanes() const {
+    if (m_lanes > 0) return m_lanes;
+    const int64_t resident = Exec::resident_threads();
+    int l = 1;
+    while (l < 8 && m_bound * int64_t(2 * l) <= resident) l *= 2;
+    return l;
+  }
   // Packs what neighbours read (positions, supports, velocities, weights), then the
   // density pass (Eqs. 4-5, 6, 8) over the packed arrays.
   void density(const ParticleView& P) {
     Exec::for_each_dev("pack", d_live(), m_bound, PackPass{P, pack()});
     DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()};
-    Exec::for_each_team_dev("density", d_live(), m_bound, m_lanes, dens);
+    Exec::for_each_team_dev("density", d_live(), m_bound, lanes(), dens);
   }
 
   StrategyContext context() {
@@ -613,7 +624,7 @@ class WorldImpl final : public World {
     double cap = s.adaptivity.enabled ? s.adaptivity.capacity_factor * n0 : n0;
     m_capacity = size_t(std::ceil(cap));
     m_bound = std::max(n0, 1);
-    m_lanes = Exec::backend == Backend::Cpu ? 1 : s.lanes_per_particle;
+    m_lanes = s.lanes_per_particle;  // 0: "auto" (lanes())
 
     float hL = st.h_low;
     m_consts.rho0 = float(s.rho0);
