@@ -31,6 +31,10 @@ struct FieldDesc {
   FieldType type = FieldType::F32;
   SplitPolicy split = SplitPolicy::Copy;
   MergePolicy merge = MergePolicy::Average;
+  // Rewritten for every live particle each step before anything reads it (density,
+  // pressure, neighbour count): the reorder at the start of a step skips it. Its values
+  // between steps are in the order of the last reorder, like every other field's.
+  bool transient = false;
 };
 
 // Fixed ids of the core fields (registered first, in this order).

@@ -3,6 +3,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/base/error.h"
@@ -17,12 +18,32 @@ template <int B>
 struct Bytes {
   unsigned char b[B];
 };
-template <int B>
-struct GatherBytes {
-  const Bytes<B>* src;
-  Bytes<B>* dst;
+// One launch of the reorder: dst[k][i] = src[k][perm[i]] for up to kMaxJobs fields.
+struct GatherFields {
+  static constexpr int kMaxJobs = 8;
+  struct Job {
+    const unsigned char* src;
+    unsigned char* dst;
+    int bytes;  // 1, 4, 8 or 12
+  };
+  Job job[kMaxJobs];
+  int njobs = 0;
   const uint32_t* perm;
-  SPH_HD void operator()(int i) const { dst[i] = src[perm[i]]; }
+  template <int B>
+  SPH_HD SPH_INLINE static void move(const Job& j, uint32_t from, int to) {
+    reinterpret_cast<Bytes<B>*>(j.dst)[to] = reinterpret_cast<const Bytes<B>*>(j.src)[from];
+  }
+  SPH_HD void operator()(int i) const {
+    const uint32_t p = perm[i];
+    for (int k = 0; k < njobs; ++k) {  // the same branch for every thread
+      switch (job[k].bytes) {
+        case 1: move<1>(job[k], p, i); break;
+        case 4: move<4>(job[k], p, i); break;
+        case 8: move<8>(job[k], p, i); break;
+        default: move<12>(job[k], p, i); break;
+      }
+    }
+  }
 };
 }  // namespace detail
 
@@ -35,8 +56,8 @@ class ParticleStore {
         {"velocity", FieldType::Vec3, SplitPolicy::Copy, MergePolicy::Core},
         {"mass", FieldType::F32, SplitPolicy::Core, MergePolicy::Core},
         {"h", FieldType::F32, SplitPolicy::Core, MergePolicy::Core},
-        {"density", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average},
-        {"pressure", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average},
+        {"density", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average, true},
+        {"pressure", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average, true},
         {"level", FieldType::I8, SplitPolicy::Core, MergePolicy::Core},
         {"state", FieldType::I8, SplitPolicy::Core, MergePolicy::Core},
         {"blend", FieldType::F32, SplitPolicy::Core, MergePolicy::Core},
@@ -44,7 +65,7 @@ class ParticleStore {
         {"born", FieldType::I32, SplitPolicy::Core, MergePolicy::Core},
         {"surface", FieldType::I8, SplitPolicy::Copy, MergePolicy::Zero},
         {"energy", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average},
-        {"neighbors", FieldType::I32, SplitPolicy::Copy, MergePolicy::Average},
+        {"neighbors", FieldType::I32, SplitPolicy::Copy, MergePolicy::Average, true},
         {"decision", FieldType::I8, SplitPolicy::Zero, MergePolicy::Zero},
     };
     for (const auto& d : core) m_desc.push_back(d);
@@ -68,10 +89,19 @@ class ParticleStore {
 
   void allocate(size_t capacity) {
     m_capacity = capacity;
+    int per_class[4] = {0, 0, 0, 0};
     for (size_t f = 0; f < m_desc.size(); ++f) {
       size_t b = field_type_bytes(m_desc[f].type);
       m_data[f].reserve(capacity * b, m_desc[f].name.c_str());
-      m_scratch[slot(b)].reserve(capacity * b, "particle scratch");
+      if (!m_desc[f].transient) ++per_class[slot(b)];
+    }
+    // Scratch for the reorder: kScratch[c] arrays per element size (fewer if fewer fields
+    // of that size are reordered), so that one launch moves several fields.
+    for (int c = 0; c < 4; ++c) {
+      const int k = per_class[c] < kScratch[c] ? per_class[c] : kScratch[c];
+      m_scratch[c].clear();
+      m_scratch[c].resize(size_t(k));
+      for (auto& sb : m_scratch[c]) sb.reserve(capacity * kSlotBytes[c], "particle scratch (reorder)");
     }
   }
 
@@ -90,37 +120,45 @@ class ParticleStore {
   const T* get(int f) const { return reinterpret_cast<const T*>(m_data[f].data()); }
   void* raw(int f) { return m_data[f].data(); }
 
-  // dst[i] = src[perm[i]] for every field, i < n (the reorder at the start of a step).
+  // dst[i] = src[perm[i]] for every field but the transient ones, i < n (the reorder at
+  // the start of a step). Fields go in rounds: each launch moves as many fields as there
+  // are scratch arrays of their sizes, and each moved field swaps with its scratch.
   void permute(const uint32_t* perm, int n) {
-    for (size_t f = 0; f < m_desc.size(); ++f) {
-      auto& scratch = m_scratch[slot(field_type_bytes(m_desc[f].type))];
-      gather_field(int(f), perm, n, scratch.data());
-      m_data[f].swap(scratch);  // same element size, same capacity
+    std::vector<int> todo[4];
+    for (size_t f = 0; f < m_desc.size(); ++f)
+      if (!m_desc[f].transient) todo[slot(field_type_bytes(m_desc[f].type))].push_back(int(f));
+    size_t next[4] = {0, 0, 0, 0};
+    for (;;) {
+      detail::GatherFields g{};
+      g.perm = perm;
+      std::pair<int, Buffer<unsigned char, Exec>*> moved[detail::GatherFields::kMaxJobs];
+      for (int c = 0; c < 4; ++c)
+        for (auto& sb : m_scratch[c]) {
+          if (next[c] >= todo[c].size() || g.njobs == detail::GatherFields::kMaxJobs) break;
+          const int f = todo[c][next[c]++];
+          g.job[g.njobs] = {m_data[f].data(), sb.data(), int(kSlotBytes[c])};
+          moved[g.njobs++] = {f, &sb};
+        }
+      if (g.njobs == 0) break;
+      Exec::for_each("permute fields", n, g);
+      for (int k = 0; k < g.njobs; ++k) m_data[moved[k].first].swap(*moved[k].second);  // same size and capacity
     }
+  }
+  // Bytes of scratch per particle of capacity (World::device_bytes()).
+  size_t scratch_bytes_per_particle() const {
+    size_t b = 0;
+    for (int c = 0; c < 4; ++c) b += m_scratch[c].size() * kSlotBytes[c];
+    return b;
   }
 
  private:
+  static constexpr size_t kSlotBytes[4] = {1, 4, 8, 12};
+  static constexpr int kScratch[4] = {2, 2, 1, 1};  // arrays per size: 1, 4, 8, 12 bytes
   static int slot(size_t bytes) { return bytes == 1 ? 0 : bytes == 4 ? 1 : bytes == 8 ? 2 : 3; }
-  void gather_field(int f, const uint32_t* perm, int n, unsigned char* dst) {
-    const unsigned char* src = m_data[f].data();
-    switch (field_type_bytes(m_desc[f].type)) {
-      case 1: launch<1>(src, dst, perm, n); break;
-      case 4: launch<4>(src, dst, perm, n); break;
-      case 8: launch<8>(src, dst, perm, n); break;
-      case 12: launch<12>(src, dst, perm, n); break;
-      default: throw std::logic_error("unsupported field size");
-    }
-  }
-  template <int B>
-  void launch(const unsigned char* src, unsigned char* dst, const uint32_t* perm, int n) {
-    detail::GatherBytes<B> k{reinterpret_cast<const detail::Bytes<B>*>(src), reinterpret_cast<detail::Bytes<B>*>(dst),
-                             perm};
-    Exec::for_each("permute fields", n, k);
-  }
 
   std::vector<FieldDesc> m_desc;
   std::vector<Buffer<unsigned char, Exec>> m_data;
-  Buffer<unsigned char, Exec> m_scratch[4];  // one per element size: 1, 4, 8, 12 bytes
+  std::vector<Buffer<unsigned char, Exec>> m_scratch[4];  // per element size: 1, 4, 8, 12 bytes
   size_t m_capacity = 0;
 };
 

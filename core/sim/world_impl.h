@@ -736,7 +736,8 @@ class WorldImpl final : public World {
 
     init_boundary(st);
 
-    m_bytes += m_store.bytes_per_particle() * m_capacity + (4 * 4 + 12 + 4 + 3 * 16) * m_capacity +
+    m_bytes += (m_store.bytes_per_particle() + m_store.scratch_bytes_per_particle()) * m_capacity +
+              (4 * 4 + 12 + 4 + 3 * 16) * m_capacity +
               4 * 4 * size_t(m_num_keys);
     // Grids and a first density evaluation, so that the state at t = 0 is complete.
     rebuild();
