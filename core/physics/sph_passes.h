@@ -236,15 +236,14 @@ struct PackPass {
     K.velw[i] = Vec4{v.x, v.y, v.z, blend_weight(kStateDefault, P.state[i], P.blend[i]) * P.mass[i]};
   }
 };
-// After the density (and the blending scheme's after_density hook, which may change it).
+// The density pass packs aux itself; this pass packs it again after a blending scheme's
+// after_density hook that may change density and pressure (BlendingScheme::changes_density).
+SPH_HD SPH_INLINE Vec4 pack_aux(float rho, float p, float gnorm) { return Vec4{rho, p / (rho * rho), gnorm, p}; }
 struct PackAuxPass {
   ParticleView P;
   const float* gnorm;
   NeighborPack K;
-  SPH_HD void operator()(int i) const {
-    const float rho = P.rho[i], p = P.p[i];
-    K.aux[i] = Vec4{rho, p / (rho * rho), gnorm[i], p};
-  }
+  SPH_HD void operator()(int i) const { K.aux[i] = pack_aux(P.rho[i], P.p[i], gnorm[i]); }
 };
 
 // Particles per cell (for the dense offsets of GridView::off, by an exclusive scan).
@@ -270,7 +269,7 @@ struct DensityPass {
   BoundaryView bnd;
   SphConsts C;
   float* gnorm;  // out: 1 / F_i (gradient normalisation), or 1 when disabled
-  NeighborPack K;  // posh and velw (PackPass) are read
+  NeighborPack K;  // posh and velw (PackPass) are read, aux written
   using Acc = TeamAcc<3>;  // density, F_i * 3, neighbour count (including i)
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
     Vec3 xi = P.pos[i];
@@ -308,12 +307,15 @@ struct DensityPass {
     acc.v[2] = float(nb);
   }
   SPH_HD void finish(int i, const Acc& acc) const {
-    gnorm[i] = C.grad_correction ? 1.f / clamp_norm(acc.v[1] / 3.f) : 1.f;
+    const float gn = C.grad_correction ? 1.f / clamp_norm(acc.v[1] / 3.f) : 1.f;
+    gnorm[i] = gn;
     // A particle inserted this step (Lambda = 0) with no weighted neighbour yet has no
     // density; the floor keeps p / rho^2 finite (its pressure is zero there anyway).
     float rho = acc.v[0] > 1e-3f * C.rho0 ? acc.v[0] : 1e-3f * C.rho0;
+    const float p = tait_pressure(rho, C.rho0, C.B, C.gamma);
     P.rho[i] = rho;
-    P.p[i] = tait_pressure(rho, C.rho0, C.B, C.gamma);
+    P.p[i] = p;
+    K.aux[i] = pack_aux(rho, p, gn);  // what the forces read of a neighbour
     P.nbrs[i] = int(acc.v[2] + 0.5f) - 1;  // without the particle itself
   }
   SPH_HD void operator()(int i) const {

@@ -76,8 +76,11 @@ class WorldImpl final : public World {
     // splitting and merging (Sections 5.1, 5.2).
     ParticleView P = view();
     density(P);
-    if (m_adaptive) m_blending->after_density(context());  // no-op for cfl_simplified
-    Exec::for_each_dev("pack aux", d_live(), m_bound, PackAuxPass{P, m_gnorm.data(), pack()});
+    if (m_adaptive) {
+      m_blending->after_density(context());  // no-op for cfl_simplified
+      if (m_blending->changes_density())
+        Exec::for_each_dev("pack aux", d_live(), m_bound, PackAuxPass{P, m_gnorm.data(), pack()});
+    }
     auto t4 = lap(t3, m_times.density);
     ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
     Exec::for_each_team_dev("forces", d_live(), m_bound, lanes(), forces);

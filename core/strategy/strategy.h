@@ -82,6 +82,11 @@ class BlendingScheme {
   // Right after the density pass, before the forces (adaptive worlds only): may correct
   // the density and pressure (and velocity) of particles in transition. Default: nothing.
   virtual void after_density(const StrategyContext& /*ctx*/) {}
+  // Whether after_density() may change density or pressure. The density pass writes the
+  // packed (rho, p / rho^2, 1 / F, p) that the forces read; when this is true (the safe
+  // default) the core packs them again after the hook. A scheme whose hook does nothing
+  // returns false and saves that pass.
+  virtual bool changes_density() const { return true; }
 };
 
 }  // namespace sph

@@ -27,6 +27,7 @@ class CflSimplified final : public BlendingScheme {
         m_alpha(float(p.get_double_in("alpha", 0.5, 0.0, 1.0, true, false))) {}
 
   const char* id() const override { return kId; }
+  bool changes_density() const override { return false; }  // no after_density hook
 
   void configure(SphConsts& C, float& delta_lambda) override {
     if (m_has_delta_lambda) delta_lambda = m_delta_lambda;
