@@ -315,3 +315,29 @@ TEST(WorldStatsReduction, AgreesWithTheHostComputationFromASnapshot) {
     }
   }
 }
+
+// A partial snapshot (World::snapshot(fields), used for probes on frames that are not
+// written) holds the same particles in the same order as the full one, with removed
+// particles dropped from every array present, and leaves the other arrays empty.
+TEST(PartialSnapshot, SameParticlesAsTheFullSnapshot) {
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* rel : kSingleAndAdaptive) {
+    SCOPED_TRACE(rel);
+    SceneConfig s = load_small(rel);
+    auto w = World::create(s, Backend::Cpu);
+    for (int k = 0; k < 80; ++k) w->step();
+    FrameSnapshot full = w->snapshot();
+    FrameSnapshot part = w->snapshot(kSnapPosition | kSnapNeighbors);
+    ASSERT_EQ(part.count(), full.count());
+    EXPECT_EQ(part.id, full.id);
+    EXPECT_EQ(part.position, full.position);
+    EXPECT_EQ(part.neighbors, full.neighbors);
+    EXPECT_TRUE(part.velocity.empty() && part.density.empty() && part.pressure.empty() && part.mass.empty() &&
+                part.h.empty() && part.level.empty() && part.state.empty() && part.blend.empty());
+    if (s.adaptivity.enabled) {
+      WorldStats st = w->stats();
+      EXPECT_GT(st.per_level[1], 0);
+      EXPECT_EQ(int64_t(part.count()), st.count) << "removed particles are dropped";
+    }
+  }
+}

@@ -1,4 +1,5 @@
 #include "core/sim/probes.h"
+#include "core/sim/world.h"
 
 #include <cmath>
 #include <limits>
@@ -62,6 +63,19 @@ double probe_pressure(const FrameSnapshot& f, const Vec3d& point) {
     den += v * w;
   }
   return den > 0 ? num / den : 0.0;
+}
+
+unsigned probe_fields(const SceneConfig& scene) {
+  unsigned m = 0;
+  for (const auto& p : scene.probes) {
+    switch (p.type) {
+      case ProbeType::Front: m |= kSnapPosition | kSnapNeighbors; break;
+      case ProbeType::Height: m |= kSnapPosition | kSnapNeighbors | kSnapH; break;
+      case ProbeType::Pressure: m |= kSnapPosition | kSnapH | kSnapMass | kSnapDensity | kSnapPressure; break;
+      case ProbeType::Force: break;  // World::object_forces()
+    }
+  }
+  return m;
 }
 
 std::vector<double> evaluate_probes(const SceneConfig& scene, const FrameSnapshot& f,

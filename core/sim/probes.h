@@ -15,6 +15,9 @@ std::vector<std::string> probe_columns(const SceneConfig& scene);
 std::vector<double> evaluate_probes(const SceneConfig& scene, const FrameSnapshot& f,
                                     const std::vector<double>& object_forces);
 
+// The snapshot arrays the scene's probes read (SnapshotField bits of core/sim/world.h).
+unsigned probe_fields(const SceneConfig& scene);
+
 // Individual probes (exposed for tests).
 double probe_front(const FrameSnapshot& f, int axis, int direction, double min_neighbors);
 double probe_height(const SceneConfig& s, const FrameSnapshot& f, const Vec3d& point, double min_neighbors);

@@ -225,6 +225,7 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
   double io_wall = 0;    // wall time spent on output and statistics, not in steps
   double ckpt_wall = 0;  // wall time spent writing checkpoints, not in steps
   int64_t prev_splits = 0, prev_merges = 0;
+  const unsigned probe_needs = probe_fields(scene);
   auto emit = [&](bool force_write) {
     world->sync();
     auto te = std::chrono::steady_clock::now();
@@ -238,11 +239,21 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
     sum.mean_density_error = std::max(sum.mean_density_error, st.mean_density_error);
     sum.avg_neighbors = st.avg_neighbors;
     if (out) {
-      FrameSnapshot snap = world->snapshot();
-      snap.frame = frame;
-      check_finite(snap);
-      if (scene.write_frames && (frame % scene.frame_every == 0 || force_write)) out->write_frame(snap);
-      if (!probe_cols.empty()) out->append_probes(snap.time, evaluate_probes(scene, snap, world->object_forces()));
+      // A frame that is written downloads every array and checks it; otherwise only what
+      // the probes read comes back (the device statistics catch a blow-up there).
+      const bool write = scene.write_frames && (frame % scene.frame_every == 0 || force_write);
+      if (!write && !std::isfinite(st.max_speed)) check_finite(world->snapshot());  // names the particle
+      if (write || probe_needs) {
+        FrameSnapshot snap = world->snapshot(write ? unsigned(kSnapAll) : probe_needs);
+        snap.frame = frame;
+        if (write) {
+          check_finite(snap);
+          out->write_frame(snap);
+        }
+        if (!probe_cols.empty()) out->append_probes(world->time(), evaluate_probes(scene, snap, world->object_forces()));
+      } else if (!probe_cols.empty()) {
+        out->append_probes(world->time(), evaluate_probes(scene, FrameSnapshot{}, world->object_forces()));
+      }
       out->append_stats({world->time(), double(world->steps()), double(st.count), double(st.per_level[0]),
                          double(st.per_level[1]), double(st.per_state[1]), double(st.per_state[2]),
                          double(st.splits), double(st.merges), double(st.splits - prev_splits),

@@ -33,6 +33,20 @@ struct PhaseTimes {  // accumulated wall milliseconds (only when timing is enabl
   int64_t steps = 0;
 };
 
+// Arrays of a partial snapshot (World::snapshot(fields)); the id array is always there.
+enum SnapshotField : unsigned {
+  kSnapPosition = 1u << 0,
+  kSnapVelocity = 1u << 1,
+  kSnapDensity = 1u << 2,
+  kSnapPressure = 1u << 3,
+  kSnapMass = 1u << 4,
+  kSnapH = 1u << 5,
+  kSnapLevel = 1u << 6,
+  kSnapNeighbors = 1u << 7,
+  kSnapBlendState = 1u << 8,  // state and Lambda (adaptive worlds)
+  kSnapAll = (1u << 9) - 1,
+};
+
 class World {
  public:
   virtual ~World() = default;
@@ -49,6 +63,9 @@ class World {
   virtual size_t device_bytes() const = 0;
 
   virtual FrameSnapshot snapshot() = 0;    // host copy of the live fluid particles
+  // Only the arrays named by `fields` (SnapshotField bits; ids always): a probe that
+  // reads positions need not download every array.
+  virtual FrameSnapshot snapshot(unsigned fields) = 0;
   virtual StaticSnapshot boundary() = 0;   // boundary particles
   virtual WorldStats stats() = 0;          // synchronises
   // Force of the fluid on each boundary object (tank = 0, obstacles 1..), xyz per object (N).

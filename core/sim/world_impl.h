@@ -398,31 +398,34 @@ class WorldImpl final : public World {
 
   void sync() override { Exec::sync(); }
 
-  FrameSnapshot snapshot() override {
+  FrameSnapshot snapshot() override { return snapshot(kSnapAll); }
+  FrameSnapshot snapshot(unsigned fields) override {
     Exec::sync();
     int n = total_count();
     FrameSnapshot f;
     f.time = m_time;
     f.step = m_steps;
-    auto pos = download<Vec3>(F_POS, n), vel = download<Vec3>(F_VEL, n);
-    f.position.resize(3 * size_t(n));
-    f.velocity.resize(3 * size_t(n));
-    for (int i = 0; i < n; ++i)
-      for (int a = 0; a < 3; ++a) {
-        f.position[3 * i + a] = pos[i][a];
-        f.velocity[3 * i + a] = vel[i][a];
-      }
-    f.density = download<float>(F_DENSITY, n);
-    f.pressure = download<float>(F_PRESSURE, n);
-    f.mass = download<float>(F_MASS, n);
-    f.h = download<float>(F_H, n);
-    f.level = download<int8_t>(F_LEVEL, n);
+    auto vec3 = [&](int field, std::vector<float>& out) {
+      auto v = download<Vec3>(field, n);
+      out.resize(3 * size_t(n));
+      for (int i = 0; i < n; ++i)
+        for (int a = 0; a < 3; ++a) out[3 * size_t(i) + a] = v[i][a];
+    };
+    if (fields & kSnapPosition) vec3(F_POS, f.position);
+    if (fields & kSnapVelocity) vec3(F_VEL, f.velocity);
+    if (fields & kSnapDensity) f.density = download<float>(F_DENSITY, n);
+    if (fields & kSnapPressure) f.pressure = download<float>(F_PRESSURE, n);
+    if (fields & kSnapMass) f.mass = download<float>(F_MASS, n);
+    if (fields & kSnapH) f.h = download<float>(F_H, n);
+    if (fields & kSnapLevel) f.level = download<int8_t>(F_LEVEL, n);
     f.id = download<int64_t>(F_ID, n);
-    f.neighbors = download<int>(F_NBRS, n);
+    if (fields & kSnapNeighbors) f.neighbors = download<int>(F_NBRS, n);
     if (m_scene.adaptivity.enabled) {
+      // Removed particles (delete state, Lambda 0) wait for the next sort: drop them.
       f.state = download<int8_t>(F_STATE, n);
       f.blend = download<float>(F_BLEND, n);
       drop_removed(f);
+      if (!(fields & kSnapBlendState)) f.state.clear(), f.blend.clear();
     }
     return f;
   }
@@ -487,10 +490,10 @@ class WorldImpl final : public World {
       BoundaryForcePass k{view(), grid_view(l), m_bview.level[l], m_consts, m_consts.level_h[l], m_gnorm.data(),
                           B.force.data()};
       Exec::for_each("boundary forces", B.count, k);
-      auto f = B.force.download(B.count);
-      auto obj = B.obj.download(B.count);
+      auto f = download_raw(B.force.data(), B.count);
+      if (B.obj_host.size() != size_t(B.count)) B.obj_host = B.obj.download(B.count);  // static
       for (int b = 0; b < B.count; ++b)
-        for (int a = 0; a < 3; ++a) out[3 * obj[b] + a] += f[b][a];
+        for (int a = 0; a < 3; ++a) out[3 * B.obj_host[b] + a] += f[b][a];
     }
     return out;
   }
@@ -520,47 +523,47 @@ class WorldImpl final : public World {
     return v;
   }
   // Removes particles in delete state whose Lambda reached 0 (gone at the next sort).
+  // Keeps the particles that are not removed, in order, in every array that is present.
   static void drop_removed(FrameSnapshot& f) {
+    const size_t n = f.count();
+    std::vector<uint8_t> keep(n);
     size_t k = 0;
-    for (size_t i = 0; i < f.count(); ++i) {
-      if (is_removed(f.state[i], f.blend[i])) continue;
-      if (k != i) {
-        for (int a = 0; a < 3; ++a) {
-          f.position[3 * k + a] = f.position[3 * i + a];
-          f.velocity[3 * k + a] = f.velocity[3 * i + a];
+    for (size_t i = 0; i < n; ++i) k += keep[i] = !is_removed(f.state[i], f.blend[i]);
+    if (k == n) return;
+    auto compact = [&](auto& v, size_t width) {
+      if (v.empty()) return;
+      size_t o = 0;
+      for (size_t i = 0; i < n; ++i)
+        if (keep[i]) {
+          for (size_t a = 0; a < width; ++a) v[width * o + a] = v[width * i + a];
+          ++o;
         }
-        f.density[k] = f.density[i];
-        f.pressure[k] = f.pressure[i];
-        f.mass[k] = f.mass[i];
-        f.h[k] = f.h[i];
-        f.level[k] = f.level[i];
-        f.id[k] = f.id[i];
-        f.neighbors[k] = f.neighbors[i];
-        f.state[k] = f.state[i];
-        f.blend[k] = f.blend[i];
-      }
-      ++k;
-    }
-    f.position.resize(3 * k);
-    f.velocity.resize(3 * k);
-    for (auto* v : {&f.density, &f.pressure, &f.mass, &f.h, &f.blend}) v->resize(k);
-    f.level.resize(k);
-    f.state.resize(k);
-    f.id.resize(k);
-    f.neighbors.resize(k);
+      v.resize(width * o);
+    };
+    compact(f.position, 3);
+    compact(f.velocity, 3);
+    for (auto* v : {&f.density, &f.pressure, &f.mass, &f.h, &f.blend}) compact(*v, 1);
+    compact(f.level, 1);
+    compact(f.state, 1);
+    compact(f.id, 1);
+    compact(f.neighbors, 1);
   }
   template <class T>
   std::vector<T> download(int field, int n) {
+    return download_raw(m_store.template get<T>(field), n);
+  }
+  template <class T>
+  std::vector<T> download_raw(const T* dev, int n) {
     std::vector<T> v(n);
     const size_t bytes = sizeof(T) * size_t(n);
     if constexpr (Exec::backend == Backend::Cuda) {
       // Through a pinned staging buffer: a pageable device-to-host copy runs at a few
       // GB/s, and frames and probes download every particle array (issue 8).
       m_stage.ensure(bytes);
-      Exec::to_host(m_stage.host, m_store.template get<T>(field), bytes);
+      Exec::to_host(m_stage.host, dev, bytes);
       if (bytes) std::memcpy(v.data(), m_stage.host, bytes);
     } else {
-      Exec::to_host(v.data(), m_store.template get<T>(field), bytes);
+      Exec::to_host(v.data(), dev, bytes);
     }
     return v;
   }
@@ -895,6 +898,7 @@ class WorldImpl final : public World {
     GridGeom geom;
     Buffer<Vec3, Exec> pos, force;
     Buffer<int, Exec> obj;
+    std::vector<int> obj_host;  // host copy of obj (object_forces())
     Buffer<uint32_t, Exec> start, end, off;
   };
   BoundarySet m_bnd[2];
