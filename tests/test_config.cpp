@@ -374,7 +374,7 @@ TEST(SceneConfig, DtAutoOrNumber) {
 }
 
 TEST(SceneConfig, PerformanceKeys) {
-  EXPECT_EQ(load_scene_from_string(kBase, kFile).lanes_per_particle, 1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).lanes_per_particle, 0);  // "auto" by default
   SceneConfig sc = load_scene_from_string(kBase, kFile, {"performance.lanes_per_particle=\"auto\"",
                                                          "performance.cells_per_h=2"});
   EXPECT_EQ(sc.lanes_per_particle, 0);  // auto

@@ -8,3 +8,17 @@
 #define SPH_HD
 #define SPH_INLINE inline
 #endif
+
+// Unrolling of the candidate loop of the neighbour search (core/neighbors/grid.h) in
+// device code: several candidates' loads in flight per thread. SPH_CANDIDATE_UNROLL is a
+// build-time tuning knob (bench/gpu_tuning.sh compares values); 1 means no unrolling.
+#ifndef SPH_CANDIDATE_UNROLL
+#define SPH_CANDIDATE_UNROLL 1
+#endif
+#define SPH_STR2(x) #x
+#define SPH_STR(x) SPH_STR2(x)
+#if defined(__CUDA_ARCH__)
+#define SPH_UNROLL_CANDIDATES _Pragma(SPH_STR(unroll SPH_CANDIDATE_UNROLL))
+#else
+#define SPH_UNROLL_CANDIDATES
+#endif

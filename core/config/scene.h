@@ -110,10 +110,10 @@ struct SceneConfig {
   double artificial_viscosity = 0.0;  // optional Monaghan alpha (0 = off)
   int density_kernel = 0;    // 0 "spiky" (default, energy-consistent), 1 "poly6" (Mueller 2003)
   bool gradient_correction = true;  // scalar kernel-gradient normalisation of pressure forces
-  // [performance]: GPU threads sharing one particle's neighbour loop (CUDA only). 1 is
-  // fastest on the H100 at 33k and 275k particles (bench/RESULTS.md); 4 helps mixed-scale
-  // neighbourhoods a little.
-  int lanes_per_particle = 1;
+  // [performance]: GPU threads sharing one particle's candidates (1, 2, 4, 8, 16, 32), or
+  // 0 for "auto" (the default): more lanes while the particles alone do not fill the GPU
+  // (WorldImpl::lanes(); bench/RESULTS.md has the timings). The CPU backend emulates it.
+  int lanes_per_particle = 0;
   int cells_per_h = 1;  // level-0 search cells of h_L / cells_per_h ([performance])
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};

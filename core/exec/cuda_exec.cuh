@@ -27,8 +27,18 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 // A team of T lanes (T a power of two up to 32, aligned within a warp) per particle:
 // each lane gathers over its share of every row's candidates (RowSplit), the partial sums are added
 // with warp shuffles, and lane 0 writes the result. Grid-stride over a device count.
+// SPH_TEAM_MIN_BLOCKS (build-time tuning, 0 = the compiler's choice) asks for that many
+// resident blocks of 128 threads per SM, which caps the registers per thread.
+#ifndef SPH_TEAM_MIN_BLOCKS
+#define SPH_TEAM_MIN_BLOCKS 0
+#endif
+#if SPH_TEAM_MIN_BLOCKS > 0
+#define SPH_TEAM_BOUNDS __launch_bounds__(128, SPH_TEAM_MIN_BLOCKS)
+#else
+#define SPH_TEAM_BOUNDS
+#endif
 template <int T, class F>
-__global__ void team_kernel_dev(const int* __restrict__ count, F f) {
+__global__ void SPH_TEAM_BOUNDS team_kernel_dev(const int* __restrict__ count, F f) {
   const int64_t n = *count;
   const int lane = int(threadIdx.x) & (T - 1);
   const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << ((threadIdx.x & 31u) & ~unsigned(T - 1)));

@@ -112,6 +112,7 @@ struct GridView {
           }
           if (s == kEmptyCell) continue;
         }
+        SPH_UNROLL_CANDIDATES
         for (uint32_t j = s + uint32_t(rows.lane); j < e; j += uint32_t(rows.mask) + 1u) f(j);
       }
     }

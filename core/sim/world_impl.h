@@ -115,14 +115,16 @@ class WorldImpl final : public World {
 
   NeighborPack pack() { return NeighborPack{m_posh.data(), m_velw.data(), m_aux.data()}; }
   // Threads per particle of the density and force passes: the scene's lanes_per_particle,
-  // or for "auto" the most (up to 8) that keep the particles times lanes within what the
-  // GPU holds at once, so that a small scene still fills the card. The CPU backend
-  // emulates a team (CpuExec); "auto" is one lane there.
+  // or for "auto" the most (up to 8) that keep the particles times lanes within 3/4 of
+  // the threads the GPU holds at once, so that a small scene still fills the card. On the
+  // H100 (bench/RESULTS.md) that picks 1 lane at 275k particles, 4 at 33k-40k, the
+  // fastest of 1/2/4/8 in each case. The CPU backend emulates a team (CpuExec); "auto"
+  // is one lane there.
   int lanes() const {
     if (m_lanes > 0) return m_lanes;
-    const int64_t resident = Exec::resident_threads();
+    const int64_t budget = Exec::resident_threads() * 3 / 4;
     int l = 1;
-    while (l < 8 && m_bound * int64_t(2 * l) <= resident) l *= 2;
+    while (l < 8 && m_bound * int64_t(2 * l) <= budget) l *= 2;
     return l;
   }
   // Packs what neighbours read (positions, supports, velocities, weights), then the

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Build-time variants of the neighbour kernels on one card, then the paper's scenarios
+# through the CLI with the default build. On the GPU machine, after carrying .device/:
+#   source .device/prelude.sh && bash bench/gpu_variants.sh
+# A variant uNbM builds with -DSPH_CANDIDATE_UNROLL=N (candidate loop unrolled N times,
+# core/base/macros.h) and -DSPH_TEAM_MIN_BLOCKS=M (launch bounds of the team kernels,
+# core/exec/cuda_exec.cuh; 0 = none). u1b0 is the default build.
+set -uo pipefail
+OUTD=${OUT:-/tmp/out}
+mkdir -p "$OUTD"
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
+VARIANTS=${VARIANTS:-"u1b0 u2b0 u4b0 u1b8 u4b8"}
+for v in $VARIANTS; do
+  u=${v#u}; u=${u%b*}; b=${v#*b}
+  targets="scene_bench"
+  [ "$v" = u1b0 ] && targets="scene_bench spindrift"
+  (cmake -S . -B "build-$v" $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release \
+     -DCMAKE_CUDA_FLAGS="-DSPH_CANDIDATE_UNROLL=$u -DSPH_TEAM_MIN_BLOCKS=$b" > "$OUTD/cmake_$v.log" 2>&1 &&
+   cmake --build "build-$v" -j "${JOBS:-4}" --target $targets -- -k 0 > "$OUTD/build_$v.log" 2>&1 ||
+   echo "build $v failed (see build_$v.log)") &
+done
+wait
+run() { local b=$1; shift; echo "-- $*"; "$b/bench/scene_bench" "$@" 2>&1 | grep -E "device bytes|levels|ms/step|phases"; }
+for v in $VARIANTS; do
+  [ -x "build-$v/bench/scene_bench" ] || continue
+  echo "== variant $v"
+  run "build-$v" scenes/paper/high_res.toml --steps 1000 --backend cuda
+  run "build-$v" scenes/paper/split_merge.toml --warmup 600 --steps 200 --backend cuda
+  run "build-$v" scenes/dam_break_pillar.toml --steps 500 --backend cuda
+done
+if [ -x build-u1b0/apps/spindrift ]; then
+  echo "== the paper's scenarios through the CLI (default build, frames off)"
+  bash bench/paper_runs.sh build-u1b0 cuda
+  echo "== the default scene through the CLI, frames on"
+  build-u1b0/apps/spindrift run scenes/dam_break_pillar.toml --backend cuda --out /tmp/default --progress none 2>&1 | tail -4
+fi
