@@ -340,7 +340,10 @@ struct ForcesPass {
     float hi = P.h[i], rhoi = P.rho[i], pi = P.p[i];
     float pri = pi / (rhoi * rhoi);
     const float gni = gnorm[i];
-    Vec3 a_p{}, a_v{}, a_c{};
+    // One accumulator for the three pair terms (fewer registers: the forces kernel is
+    // bound by latency at the occupancy its registers allow, bench/RESULTS.md).
+    const float visc_i = C.mu / rhoi;
+    Vec3 a{};
     for_each_fluid_candidate(grids, C, xi, hi, rows, [&](uint32_t j) {
       const Vec4 pj = load4(K.posh, j);
       Vec3 d = xi - xyz(pj);
@@ -363,15 +366,15 @@ struct ForcesPass {
           pij += -C.av_alpha * C.c0 * mu_ij / (0.5f * (rhoi + rhoj));
         }
       }
-      a_p -= gw * (wj * pij * 0.5f * (gni + aj.z));              // Eqs. 2, 6, 8
-      a_v -= vij * (wj / rhoj * lap_visc_avg(r, hi, hj));           // Eq. 3 (times mu/rho_i below)
+      a -= gw * (wj * pij * 0.5f * (gni + aj.z));                   // Eqs. 2, 6, 8
+      a -= vij * (visc_i * wj / rhoj * lap_visc_avg(r, hi, hj));     // Eq. 3
       if (C.cohesion > 0.f) {
         float kij = 2.f * C.rho0 / (rhoi + rhoj);  // Akinci 2013 correction
-        a_c -= d * (wj * kij * c_cohesion_avg(r, hi, hj) / r);
+        a -= d * (C.cohesion * wj * kij * c_cohesion_avg(r, hi, hj) / r);
       }
     });
-    // Gravity once per particle, by lane 0 (in the order of the single-lane sum).
-    Vec3 a = a_p + a_v * (C.mu / rhoi) + a_c * C.cohesion + (rows.lane == 0 ? C.g : Vec3{});
+    // Gravity once per particle, by lane 0.
+    if (rows.lane == 0) a += C.g;
     // Akinci et al. 2012, Eq. 10: boundary pressure force; wall friction as Eq. 3
     // with the boundary volume in place of m_j / rho_j (wall velocity zero).
     const BoundaryLevel& B = bnd.level[P.level[i]];
