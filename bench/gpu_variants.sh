@@ -4,17 +4,19 @@
 #   source .device/prelude.sh && bash bench/gpu_variants.sh
 # A variant uNbM builds with -DSPH_CANDIDATE_UNROLL=N (candidate loop unrolled N times,
 # core/base/macros.h) and -DSPH_TEAM_MIN_BLOCKS=M (launch bounds of the team kernels,
-# core/exec/cuda_exec.cuh; 0 = none). u1b0 is the default build.
+# core/exec/cuda_exec.cuh; 0 = none). u1b8 is the default build; the first variant is
+# built in full and runs the CLI scenarios and ctest -L gpu.
 set -uo pipefail
 OUTD=${OUT:-/tmp/out}
 mkdir -p "$OUTD"
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
-VARIANTS=${VARIANTS:-"u1b0 u4b0 u1b8"}
+VARIANTS=${VARIANTS:-"u1b8 u1b0 u4b8"}
+FULL=${VARIANTS%% *}
 for v in $VARIANTS; do
   u=${v#u}; u=${u%b*}; b=${v#*b}
   targets="--target scene_bench"
   jobs=${JOBS:-4}
-  [ "$v" = u1b0 ] && targets="" && jobs=${JOBS_FULL:-8}  # everything: ctest -L gpu at the end
+  [ "$v" = "$FULL" ] && targets="" && jobs=${JOBS_FULL:-8}  # everything: ctest -L gpu at the end
   (cmake -S . -B "build-$v" $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release \
      -DCMAKE_CUDA_FLAGS="-DSPH_CANDIDATE_UNROLL=$u -DSPH_TEAM_MIN_BLOCKS=$b" > "$OUTD/cmake_$v.log" 2>&1 &&
    cmake --build "build-$v" -j "$jobs" $targets -- -k 0 > "$OUTD/build_$v.log" 2>&1 ||
@@ -29,15 +31,15 @@ for v in $VARIANTS; do
   run "build-$v" scenes/paper/split_merge.toml --warmup 600 --steps 200 --backend cuda
   run "build-$v" scenes/dam_break_pillar.toml --steps 500 --backend cuda
 done
-if [ -x build-u1b0/apps/spindrift ]; then
+if [ -x build-$FULL/apps/spindrift ]; then
   echo "== the paper's scenarios through the CLI (default build, frames off)"
-  bash bench/paper_runs.sh build-u1b0 cuda
+  bash bench/paper_runs.sh build-$FULL cuda
   echo "== the default scene through the CLI, frames on"
-  build-u1b0/apps/spindrift run scenes/dam_break_pillar.toml --backend cuda --out /tmp/default --progress none 2>&1 | tail -4
+  build-$FULL/apps/spindrift run scenes/dam_break_pillar.toml --backend cuda --out /tmp/default --progress none 2>&1 | tail -4
   echo "== scale: high_res (cells_per_h 2) at 4 million particles"
-  run build-u1b0 scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 \
+  run build-$FULL scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 \
     --set time.dt=0.0004
   echo "== ctest -L gpu (default build, the 10 s GPU soak excluded)"
-  ctest --test-dir build-u1b0 -L gpu -E SoakGpu > "$OUTD/ctest_gpu.log" 2>&1
+  ctest --test-dir build-$FULL -L gpu -E SoakGpu > "$OUTD/ctest_gpu.log" 2>&1
   grep -E "tests passed|Failed|\*\*\*|parity after" "$OUTD/ctest_gpu.log" | head -20
 fi

@@ -28,9 +28,12 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 // each lane gathers over its share of every row's candidates (RowSplit), the partial sums are added
 // with warp shuffles, and lane 0 writes the result. Grid-stride over a device count.
 // SPH_TEAM_MIN_BLOCKS (build-time tuning, 0 = the compiler's choice) asks for that many
-// resident blocks of 128 threads per SM, which caps the registers per thread.
+// resident blocks of 128 threads per SM, which caps the registers per thread. 8 (at most
+// 64 registers) is the default: on an H100 the force kernel then runs 8 instead of 7
+// blocks per SM despite a few spilled registers, and whole steps are 2-15% faster than
+// without bounds (bench/RESULTS.md, bench/gpu_variants.sh).
 #ifndef SPH_TEAM_MIN_BLOCKS
-#define SPH_TEAM_MIN_BLOCKS 0
+#define SPH_TEAM_MIN_BLOCKS 8
 #endif
 #if SPH_TEAM_MIN_BLOCKS > 0
 #define SPH_TEAM_BOUNDS __launch_bounds__(128, SPH_TEAM_MIN_BLOCKS)
