@@ -38,21 +38,32 @@ Built build(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, floa
   std::vector<float> blend(n, 1.f);
   std::vector<uint32_t> keys(n), vals(n), ks(n), vs(n);
   int total = n;
+  // Counts per cell as the core builds them: atomics in the keys pass.
+  std::vector<int> count(nkeys, 0), off(nkeys + 1);
   KeysPass kp{pts.data(), level.data(), state.data(), blend.data(), keys.data(), vals.data(),
-              {b.geom[0], b.geom[1]}, &total, nkeys};
+              {b.geom[0], b.geom[1]}, &total, nkeys, count.data()};
   CpuExec::for_each("keys", n, kp);
   RadixSorter<CpuExec> sorter;
   sorter.reserve(n);
   sorter.sort_pairs(keys.data(), vals.data(), ks.data(), vs.data(), n, bits_for(nkeys));
   b.start.assign(nkeys + 1, kEmptyCell);
   b.end.assign(nkeys + 1, 0);
+  // Green's start/end ranges (the walked variant, as strategies' own grids use them).
   CellRangesPass cr{ks.data(), b.start.data(), b.end.data(), n, nkeys, &b.live};
   CpuExec::for_each("ranges", n, cr);
-  // Dense offsets as the core builds them: counts, then an exclusive scan.
-  std::vector<int> count(nkeys), off(nkeys + 1);
-  CpuExec::for_each("counts", int(nkeys), CellCountPass{b.start.data(), b.end.data(), count.data()});
+  // Dense offsets as the core builds them: an exclusive scan of the counts, whose total
+  // is the live count; they must agree with the ranges cell by cell.
   Scanner<CpuExec>().exclusive_sum(count.data(), off.data(), int(nkeys), off.data() + nkeys);
   b.off.assign(off.begin(), off.end());
+  EXPECT_EQ(off[nkeys], b.live);
+  for (uint32_t k = 0; k < nkeys; ++k) {
+    if (b.start[k] == kEmptyCell) {
+      EXPECT_EQ(off[k + 1], off[k]) << "cell " << k;
+    } else {
+      EXPECT_EQ(uint32_t(off[k]), b.start[k]) << "cell " << k;
+      EXPECT_EQ(uint32_t(off[k + 1]), b.end[k]) << "cell " << k;
+    }
+  }
   b.perm = vs;
   for (int i = 0; i < n; ++i) {
     b.sorted.push_back(pts[vs[i]]);
@@ -181,7 +192,9 @@ TEST(NeighborSearch, RemovedParticlesSortToTheEndAndAreCounted) {
   uint32_t nkeys = g.ncells();
   std::vector<uint32_t> keys(4), vals(4), ks(4), vs(4), start(nkeys + 1, kEmptyCell), end(nkeys + 1);
   int total = 4, live = -1;
-  KeysPass kp{pts.data(), lvl.data(), state.data(), blend.data(), keys.data(), vals.data(), {g, g}, &total, nkeys};
+  std::vector<int> count(nkeys, 0), off(nkeys + 1);
+  KeysPass kp{pts.data(), lvl.data(), state.data(), blend.data(), keys.data(), vals.data(), {g, g}, &total, nkeys,
+              count.data()};
   CpuExec::for_each("keys", 4, kp);
   RadixSorter<CpuExec> s;
   s.sort_pairs(keys.data(), vals.data(), ks.data(), vs.data(), 4, bits_for(nkeys));
@@ -189,4 +202,7 @@ TEST(NeighborSearch, RemovedParticlesSortToTheEndAndAreCounted) {
   CpuExec::for_each("ranges", 4, cr);
   EXPECT_EQ(live, 3);
   EXPECT_EQ(vs[3], 1u);
+  // The core's live count: the total of the per-cell counts (removed particles have none).
+  Scanner<CpuExec>().exclusive_sum(count.data(), off.data(), int(nkeys), off.data() + nkeys);
+  EXPECT_EQ(off[nkeys], 3);
 }

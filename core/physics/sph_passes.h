@@ -4,6 +4,7 @@
 #pragma once
 #include <cstdint>
 
+#include "core/base/atomic.h"
 #include "core/base/vec.h"
 #include "core/neighbors/grid.h"
 #include "core/particles/fields.h"
@@ -175,6 +176,10 @@ struct MarkLevel1Pass {
   }
 };
 
+// Cell keys of every particle (removed particles get the invalid key) and, when count
+// is set, the particles per cell by integer atomics (exact whatever the order): an
+// exclusive scan of the counts then gives the dense offsets of GridView::off, with the
+// live count as its total. No start/end ranges are built for the fluid grids.
 struct KeysPass {
   const Vec3* pos;
   const int8_t* level;
@@ -185,6 +190,7 @@ struct KeysPass {
   GridGeom geom[2];
   const int* total;     // particles in the buffer (live + appended this step)
   uint32_t invalid_key;  // sorts after every cell key
+  int* count = nullptr;  // per key, zeroed before the pass (optional)
   SPH_HD void operator()(int i) const {
     uint32_t k = invalid_key;
     if (i < *total) {
@@ -192,10 +198,13 @@ struct KeysPass {
     }
     keys[i] = k;
     vals[i] = uint32_t(i);
+    if (count && k != invalid_key) atomic_add_i(count + k, 1);
   }
 };
 
-// Green 2008 cell ranges from sorted keys; also counts the live particles.
+// Green 2008 cell ranges from sorted keys; also counts the live particles. The core's
+// fluid grids use dense offsets instead (KeysPass counts); this serves grids that
+// strategies and tests build themselves.
 struct CellRangesPass {
   const uint32_t* keys;
   uint32_t* start;
@@ -244,14 +253,6 @@ struct PackAuxPass {
   const float* gnorm;
   NeighborPack K;
   SPH_HD void operator()(int i) const { K.aux[i] = pack_aux(P.rho[i], P.p[i], gnorm[i]); }
-};
-
-// Particles per cell (for the dense offsets of GridView::off, by an exclusive scan).
-struct CellCountPass {
-  const uint32_t* start;
-  const uint32_t* end;
-  int* count;
-  SPH_HD void operator()(int k) const { count[k] = start[k] == kEmptyCell ? 0 : int(end[k] - start[k]); }
 };
 
 // Scalar kernel-gradient normalisation, the trace of Bonet and Lok's (1999) correction

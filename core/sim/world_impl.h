@@ -209,14 +209,14 @@ class WorldImpl final : public World {
       const int* fl = m_flags.data();
       const int* of = m_offsets.data();
       switch (field_type_bytes(d.type)) {
-        case 1: Exec::for_each("merge field", cap, MergeFieldPass<1>{data, fl, of, m_eligible.data(), m_keys.data(), m_cell_start.data(), m_cell_end.data(), cnt, cap, mode}); break;
-        case 4: Exec::for_each("merge field", cap, MergeFieldPass<4>{data, fl, of, m_eligible.data(), m_keys.data(), m_cell_start.data(), m_cell_end.data(), cnt, cap, mode}); break;
-        case 8: Exec::for_each("merge field", cap, MergeFieldPass<8>{data, fl, of, m_eligible.data(), m_keys.data(), m_cell_start.data(), m_cell_end.data(), cnt, cap, mode}); break;
-        default: Exec::for_each("merge field", cap, MergeFieldPass<12>{data, fl, of, m_eligible.data(), m_keys.data(), m_cell_start.data(), m_cell_end.data(), cnt, cap, mode}); break;
+        case 1: Exec::for_each("merge field", cap, MergeFieldPass<1>{data, fl, of, m_eligible.data(), m_keys.data(), cell_first(), cell_last(), cnt, cap, mode}); break;
+        case 4: Exec::for_each("merge field", cap, MergeFieldPass<4>{data, fl, of, m_eligible.data(), m_keys.data(), cell_first(), cell_last(), cnt, cap, mode}); break;
+        case 8: Exec::for_each("merge field", cap, MergeFieldPass<8>{data, fl, of, m_eligible.data(), m_keys.data(), cell_first(), cell_last(), cnt, cap, mode}); break;
+        default: Exec::for_each("merge field", cap, MergeFieldPass<12>{data, fl, of, m_eligible.data(), m_keys.data(), cell_first(), cell_last(), cnt, cap, mode}); break;
       }
     }
-    MergeInitPass init{P, m_flags.data(), m_offsets.data(), m_eligible.data(), m_keys.data(), m_cell_start.data(),
-                       m_cell_end.data(), m_geom[1], m_new_low_id.data(), cnt, m_next_id.data(), cap,
+    MergeInitPass init{P, m_flags.data(), m_offsets.data(), m_eligible.data(), m_keys.data(), cell_first(),
+                       cell_last(), m_geom[1], m_new_low_id.data(), cnt, m_next_id.data(), cap,
                        m_consts.level_h[0], int(m_steps)};
     Exec::for_each("merge init", cap, init);
     MergeMarkPass mark{P, m_eligible.data(), m_keys.data(), m_geom[1], m_new_low_id.data()};
@@ -227,21 +227,20 @@ class WorldImpl final : public World {
   // Steps 1-3 of a step: cell keys, sort, cell ranges, reorder of every field.
   std::chrono::steady_clock::time_point rebuild() {
     auto t0 = now();
-    // 1. cell keys (removed particles get the invalid key), sort.
+    // 1. cell keys (removed particles get the invalid key) and particles per cell, sort.
+    Exec::fill_bytes(m_cell_count.data(), 0, sizeof(int) * m_num_keys);
     KeysPass keys{m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL),
                   m_store.template get<int8_t>(F_STATE), m_store.template get<float>(F_BLEND),
-                  m_keys_in.data(), m_vals_in.data(), {m_geom[0], m_geom[1]}, d_total(), m_invalid_key};
+                  m_keys_in.data(), m_vals_in.data(), {m_geom[0], m_geom[1]}, d_total(), m_invalid_key,
+                  m_cell_count.data()};
     const int nb = int(m_bound);  // >= the total count on the device
     Exec::for_each("cell keys", nb, keys);
     m_sorter.sort_pairs(m_keys_in.data(), m_vals_in.data(), m_keys.data(), m_vals.data(), nb, m_key_bits);
     auto t1 = lap(t0, m_times.keys_sort);
-    // 2. cell ranges of both grids, live count.
-    Exec::fill_bytes(m_cell_start.data(), 0xff, sizeof(uint32_t) * m_num_keys);
-    CellRangesPass ranges{m_keys.data(), m_cell_start.data(), m_cell_end.data(), nb, m_invalid_key, d_live()};
-    Exec::for_each("cell ranges", nb, ranges);
-    // Dense offsets by an exclusive scan of the counts: a row of cells is then one range.
-    Exec::for_each("cell counts", m_num_keys, CellCountPass{m_cell_start.data(), m_cell_end.data(), m_cell_count.data()});
+    // 2. dense offsets of both grids by an exclusive scan of the counts (cell k holds
+    // [off[k], off[k + 1]) of the sorted order); the total is the live count.
     m_cell_scanner.exclusive_sum(m_cell_count.data(), m_cell_off.data(), int(m_num_keys), m_cell_off.data() + m_num_keys);
+    Exec::copy(d_live(), m_cell_off.data() + m_num_keys, sizeof(int));
     auto t2 = lap(t1, m_times.cells);
     // 3. reorder every registered field into cell order (compacts removed particles).
     m_store.permute(m_vals.data(), nb);
@@ -276,8 +275,7 @@ class WorldImpl final : public World {
     s.internal.push_back(state_array("counters", -1, 4, m_counters.data(), kNumCounters));
     s.internal.push_back(state_array("next_id", -1, 8, m_next_id.data(), 1));
     s.internal.push_back(state_array("gnorm", -1, 4, m_gnorm.data(), size_t(n)));
-    s.internal.push_back(state_array("cell_start", -1, 4, m_cell_start.data(), size_t(m_num_keys) + 1));
-    s.internal.push_back(state_array("cell_end", -1, 4, m_cell_end.data(), size_t(m_num_keys) + 1));
+    s.internal.push_back(state_array("cell_off", -1, 4, m_cell_off.data(), size_t(m_num_keys) + 1));
     return s;
   }
 
@@ -316,8 +314,7 @@ class WorldImpl final : public World {
     internal("counters", m_counters.data(), kNumCounters, 4);
     internal("next_id", m_next_id.data(), 1, 8);
     internal("gnorm", m_gnorm.data(), n, 4);
-    internal("cell_start", m_cell_start.data(), size_t(m_num_keys) + 1, 4);
-    internal("cell_end", m_cell_end.data(), size_t(m_num_keys) + 1, 4);
+    internal("cell_off", m_cell_off.data(), size_t(m_num_keys) + 1, 4);
     if (total_count() != int(n)) mismatch("counter of particles differs from the field length");
     m_steps = s.steps;
     m_time = double(m_steps) * m_scene.dt;  // as step() computes it
@@ -585,8 +582,7 @@ class WorldImpl final : public World {
                         s.template get<int>(F_NBRS)};
   }
   GridView grid_view(int l) {
-    return GridView{m_geom[l], m_cell_start.data(), m_cell_end.data(),
-                    reinterpret_cast<const uint32_t*>(m_cell_off.data())};
+    return GridView{m_geom[l], nullptr, nullptr, cell_first()};
   }
 
   static GridGeom make_geom(const SceneConfig& s, float cell, float margin, uint32_t offset) {
@@ -703,8 +699,6 @@ class WorldImpl final : public World {
     m_posh.reserve(m_capacity, "packed neighbour positions");
     m_velw.reserve(m_capacity, "packed neighbour velocities");
     m_aux.reserve(m_capacity, "packed neighbour densities");
-    m_cell_start.reserve(m_num_keys + 1, "cell start");
-    m_cell_end.reserve(m_num_keys + 1, "cell end");
     m_cell_count.reserve(m_num_keys + 1, "cell counts");
     m_cell_off.reserve(m_num_keys + 1, "cell offsets");
     m_cell_scanner.reserve(m_num_keys);
@@ -746,7 +740,7 @@ class WorldImpl final : public World {
 
     m_bytes += (m_store.bytes_per_particle() + m_store.scratch_bytes_per_particle()) * m_capacity +
               (4 * 4 + 12 + 4 + 3 * 16) * m_capacity +
-              4 * 4 * size_t(m_num_keys);
+              2 * 4 * size_t(m_num_keys);  // counts and offsets
     // Grids and a first density evaluation, so that the state at t = 0 is complete.
     rebuild();
     density(view());
@@ -874,7 +868,7 @@ class WorldImpl final : public World {
   GridGeom m_geom[2];
   uint32_t m_num_keys = 0, m_invalid_key = 0;
   int m_key_bits = 32;
-  Buffer<uint32_t, Exec> m_keys_in, m_vals_in, m_keys, m_vals, m_cell_start, m_cell_end;
+  Buffer<uint32_t, Exec> m_keys_in, m_vals_in, m_keys, m_vals;
   Buffer<Vec3, Exec> m_acc;
   Buffer<float, Exec> m_gnorm;
   Buffer<Vec4, Exec> m_posh, m_velw, m_aux;  // NeighborPack, rebuilt every step
@@ -884,6 +878,10 @@ class WorldImpl final : public World {
   Scanner<Exec> m_scanner;
   Scanner<Exec> m_cell_scanner;                // dense cell offsets (GridView::off)
   Buffer<int, Exec> m_cell_count, m_cell_off;  // per key, plus one
+  // Cell k of the fluid grids holds [off[k], off[k + 1]) of the sorted order: as start
+  // and end arrays, cell_first()[k] and cell_last()[k] (the merge passes read them so).
+  const uint32_t* cell_first() const { return reinterpret_cast<const uint32_t*>(m_cell_off.data()); }
+  const uint32_t* cell_last() const { return cell_first() + 1; }
   // adaptivity
   bool m_adaptive = false;
   float m_delta_lambda = 0.02f;
