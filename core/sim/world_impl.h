@@ -154,6 +154,7 @@ class WorldImpl final : public World {
     for (size_t f = 0; f < m_store.num_fields(); ++f) m_field_ptrs[f] = m_store.raw(int(f));
     c.fields = m_field_ptrs.data();
     c.num_fields = m_field_ptrs.size();
+    c.lanes = lanes();
     return c;
   }
 

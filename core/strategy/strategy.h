@@ -43,6 +43,10 @@ struct StrategyContext {
   CameraState camera;       // the world's camera at this step (World::camera())
   void* const* fields = nullptr;  // every field's array by id (valid for this call only)
   size_t num_fields = 0;
+  // Threads per particle for neighbour passes run with Exec::for_each_team_dev (the
+  // world's lanes_per_particle, "auto" resolved): more than 1 while the particles alone
+  // do not fill the GPU.
+  int lanes = 1;
   template <class T>
   T* field(int id) const {
     if (id < 0 || size_t(id) >= num_fields) throw std::out_of_range("StrategyContext::field: no field " + std::to_string(id));

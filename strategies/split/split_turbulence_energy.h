@@ -47,21 +47,24 @@ namespace sph {
 // 3-D Mexican hat of q^2.
 SPH_HD SPH_INLINE float mexican_hat3(float q2) { return (3.f - q2) * expf(-0.5f * q2); }
 
-// Turbulence energy E_i (Eqs. 12-13 in the form above). energy(i) is reusable from other
-// functors; operator() writes it to P.energy.
+// Turbulence energy E_i (Eqs. 12-13 in the form above). gather() sums a lane's share of
+// the candidates (a team pass, Exec::for_each_team_dev), energy_of() turns the team's
+// total into E_i; energy(i) does both in one lane for other functors; operator() writes
+// it to P.energy.
 struct TurbulenceEnergyPass {
   ParticleView P;
   GridView grids[2];
   SphConsts C;
   float inv_s;  // 1 / wavelet scale
+  using Acc = TeamAcc<4>;  // sum_j V_j psi_ij (v_j - v_i), sum_j V_j |psi_ij|
 
-  SPH_HD float energy(int i) const {
+  SPH_HD void gather(int i, RowSplit& rows, Acc& a) const {
     const Vec3 xi = P.pos[i], vi = P.vel[i];
     const float hi = P.h[i];
     const float inv_s2 = inv_s * inv_s;
     Vec3 num{};
     float den = 0.f;
-    for_each_fluid_candidate(grids, C, xi, hi, [&](uint32_t j) {
+    for_each_fluid_candidate(grids, C, xi, hi, rows, [&](uint32_t j) {
       float r2 = length2(xi - P.pos[j]);
       float hj = P.h[j];
       float hm = hi > hj ? hi : hj;
@@ -75,9 +78,21 @@ struct TurbulenceEnergyPass {
       num += (P.vel[j] - vi) * (vol * psi);
       den += vol * fabsf(psi);
     });
-    if (!(den > 0.f)) return 0.f;  // isolated particle that is not blended in yet
-    Vec3 vh = num / den;
+    a.v[0] = num.x;
+    a.v[1] = num.y;
+    a.v[2] = num.z;
+    a.v[3] = den;
+  }
+  SPH_HD static float energy_of(const Acc& a) {
+    if (!(a.v[3] > 0.f)) return 0.f;  // isolated particle that is not blended in yet
+    Vec3 vh = Vec3{a.v[0], a.v[1], a.v[2]} / a.v[3];
     return 0.5f * length2(vh);
+  }
+  SPH_HD float energy(int i) const {
+    Acc a{};
+    RowSplit all;
+    gather(i, all, a);
+    return energy_of(a);
   }
 
   SPH_HD void operator()(int i) const { P.energy[i] = energy(i); }
@@ -92,9 +107,17 @@ struct TurbulenceSplitPass {
   TurbulenceEnergyPass e;
   int8_t* decision;
   float threshold;  // E^theta (J/kg)
+  using Acc = TurbulenceEnergyPass::Acc;  // a team pass (Exec::for_each_team_dev)
 
+  SPH_HD void gather(int i, RowSplit& rows, Acc& a) const { e.gather(i, rows, a); }
   SPH_HD void operator()(int i) const {
-    float E = e.energy(i);
+    Acc a{};
+    RowSplit all;
+    gather(i, all, a);
+    finish(i, a);
+  }
+  SPH_HD void finish(int i, const Acc& a) const {
+    float E = TurbulenceEnergyPass::energy_of(a);
     e.P.energy[i] = E;
     int8_t d = kDecideNone;
     if (e.P.state[i] == kStateDefault) {
@@ -128,7 +151,7 @@ class TurbulenceEnergy final : public SplitCriterion {
   void decide(const StrategyContext& ctx) override {
     TurbulenceEnergyPass e{ctx.P, {ctx.grids[0], ctx.grids[1]}, ctx.C, turbulence_inv_scale(ctx.C, m_p.scale_factor)};
     TurbulenceSplitPass f{e, ctx.decision, m_p.threshold};
-    Exec::for_each_dev("split_turbulence_energy", ctx.live, ctx.capacity, f);
+    Exec::for_each_team_dev("split_turbulence_energy", ctx.live, ctx.capacity, ctx.lanes, f);
   }
 
   float threshold() const { return m_p.threshold; }

@@ -33,13 +33,16 @@ struct CenterOfMassPass {
   float threshold;    // fraction of h_i
   int min_neighbors;  // fewer neighbours than this: surface
 
-  SPH_HD void operator()(int i) const {
+  using Acc = TeamAcc<5>;  // sum_j w_j (x_j - x_i), sum_j w_j, neighbour count
+
+  // A team pass (Exec::for_each_team_dev): a lane's share of the candidates.
+  SPH_HD void gather(int i, RowSplit& rows, Acc& a) const {
     const Vec3 xi = P.pos[i];
     const float hi = P.h[i];
     Vec3 off{};       // sum_j w_j (x_j - x_i)
     float wsum = 0.f;  // sum_j w_j
     int nb = 0;
-    for_each_fluid_candidate(grids, C, xi, hi, [&](uint32_t j) {
+    for_each_fluid_candidate(grids, C, xi, hi, rows, [&](uint32_t j) {
       if (int(j) == i) return;
       Vec3 d = P.pos[j] - xi;
       float r2 = length2(d);
@@ -51,15 +54,30 @@ struct CenterOfMassPass {
       wsum += w;
       ++nb;
     });
-    bool surface = nb < min_neighbors;
+    a.v[0] = off.x;
+    a.v[1] = off.y;
+    a.v[2] = off.z;
+    a.v[3] = wsum;
+    a.v[4] = float(nb);
+  }
+  SPH_HD void finish(int i, const Acc& a) const {
+    const float hi = P.h[i];
+    const float wsum = a.v[3];
+    bool surface = int(a.v[4] + 0.5f) < min_neighbors;
     if (!surface && wsum > 0.f) {
-      Vec3 dc = off / wsum;  // xbar_i - x_i
+      Vec3 dc = Vec3{a.v[0], a.v[1], a.v[2]} / wsum;  // xbar_i - x_i
       float lim = threshold * hi;
       surface = length2(dc) > lim * lim;
     }
     // nb >= min_neighbors with wsum == 0 (all neighbours exactly on the support edge):
     // nothing pulls the centre of mass away, keep the particle as interior.
     P.surface[i] = surface ? int8_t(1) : int8_t(0);
+  }
+  SPH_HD void operator()(int i) const {
+    Acc a{};
+    RowSplit all;
+    gather(i, all, a);
+    finish(i, a);
   }
 };
 
@@ -76,7 +94,7 @@ class CenterOfMass final : public SurfaceDetector {
 
   void detect(const StrategyContext& ctx) override {
     CenterOfMassPass f{ctx.P, {ctx.grids[0], ctx.grids[1]}, ctx.C, m_threshold, m_min_neighbors};
-    Exec::for_each_dev("surface_center_of_mass", ctx.live, ctx.capacity, f);
+    Exec::for_each_team_dev("surface_center_of_mass", ctx.live, ctx.capacity, ctx.lanes, f);
   }
 
   float threshold() const { return m_threshold; }
