@@ -37,16 +37,7 @@ struct CpuExec {
   static void for_each_team_dev(const char* /*name*/, const int* d_count, int64_t /*capacity*/, int lanes,
                                 const F& f) {
     const int64_t n = *d_count;
-    if (lanes <= 1) {
-#pragma omp parallel for schedule(static)
-      for (int64_t i = 0; i < n; ++i) {
-        typename F::Acc a{};
-        RowSplit rows;
-        f.gather(int(i), rows, a);
-        f.finish(int(i), a);
-      }
-      return;
-    }
+    if (lanes < 1) lanes = 1;
     if (lanes > 32 || (lanes & (lanes - 1)))
       throw DeviceError("lanes per particle must be 1, 2, 4, 8, 16 or 32, not " + std::to_string(lanes));
 #pragma omp parallel for schedule(static)

@@ -89,16 +89,17 @@ class ParticleStore {
 
   void allocate(size_t capacity) {
     m_capacity = capacity;
-    int per_class[4] = {0, 0, 0, 0};
+    for (auto& t : m_reorder) t.clear();
     for (size_t f = 0; f < m_desc.size(); ++f) {
       size_t b = field_type_bytes(m_desc[f].type);
       m_data[f].reserve(capacity * b, m_desc[f].name.c_str());
-      if (!m_desc[f].transient) ++per_class[slot(b)];
+      if (!m_desc[f].transient) m_reorder[slot(b)].push_back(int(f));
     }
     // Scratch for the reorder: kScratch[c] arrays per element size (fewer if fewer fields
     // of that size are reordered), so that one launch moves several fields.
     for (int c = 0; c < 4; ++c) {
-      const int k = per_class[c] < kScratch[c] ? per_class[c] : kScratch[c];
+      const int per_class = int(m_reorder[c].size());
+      const int k = per_class < kScratch[c] ? per_class : kScratch[c];
       m_scratch[c].clear();
       m_scratch[c].resize(size_t(k));
       for (auto& sb : m_scratch[c]) sb.reserve(capacity * kSlotBytes[c], "particle scratch (reorder)");
@@ -124,9 +125,7 @@ class ParticleStore {
   // the start of a step). Fields go in rounds: each launch moves as many fields as there
   // are scratch arrays of their sizes, and each moved field swaps with its scratch.
   void permute(const uint32_t* perm, int n) {
-    std::vector<int> todo[4];
-    for (size_t f = 0; f < m_desc.size(); ++f)
-      if (!m_desc[f].transient) todo[slot(field_type_bytes(m_desc[f].type))].push_back(int(f));
+    const std::vector<int>* todo = m_reorder;
     size_t next[4] = {0, 0, 0, 0};
     for (;;) {
       detail::GatherFields g{};
@@ -159,6 +158,7 @@ class ParticleStore {
   std::vector<FieldDesc> m_desc;
   std::vector<Buffer<unsigned char, Exec>> m_data;
   std::vector<Buffer<unsigned char, Exec>> m_scratch[4];  // per element size: 1, 4, 8, 12 bytes
+  std::vector<int> m_reorder[4];  // the fields the reorder moves, per element size (allocate())
   size_t m_capacity = 0;
 };
 

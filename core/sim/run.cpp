@@ -243,17 +243,14 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
       // the probes read comes back (the device statistics catch a blow-up there).
       const bool write = scene.write_frames && (frame % scene.frame_every == 0 || force_write);
       if (!write && !std::isfinite(st.max_speed)) check_finite(world->snapshot());  // names the particle
-      if (write || probe_needs) {
-        FrameSnapshot snap = world->snapshot(write ? unsigned(kSnapAll) : probe_needs);
-        snap.frame = frame;
-        if (write) {
-          check_finite(snap);
-          out->write_frame(snap);
-        }
-        if (!probe_cols.empty()) out->append_probes(world->time(), evaluate_probes(scene, snap, world->object_forces()));
-      } else if (!probe_cols.empty()) {
-        out->append_probes(world->time(), evaluate_probes(scene, FrameSnapshot{}, world->object_forces()));
+      FrameSnapshot snap;
+      if (write || probe_needs) snap = world->snapshot(write ? unsigned(kSnapAll) : probe_needs);
+      snap.frame = frame;
+      if (write) {
+        check_finite(snap);
+        out->write_frame(snap);
       }
+      if (!probe_cols.empty()) out->append_probes(world->time(), evaluate_probes(scene, snap, world->object_forces()));
       out->append_stats({world->time(), double(world->steps()), double(st.count), double(st.per_level[0]),
                          double(st.per_level[1]), double(st.per_state[1]), double(st.per_state[2]),
                          double(st.splits), double(st.merges), double(st.splits - prev_splits),

@@ -117,9 +117,9 @@ class WorldImpl final : public World {
   // Threads per particle of the density and force passes: the scene's lanes_per_particle,
   // or for "auto" the most (up to 8) that keep the particles times lanes within 3/4 of
   // the threads the GPU holds at once, so that a small scene still fills the card. On the
-  // H100 (bench/RESULTS.md) that picks 1 lane at 275k particles, 4 at 33k-40k, the
-  // fastest of 1/2/4/8 in each case. The CPU backend emulates a team (CpuExec); "auto"
-  // is one lane there.
+  // H100 (bench/RESULTS.md) that picks 1 lane at 275k particles, 4 at 33k-40k: the
+  // fastest of 1/2/4/8 there, or within 2% of it (8 lanes at 40k). The CPU backend
+  // emulates a team (CpuExec); "auto" is one lane there.
   int lanes() const {
     if (m_lanes > 0) return m_lanes;
     const int64_t budget = Exec::resident_threads() * 3 / 4;

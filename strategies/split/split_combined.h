@@ -16,33 +16,6 @@
 
 namespace sph {
 
-struct CombinedSplitPass {
-  TurbulenceEnergyPass e;
-  int8_t* decision;
-  float threshold;  // E^theta (J/kg)
-  using Acc = TurbulenceEnergyPass::Acc;  // a team pass (Exec::for_each_team_dev)
-
-  SPH_HD void gather(int i, RowSplit& rows, Acc& a) const { e.gather(i, rows, a); }
-  SPH_HD void operator()(int i) const {
-    Acc a{};
-    RowSplit all;
-    gather(i, all, a);
-    finish(i, a);
-  }
-  SPH_HD void finish(int i, const Acc& a) const {
-    float E = TurbulenceEnergyPass::energy_of(a);
-    e.P.energy[i] = E;
-    int8_t d = kDecideNone;
-    if (e.P.state[i] == kStateDefault) {
-      bool surf = e.P.surface[i] != 0;
-      int8_t lv = e.P.level[i];
-      if (lv == 0 && surf && E > threshold) d = kDecideSplit;
-      else if (lv == 1 && (!surf || E < threshold)) d = kDecideMerge;
-    }
-    decision[i] = d;
-  }
-};
-
 template <class Exec>
 class CombinedSplit final : public SplitCriterion {
  public:
@@ -55,7 +28,7 @@ class CombinedSplit final : public SplitCriterion {
 
   void decide(const StrategyContext& ctx) override {
     TurbulenceEnergyPass e{ctx.P, {ctx.grids[0], ctx.grids[1]}, ctx.C, turbulence_inv_scale(ctx.C, m_p.scale_factor)};
-    CombinedSplitPass f{e, ctx.decision, m_p.threshold};
+    EnergySplitPass f{e, ctx.decision, m_p.threshold, true};  // surface and energy
     Exec::for_each_team_dev("split_combined", ctx.live, ctx.capacity, ctx.lanes, f);
   }
 

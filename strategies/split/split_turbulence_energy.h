@@ -103,29 +103,35 @@ SPH_HD SPH_INLINE float turbulence_inv_scale(const SphConsts& C, float scale_fac
   return 1.f / (scale_factor * C.level_h[0]);
 }
 
-struct TurbulenceSplitPass {
+// The decision of the energy criteria (a team pass, Exec::for_each_team_dev): split a
+// low-resolution particle above E^theta, merge a high-resolution one below it. With
+// with_surface (the combined criterion) a split also needs the surface flag, and a
+// high-resolution particle off the surface merges whatever its energy.
+struct EnergySplitPass {
   TurbulenceEnergyPass e;
   int8_t* decision;
   float threshold;  // E^theta (J/kg)
-  using Acc = TurbulenceEnergyPass::Acc;  // a team pass (Exec::for_each_team_dev)
+  bool with_surface = false;
+  using Acc = TurbulenceEnergyPass::Acc;
 
   SPH_HD void gather(int i, RowSplit& rows, Acc& a) const { e.gather(i, rows, a); }
-  SPH_HD void operator()(int i) const {
-    Acc a{};
-    RowSplit all;
-    gather(i, all, a);
-    finish(i, a);
-  }
   SPH_HD void finish(int i, const Acc& a) const {
     float E = TurbulenceEnergyPass::energy_of(a);
     e.P.energy[i] = E;
     int8_t d = kDecideNone;
     if (e.P.state[i] == kStateDefault) {
+      const bool surf = !with_surface || e.P.surface[i] != 0;
       int8_t lv = e.P.level[i];
-      if (lv == 0 && E > threshold) d = kDecideSplit;
-      else if (lv == 1 && E < threshold) d = kDecideMerge;
+      if (lv == 0 && surf && E > threshold) d = kDecideSplit;
+      else if (lv == 1 && (!surf || E < threshold)) d = kDecideMerge;
     }
     decision[i] = d;
+  }
+  SPH_HD void operator()(int i) const {
+    Acc a{};
+    RowSplit all;
+    gather(i, all, a);
+    finish(i, a);
   }
 };
 
@@ -150,7 +156,7 @@ class TurbulenceEnergy final : public SplitCriterion {
 
   void decide(const StrategyContext& ctx) override {
     TurbulenceEnergyPass e{ctx.P, {ctx.grids[0], ctx.grids[1]}, ctx.C, turbulence_inv_scale(ctx.C, m_p.scale_factor)};
-    TurbulenceSplitPass f{e, ctx.decision, m_p.threshold};
+    EnergySplitPass f{e, ctx.decision, m_p.threshold};
     Exec::for_each_team_dev("split_turbulence_energy", ctx.live, ctx.capacity, ctx.lanes, f);
   }
 
