@@ -103,10 +103,12 @@ TEST(Cli, ShortRunWritesOutput) {
 TEST(Cli, CtrlCStopsAfterTheCurrentFrameWithExitCode130) {
   std::string out = (std::filesystem::temp_directory_path() / "spindrift_cli_sigint").string();
   std::filesystem::remove_all(out);
-  // timeout sends SIGINT after 3 s and, with --preserve-status, returns the program's code.
-  std::string cmd = "timeout --preserve-status -s INT 3 " + std::string(SPINDRIFT_BIN) + " run " +
-                    scene("scenes/tests/dam_break_small.toml") + " --backend cpu --progress none --end 60 --out " + out +
-                    " 2>&1";
+  // SIGINT once the second frame exists (not after a fixed delay, which a loaded CI machine can
+  // spend before the run loop starts); the shell returns the program's exit code.
+  std::string cmd = std::string(SPINDRIFT_BIN) + " run " + scene("scenes/tests/dam_break_small.toml") +
+                    " --backend cpu --progress none --end 60 --out " + out + " 2>&1 & pid=$!; " +
+                    "for i in $(seq 1200); do [ -f " + out + "/frames/000001.h5 ] && break; sleep 0.1; done; " +
+                    "kill -INT $pid; wait $pid";
   Result r = run_shell(cmd);
   EXPECT_EQ(r.code, 130) << r.out;
   EXPECT_NE(r.out.find("interrupted"), std::string::npos) << r.out;

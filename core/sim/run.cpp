@@ -179,6 +179,9 @@ std::string checkpoint_scene_toml(const std::string& path) {
 }
 
 RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_toml, const RunOptions& opt) {
+  // Installed before any setup: a Ctrl-C while the world is built (seconds for large scenes,
+  // or on a loaded machine) is honoured after the first frame instead of killing the process.
+  SigintGuard sigint;
   double end = opt.end_time >= 0 ? opt.end_time : scene.end_time;
   auto world = World::create(scene, opt.backend);
   scene.root.finish();  // unknown keys are errors; the strategies have read theirs now
@@ -322,7 +325,6 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
     throw SimulationError(msg);
   };
 
-  SigintGuard sigint;
   if (resuming) {
     frame = resumed.frame + 1;
     prev_splits = resumed.prev_splits;
