@@ -12,6 +12,7 @@
 #include "core/base/error.h"
 #include "core/config/params.h"
 #include "core/config/scene.h"
+#include "core/physics/kernels.h"
 
 namespace sph {
 namespace {
@@ -387,6 +388,22 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("\"auto\" or one of 1, 2, 4, 8, 16, 32, not \"many\""), npos) << msg;
   msg = load_error(kBase, {"performance.cells_per_h=4"});
   EXPECT_NE(msg.find("performance.cells_per_h"), npos) << msg;
+}
+
+TEST(SceneConfig, KernelKeys) {
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).density_kernel, int(kDensitySpiky));  // Eq. 6, spiky
+  SceneConfig sc = load_scene_from_string(kBase, kFile, {"physics.density_kernel=\"cubic_spline\"",
+                                                         "physics.mixed_kernel=\"larger_support\""});
+  EXPECT_EQ(sc.density_kernel, kDensityCubic | kMixedLargerSupport);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"physics.density_kernel=\"poly6\""}).density_kernel,
+            int(kDensityPoly6));
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"physics.mixed_kernel=\"average\""}).density_kernel,
+            int(kDensitySpiky));
+  std::string msg = load_error(kBase, {"physics.mixed_kernel=\"max\""});
+  EXPECT_NE(msg.find("physics.mixed_kernel"), npos) << msg;
+  EXPECT_NE(msg.find("larger_support"), npos) << msg;
+  msg = load_error(kBase, {"physics.density_kernel=\"cubic\""});
+  EXPECT_NE(msg.find("cubic_spline"), npos) << msg;
 }
 
 TEST(SceneConfig, DtAboveCflBound) {

@@ -2,6 +2,7 @@
 // CFL bound, so that a bad scene fails at load time with file:line instead of blowing
 // up (or silently doing the wrong thing) a thousand steps into a run.
 #include "core/config/scene.h"
+#include "core/physics/kernels.h"
 
 #include <algorithm>
 #include <cctype>
@@ -167,7 +168,14 @@ void read_physics(const Params& ph, SceneConfig& sc) {
   sc.artificial_viscosity = ph.get_double_in("artificial_viscosity", 0.0, 0.0, 1.0);
   sc.cohesion = ph.get_double_in("cohesion", 0.0, 0.0, kInf);
   sc.gradient_correction = ph.get_bool("gradient_correction", true);
-  sc.density_kernel = ph.get_enum("density_kernel", {"spiky", "poly6"}, std::string("spiky")) == "poly6" ? 1 : 0;
+  {
+    const std::string k = ph.get_enum("density_kernel", {"spiky", "poly6", "cubic_spline"}, std::string("spiky"));
+    sc.density_kernel = k == "poly6" ? 1 : k == "cubic_spline" ? 2 : 0;
+    // Eq. 6 (average of both kernels) or the larger support, for density and pressure of
+    // mixed-scale pairs (kernels.h, kMixedLargerSupport); viscosity and cohesion keep Eq. 6.
+    if (ph.get_enum("mixed_kernel", {"average", "larger_support"}, std::string("average")) == "larger_support")
+      sc.density_kernel |= kMixedLargerSupport;
+  }
   sc.gravity = vec3(ph, "gravity", {0.0, -9.81, 0.0});
   sc.up_axis = 1;
   double best = 0.0;

@@ -108,7 +108,7 @@ struct SceneConfig {
   double sound_speed = 0.0;  // c0 (m/s)
   double viscosity = 5.0e-3; // mu (Pa s), Eq. 3
   double artificial_viscosity = 0.0;  // optional Monaghan alpha (0 = off)
-  int density_kernel = 0;    // 0 "spiky" (default, energy-consistent), 1 "poly6" (Mueller 2003)
+  int density_kernel = 0;    // DensityKernel: 0 "spiky" (default), 1 "poly6", 2 "cubic_spline"; | kMixedLargerSupport
   bool gradient_correction = true;  // scalar kernel-gradient normalisation of pressure forces
   // [performance]: GPU threads sharing one particle's candidates (1, 2, 4, 8, 16, 32), or
   // 0 for "auto" (the default): more lanes while the particles alone do not fill the GPU
