@@ -81,6 +81,32 @@ TEST(GpuParity, SplitMergeCountsPerLevelAgree) {
   EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1);
 }
 
+// The same with the cubic spline density kernel and the larger support for mixed-scale
+// pairs (physics.density_kernel, physics.mixed_kernel): the kernel choice reaches the
+// CUDA passes exactly as the CPU ones.
+TEST(GpuParity, SplitMergeWithCubicSplineAndLargerSupportAgrees) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml",
+                             {"resolution.target_count=4000", "physics.density_kernel=\"cubic_spline\"",
+                              "physics.mixed_kernel=\"larger_support\""});
+  auto cpu = World::create(s, Backend::Cpu);
+  auto gpu = World::create(s, Backend::Cuda);
+  for (int k = 0; k < 400; ++k) {
+    cpu->step();
+    gpu->step();
+  }
+  WorldStats a = cpu->stats(), b = gpu->stats();
+  std::printf("split_merge, cubic spline + larger support, after 400 steps: cpu %lld low / %lld high, "
+              "gpu %lld low / %lld high; mean density error cpu %.4f gpu %.4f\n",
+              (long long)a.per_level[0], (long long)a.per_level[1], (long long)b.per_level[0],
+              (long long)b.per_level[1], a.mean_density_error, b.mean_density_error);
+  EXPECT_GT(a.per_level[1], 0);
+  EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8);
+  EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1);
+  EXPECT_NEAR(a.mean_density_error, b.mean_density_error, 0.1 * a.mean_density_error + 1e-4);
+}
+
 // Contract on the CUDA backend: every registered split criterion and surface detector
 // builds for CUDA from the same scene keys, runs inside a world, and gives the same
 // particle counts per level as on the CPU (within the tolerance of the test above).
