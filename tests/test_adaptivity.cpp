@@ -416,3 +416,40 @@ TEST(Strategies, RegisteredFieldsFollowSortsAndSplits) {
   EXPECT_EQ(TaggingSplit::untagged_children, 0) << "split children did not inherit a Copy-policy field";
 }
 
+
+// Known defect (issue 7), kept as a reproduction: splitting the top layer of a resting
+// column throws the children upwards. Measured (CPU, c0 = 30 m/s, Eq. 10 cap 37 m/s):
+// within 15 steps the fastest child rises at 11.2 m/s with Eq. 6 and the spiky kernel;
+// 2.9 m/s at most over 150 steps with the cubic spline and the larger support (mean
+// 1.0 m/s: the whole fine layer lifts). In the paper's dam break the same ejection from the column's top surface
+// is what costs the silhouette IoU (bench/RESULTS.md, fourth session). The target below
+// is what a fix must reach; run with --gtest_also_run_disabled_tests.
+TEST(Split, DISABLED_TopLayerSplitOfARestingColumnDoesNotThrowChildrenUp) {
+  register_test_strategy();
+  for (const std::vector<std::string>& extra :
+       {std::vector<std::string>{},
+        std::vector<std::string>{"physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"larger_support\""}}) {
+    SceneConfig probe = load_scene(scene_path("scenes/tests/resting_column.toml"), column_split(0.15));
+    const int settle = int(0.4 / probe.dt);
+    auto sets = column_split(0.255, 1 << 30, -1, settle);  // the top layer of the 0.3 m column
+    sets.push_back("strategies.blending.alpha=0.5");      // a cap far above any physical speed here
+    for (const auto& e : extra) sets.push_back(e);
+    SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), sets);
+    auto w = World::create(s, Backend::Cpu);
+    s.root.finish();
+    for (int k = 0; k < settle; ++k) w->step();
+    double vy_max = 0;
+    int64_t fine = 0;
+    for (int k = 0; k < 150; ++k) {
+      w->step();
+      if (k % 15) continue;
+      FrameSnapshot f = w->snapshot();
+      for (size_t i = 0; i < f.count(); ++i)
+        if (f.level[i] == 1) vy_max = std::max(vy_max, double(f.velocity[3 * i + 1])), ++fine;
+    }
+    std::printf("top-layer split (%s): fastest upward child %.3f m/s\n", extra.empty() ? "Eq. 6, spiky" : "cubic, larger",
+                vy_max);
+    EXPECT_GT(fine, 0);
+    EXPECT_LT(vy_max, 0.5) << "children of a resting surface must not be thrown up";
+  }
+}
