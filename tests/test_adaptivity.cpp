@@ -317,19 +317,30 @@ struct SplitColumnResult {
   double vmax_end = 0;     // largest speed at the end (m/s)
   Totals totals;
 };
-SplitColumnResult split_column(const std::vector<std::string>& extra) {
+// The resting column settled for 0.4 s at the low resolution, then every particle above
+// y_split split (cfl_simplified with the given Eq. 10 alpha, then the extra overrides);
+// returns the world right after the split step, its scene in s.
+std::unique_ptr<World> settled_then_split(double y_split, double alpha, const std::vector<std::string>& extra,
+                                          SceneConfig& s) {
   register_test_strategy();
-  SceneConfig probe = load_scene(scene_path("scenes/tests/resting_column.toml"), column_split(0.15));
+  SceneConfig probe = load_scene(scene_path("scenes/tests/resting_column.toml"), column_split(y_split));
   const int settle = int(0.4 / probe.dt);
-  // The Eq. 10 velocity limit is what keeps the simplified scheme stable (Section 4.2.1):
-  // alpha = 0.002 caps |v| at alpha h / dt = 0.3 m/s (coarse) and 0.15 m/s (children).
-  auto sets = column_split(0.15, 1 << 30, -1, settle);
-  sets.push_back("strategies.blending.alpha=0.002");
+  auto sets = column_split(y_split, 1 << 30, -1, settle);
+  sets.push_back("strategies.blending.alpha=" + std::to_string(alpha));
   for (const auto& e : extra) sets.push_back(e);
-  SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), sets);
+  s = load_scene(scene_path("scenes/tests/resting_column.toml"), sets);
   auto w = World::create(s, Backend::Cpu);
   s.root.finish();
-  for (int k = 0; k < settle + int(0.1 / s.dt); ++k) w->step();
+  for (int k = 0; k < settle; ++k) w->step();
+  return w;
+}
+
+SplitColumnResult split_column(const std::vector<std::string>& extra) {
+  // The Eq. 10 velocity limit is what keeps the simplified scheme stable (Section 4.2.1):
+  // alpha = 0.002 caps |v| at alpha h / dt = 0.3 m/s (coarse) and 0.15 m/s (children).
+  SceneConfig s;
+  auto w = settled_then_split(0.15, 0.002, extra, s);
+  for (int k = 0; k < int(0.1 / s.dt); ++k) w->step();
   const double bw = 0.02, hL = s.h(), g = 9.81;
   const int nb = 20;
   std::vector<double> P(nb, 0.0), C(nb, 0.0);
@@ -357,7 +368,14 @@ SplitColumnResult split_column(const std::vector<std::string>& extra) {
       if (b < 0 || b >= nb || x < lo || x > hi_x || z < lo || z > hi_z) continue;
       P[b] += f.pressure[i], C[b] += 1;
     }
-    if (k == steps - 1) r.totals = totals(f);
+    if (k == steps - 1) {
+      r.totals = totals(f);
+      for (size_t i = 0; i < f.count(); ++i)  // no particle left the tank (its top is open)
+        for (int a = 0; a < 3; ++a) {
+          EXPECT_GE(f.position[3 * i + a], s.domain_min[a] - 1e-6);
+          if (a != s.up_axis) EXPECT_LE(f.position[3 * i + a], s.domain_max[a] + 1e-6);
+        }
+    }
   }
   const double top = top_sum / samples;
   r.time_rms = std::sqrt(v2_sum / samples);
@@ -416,28 +434,21 @@ TEST(Strategies, RegisteredFieldsFollowSortsAndSplits) {
   EXPECT_EQ(TaggingSplit::untagged_children, 0) << "split children did not inherit a Copy-policy field";
 }
 
-
 // Known defect (issue 7), kept as a reproduction: splitting the top layer of a resting
 // column throws the children upwards. Measured (CPU, c0 = 30 m/s, Eq. 10 cap 37 m/s):
 // within 15 steps the fastest child rises at 11.2 m/s with Eq. 6 and the spiky kernel;
 // 2.9 m/s at most over 150 steps with the cubic spline and the larger support (mean
-// 1.0 m/s: the whole fine layer lifts). In the paper's dam break the same ejection from the column's top surface
-// is what costs the silhouette IoU (bench/RESULTS.md, fourth session). The target below
-// is what a fix must reach; run with --gtest_also_run_disabled_tests.
+// 1.0 m/s: the whole fine layer lifts). The paper's dam break throws particles up from
+// the top surface of its column in the same way, and they are most of what lies outside
+// the high-resolution run's fluid (bench/RESULTS.md, fourth session). The target below is
+// what a fix must reach; run with --gtest_also_run_disabled_tests.
 TEST(Split, DISABLED_TopLayerSplitOfARestingColumnDoesNotThrowChildrenUp) {
-  register_test_strategy();
   for (const std::vector<std::string>& extra :
        {std::vector<std::string>{},
         std::vector<std::string>{"physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"larger_support\""}}) {
-    SceneConfig probe = load_scene(scene_path("scenes/tests/resting_column.toml"), column_split(0.15));
-    const int settle = int(0.4 / probe.dt);
-    auto sets = column_split(0.255, 1 << 30, -1, settle);  // the top layer of the 0.3 m column
-    sets.push_back("strategies.blending.alpha=0.5");      // a cap far above any physical speed here
-    for (const auto& e : extra) sets.push_back(e);
-    SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), sets);
-    auto w = World::create(s, Backend::Cpu);
-    s.root.finish();
-    for (int k = 0; k < settle; ++k) w->step();
+    SceneConfig s;
+    // The top layer of the 0.3 m column; alpha 0.5 is a cap far above any physical speed here.
+    auto w = settled_then_split(0.255, 0.5, extra, s);
     double vy_max = 0;
     int64_t fine = 0;
     for (int k = 0; k < 150; ++k) {

@@ -57,21 +57,32 @@ TEST(GpuParity, DamBreakSmallSameStateAfterSteps) {
   }
 }
 
-// The paper's split-and-merge scenario, reduced to about 4,000 starting particles: the
-// CPU and CUDA runs agree on particle counts per level. Tolerance: 5% of the high-level
-// count (split decisions near the energy threshold may flip on rounding differences).
-TEST(GpuParity, SplitMergeCountsPerLevelAgree) {
-  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+namespace {
+// The paper's split_merge scene reduced to about 4,000 starting particles, with extra
+// overrides, stepped 400 times on both backends; the statistics of each.
+struct BothBackends {
+  WorldStats cpu, gpu;
+};
+BothBackends split_merge_on_both(std::vector<std::string> sets) {
   register_builtin_strategies(StrategyRegistry::global());
-  SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml",
-                             {"resolution.target_count=4000"});
+  sets.insert(sets.begin(), "resolution.target_count=4000");
+  SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml", sets);
   auto cpu = World::create(s, Backend::Cpu);
   auto gpu = World::create(s, Backend::Cuda);
   for (int k = 0; k < 400; ++k) {
     cpu->step();
     gpu->step();
   }
-  WorldStats a = cpu->stats(), b = gpu->stats();
+  return {cpu->stats(), gpu->stats()};
+}
+}  // namespace
+
+// The paper's split-and-merge scenario, reduced to about 4,000 starting particles: the
+// CPU and CUDA runs agree on particle counts per level. Tolerance: 5% of the high-level
+// count (split decisions near the energy threshold may flip on rounding differences).
+TEST(GpuParity, SplitMergeCountsPerLevelAgree) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  const auto [a, b] = split_merge_on_both({});
   std::printf("split_merge after 400 steps: cpu %lld low / %lld high (%lld splits, %lld merges), "
               "gpu %lld low / %lld high (%lld splits, %lld merges)\n",
               (long long)a.per_level[0], (long long)a.per_level[1], (long long)a.splits, (long long)a.merges,
@@ -83,20 +94,11 @@ TEST(GpuParity, SplitMergeCountsPerLevelAgree) {
 
 // The same with the cubic spline density kernel and the larger support for mixed-scale
 // pairs (physics.density_kernel, physics.mixed_kernel): the kernel choice reaches the
-// CUDA passes exactly as the CPU ones.
+// CUDA passes as it reaches the CPU ones (same tolerances, plus the mean density error).
 TEST(GpuParity, SplitMergeWithCubicSplineAndLargerSupportAgrees) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
-  register_builtin_strategies(StrategyRegistry::global());
-  SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml",
-                             {"resolution.target_count=4000", "physics.density_kernel=\"cubic_spline\"",
-                              "physics.mixed_kernel=\"larger_support\""});
-  auto cpu = World::create(s, Backend::Cpu);
-  auto gpu = World::create(s, Backend::Cuda);
-  for (int k = 0; k < 400; ++k) {
-    cpu->step();
-    gpu->step();
-  }
-  WorldStats a = cpu->stats(), b = gpu->stats();
+  const auto [a, b] =
+      split_merge_on_both({"physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"larger_support\""});
   std::printf("split_merge, cubic spline + larger support, after 400 steps: cpu %lld low / %lld high, "
               "gpu %lld low / %lld high; mean density error cpu %.4f gpu %.4f\n",
               (long long)a.per_level[0], (long long)a.per_level[1], (long long)b.per_level[0],

@@ -170,7 +170,7 @@ void read_physics(const Params& ph, SceneConfig& sc) {
   sc.gradient_correction = ph.get_bool("gradient_correction", true);
   {
     const std::string k = ph.get_enum("density_kernel", {"spiky", "poly6", "cubic_spline"}, std::string("spiky"));
-    sc.density_kernel = k == "poly6" ? 1 : k == "cubic_spline" ? 2 : 0;
+    sc.density_kernel = k == "poly6" ? kDensityPoly6 : k == "cubic_spline" ? kDensityCubic : kDensitySpiky;
     // Eq. 6 (average of both kernels) or the larger support, for density and pressure of
     // mixed-scale pairs (kernels.h, kMixedLargerSupport); viscosity and cohesion keep Eq. 6.
     if (ph.get_enum("mixed_kernel", {"average", "larger_support"}, std::string("average")) == "larger_support")
