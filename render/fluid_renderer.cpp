@@ -83,22 +83,22 @@ uniform vec2 u_c;     // Cx, Cy
 uniform float u_step;
 uniform float u_disc;
 layout(location = 0) out float o_z;
-ivec2 g_size;
-float zc;
-float at(ivec2 p) {
-  p = clamp(p, ivec2(0), g_size - 1);
+// Size and centre value are passed in, not kept in globals (Mesa warns about globals
+// written in main and read in a function, and the debug check fails on its warnings).
+float at(ivec2 p, ivec2 size, float zc) {
+  p = clamp(p, ivec2(0), size - 1);
   float v = texelFetch(u_z, p, 0).x;
   return (v > 0.0 && abs(v - zc) < u_disc) ? v : zc;
 }
 void main() {
-  g_size = textureSize(u_z, 0);
+  ivec2 sz = textureSize(u_z, 0);
   ivec2 p = ivec2(gl_FragCoord.xy);
-  zc = texelFetch(u_z, p, 0).x;
+  float zc = texelFetch(u_z, p, 0).x;
   if (zc <= 0.0) { o_z = 0.0; return; }
-  float zl = at(p + ivec2(-1, 0)), zr = at(p + ivec2(1, 0));
-  float zd = at(p + ivec2(0, -1)), zu = at(p + ivec2(0, 1));
-  float zur = at(p + ivec2(1, 1)), zul = at(p + ivec2(-1, 1));
-  float zdr = at(p + ivec2(1, -1)), zdl = at(p + ivec2(-1, -1));
+  float zl = at(p + ivec2(-1, 0), sz, zc), zr = at(p + ivec2(1, 0), sz, zc);
+  float zd = at(p + ivec2(0, -1), sz, zc), zu = at(p + ivec2(0, 1), sz, zc);
+  float zur = at(p + ivec2(1, 1), sz, zc), zul = at(p + ivec2(-1, 1), sz, zc);
+  float zdr = at(p + ivec2(1, -1), sz, zc), zdl = at(p + ivec2(-1, -1), sz, zc);
   float cx = u_c.x, cy = u_c.y, z = zc;
   float z_x = 0.5 * (zr - zl), z_y = 0.5 * (zu - zd);
   float z_xx = zr - 2.0 * z + zl, z_yy = zu - 2.0 * z + zd;

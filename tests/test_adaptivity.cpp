@@ -442,6 +442,34 @@ TEST(Strategies, RegisteredFieldsFollowSortsAndSplits) {
 // the top surface of its column in the same way, and they are most of what lies outside
 // the high-resolution run's fluid (bench/RESULTS.md, fourth session). The target below is
 // what a fix must reach; run with --gtest_also_run_disabled_tests.
+// Parents that settled nearer a wall than the child offset would put children on the
+// wall (collide() clamps them there), where the fine wall sampling at distance zero gives
+// them hundreds of kPa (docs/physics.md, "Children next to walls"). SplitPass keeps them
+// adaptivity.split_wall_margin * dx_L off; with the margin 0 the settled column shows it.
+TEST(Split, ChildrenKeepTheWallMargin) {
+  for (double margin : {0.0, 0.25}) {
+    SceneConfig s;
+    auto w = settled_then_split(0.255, 0.5, {"adaptivity.split_wall_margin=" + std::to_string(margin)}, s);
+    const Totals t0 = totals(w->snapshot());
+    w->step();  // the split happens at the end of this step
+    FrameSnapshot f = w->snapshot();
+    const Totals t1 = totals(f);
+    ASSERT_GT(t1.n[1], 0);
+    EXPECT_NEAR(t1.blended_mass, t0.blended_mass, 1e-9 * t0.blended_mass);
+    double closest = 1e9;
+    for (size_t i = 0; i < f.count(); ++i) {
+      if (f.level[i] != 1) continue;
+      for (int a : {0, 2}) closest = std::min({closest, double(f.position[3 * i + a]), s.domain_max[a] - f.position[3 * i + a]});
+    }
+    const double want = 0.25 * s.spacing;
+    std::printf("split_wall_margin %.2f: closest child %.5f m from a side wall (dx_L / 4 = %.4f m)\n", margin, closest, want);
+    if (margin > 0)
+      EXPECT_GE(closest, want - 1e-4);  // less one step of travel at rest speeds
+    else
+      EXPECT_LT(closest, want - 1e-3) << "the settled column no longer puts parents near the walls: the test shows nothing";
+  }
+}
+
 TEST(Split, DISABLED_TopLayerSplitOfARestingColumnDoesNotThrowChildrenUp) {
   for (const std::vector<std::string>& extra :
        {std::vector<std::string>{},

@@ -37,6 +37,12 @@ struct SplitFlagPass {
 // Eq. 11 / Fig. 2: eight children on an axis-aligned cube around the parent, offset
 // +-offset per axis (default dx_L / 4: the children then sit on the fine lattice),
 // velocity inherited, Lambda = 0 and state insert; the parent goes to state delete.
+// Where a child would lie closer than wall_margin to a wall or obstacle (a parent that
+// had settled nearer the wall than the offset), the cube is moved out until it does not
+// (then each child on its own, for the corners of a cylinder): wall_margin defaults to
+// dx_L / 4, as far as the fine lattice puts fine particles from a wall; placed on the wall it would see the
+// fine wall sampling at distance zero and start with hundreds of kPa (docs/physics.md,
+// "Children next to walls"). Mass and momentum are unchanged by this.
 struct SplitPass {
   ParticleView P;
   const int* flags;
@@ -46,6 +52,8 @@ struct SplitPass {
   int capacity;
   float offset;      // metres per axis
   int step;
+  SolidSet solids;
+  float wall_margin;  // metres (0: children may touch walls)
   SPH_HD void operator()(int i) const {
     if (!flags[i]) return;
     int base = counters[C_TOTAL] + 8 * offsets[i];
@@ -54,11 +62,17 @@ struct SplitPass {
       return;
     }
     Vec3 x = P.pos[i];
+    if (wall_margin > 0.f) {  // the cube first, whole, so that siblings stay 2 offset apart
+      Vec3 v0{};
+      collide(solids, x, v0, offset + wall_margin);
+    }
     float m = P.mass[i] * 0.125f, h = P.h[i] * 0.5f;
     for (int k = 0; k < 8; ++k) {
       int c = base + k;
       Vec3 o{(k & 1) ? offset : -offset, (k & 2) ? offset : -offset, (k & 4) ? offset : -offset};
-      P.pos[c] = x + o;
+      Vec3 xc = x + o, vc{};
+      if (wall_margin > 0.f) collide(solids, xc, vc, wall_margin);
+      P.pos[c] = xc;
       P.mass[c] = m;
       P.h[c] = h;
       P.level[c] = 1;

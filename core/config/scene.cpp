@@ -346,6 +346,7 @@ void read_adaptivity(const Params& root, SceneConfig& sc) {
   a.enabled = p.get_bool("enabled", false);
   a.delta_lambda = p.get_double_in("delta_lambda", 0.02, 0.0, 1.0, true, false);
   a.split_offset = p.get_double_in("split_offset", 0.25, 0.0, 0.5, true, true);
+  a.split_wall_margin = p.get_double_in("split_wall_margin", 0.25, 0.0, 1.0, false, false);
   a.merge = p.get_bool("merge", true);
   a.hysteresis_steps = p.get_int_in("hysteresis_steps", 0, 0, std::numeric_limits<int64_t>::max());
   a.capacity_factor = p.get_double_in("capacity_factor", 4.0, 1.0, 64.0);

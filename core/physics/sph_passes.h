@@ -64,39 +64,42 @@ struct SolidSet {
 };
 
 // Pushes x out of every solid and into the tank; removes the velocity component that
-// points into the surface it was pushed out of.
-SPH_HD SPH_INLINE void collide(const SolidSet& S, Vec3& x, Vec3& v) {
+// points into the surface it was pushed out of. With margin > 0 the solids count as
+// grown (and the tank as shrunk) by margin: SplitPass keeps children that far off walls.
+SPH_HD SPH_INLINE void collide(const SolidSet& S, Vec3& x, Vec3& v, float margin = 0.f) {
   for (int a = 0; a < 3; ++a) {
-    if (x[a] < S.tank_lo[a]) { x[a] = S.tank_lo[a]; if (v[a] < 0.f) v[a] = 0.f; }
-    if (x[a] > S.tank_hi[a] && !(S.open_top && a == S.up)) { x[a] = S.tank_hi[a]; if (v[a] > 0.f) v[a] = 0.f; }
+    const float lo = S.tank_lo[a] + margin, hi = S.tank_hi[a] - margin;
+    if (x[a] < lo) { x[a] = lo; if (v[a] < 0.f) v[a] = 0.f; }
+    if (x[a] > hi && !(S.open_top && a == S.up)) { x[a] = hi; if (v[a] > 0.f) v[a] = 0.f; }
   }
   for (int k = 0; k < S.count; ++k) {
     const SolidShape& o = S.s[k];
-    if (x.x <= o.lo.x || x.x >= o.hi.x || x.y <= o.lo.y || x.y >= o.hi.y || x.z <= o.lo.z || x.z >= o.hi.z) continue;
+    const Vec3 lo{o.lo.x - margin, o.lo.y - margin, o.lo.z - margin}, hi{o.hi.x + margin, o.hi.y + margin, o.hi.z + margin};
+    if (x.x <= lo.x || x.x >= hi.x || x.y <= lo.y || x.y >= hi.y || x.z <= lo.z || x.z >= hi.z) continue;
     if (o.type == 0) {
       // nearest face of the box
       int best_a = 0, best_s = 0;
       float best = 1e30f;
       for (int a = 0; a < 3; ++a) {
-        float dl = x[a] - o.lo[a], dh = o.hi[a] - x[a];
+        float dl = x[a] - lo[a], dh = hi[a] - x[a];
         if (dl < best) { best = dl; best_a = a; best_s = -1; }
         if (dh < best) { best = dh; best_a = a; best_s = 1; }
       }
-      x[best_a] = best_s < 0 ? o.lo[best_a] : o.hi[best_a];
+      x[best_a] = best_s < 0 ? lo[best_a] : hi[best_a];
       if (v[best_a] * float(best_s) < 0.f) v[best_a] = 0.f;
     } else {
       int a0 = (S.up + 1) % 3, a1 = (S.up + 2) % 3;
       float dx = x[a0] - o.base[a0], dz = x[a1] - o.base[a1];
       float r = sqrtf(dx * dx + dz * dz);
-      float top = o.base[S.up] + o.height;
-      if (r >= o.radius) continue;
-      if (top - x[S.up] < o.radius - r) {  // closer to the top cap
+      const float radius = o.radius + margin, top = o.base[S.up] + o.height + margin;
+      if (r >= radius) continue;
+      if (top - x[S.up] < radius - r) {  // closer to the top cap
         x[S.up] = top;
         if (v[S.up] < 0.f) v[S.up] = 0.f;
       } else {
         float nx = r > 1e-9f ? dx / r : 1.f, nz = r > 1e-9f ? dz / r : 0.f;
-        x[a0] = o.base[a0] + nx * o.radius;
-        x[a1] = o.base[a1] + nz * o.radius;
+        x[a0] = o.base[a0] + nx * radius;
+        x[a1] = o.base[a1] + nz * radius;
         float vn = v[a0] * nx + v[a1] * nz;
         if (vn < 0.f) { v[a0] -= vn * nx; v[a1] -= vn * nz; }
       }

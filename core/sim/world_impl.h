@@ -180,7 +180,8 @@ class WorldImpl final : public World {
       }
     }
     float off = float(m_scene.adaptivity.split_offset * m_scene.spacing);
-    SplitPass sp{P, m_flags.data(), m_offsets.data(), cnt, m_next_id.data(), cap, off, int(m_steps)};
+    SplitPass sp{P, m_flags.data(), m_offsets.data(), cnt, m_next_id.data(), cap, off, int(m_steps),
+                 m_consts.solids, float(m_scene.adaptivity.split_wall_margin * m_scene.spacing)};
     Exec::for_each("split", cap, sp);
     Exec::for_each("split commit", 1, SplitCommit{cnt, m_next_id.data(), cap});
   }
