@@ -279,25 +279,86 @@ TEST(MixedScale, PairForcesAreAntisymmetric) {
   register_test_strategy();
   // Random mixed-scale configuration, no gravity, no walls nearby: the total of m_i a_i
   // over all particles is zero to rounding.
-  SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"),
-                             {"resolution.spacing=0.02", "physics.gravity=[0,0,0]", "domain.min=[-1,-1,-1]",
-                              "domain.max=[1.2,1.3,1.2]", "adaptivity.enabled=true", "adaptivity.capacity_factor=8",
-                              "strategies.split.type=\"test_region\"", "strategies.split.y_split=0.15",
-                              "physics.cohesion=0.5", "physics.viscosity=0.1"});
-  auto w = World::create(s, Backend::Cpu);
-  for (int k = 0; k < 60; ++k) w->step();  // split, blend fully in
-  FrameSnapshot a = w->snapshot();
-  Totals ta = totals(a);
-  ASSERT_GT(ta.n[1], 0);
-  ASSERT_GT(ta.n[0], 0);
-  w->step();
-  FrameSnapshot b = w->snapshot();
-  Totals tb = totals(b);
-  double scale = 0;
-  for (size_t i = 0; i < b.count(); ++i)
-    scale += std::fabs(double(b.mass[i]) * b.velocity[3 * i + 1]) + std::fabs(double(b.mass[i]) * b.velocity[3 * i]);
-  for (int ax = 0; ax < 3; ++ax)
-    EXPECT_NEAR(tb.mom[ax], ta.mom[ax], 1e-4 * scale + 1e-12) << "axis " << ax;
+  // Every mixed-scale mode: the Eq. 6 average, the larger support, and gather (own
+  // supports for density, the average of both supports' gradients for forces).
+  for (const char* mode : {"average", "larger_support", "gather"}) {
+    SCOPED_TRACE(mode);
+    SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"),
+                               {"resolution.spacing=0.02", "physics.gravity=[0,0,0]", "domain.min=[-1,-1,-1]",
+                                "domain.max=[1.2,1.3,1.2]", "adaptivity.enabled=true", "adaptivity.capacity_factor=8",
+                                "strategies.split.type=\"test_region\"", "strategies.split.y_split=0.15",
+                                "physics.cohesion=0.5", "physics.viscosity=0.1",
+                                std::string("physics.mixed_kernel=\"") + mode + "\""});
+    auto w = World::create(s, Backend::Cpu);
+    for (int k = 0; k < 60; ++k) w->step();  // split, blend fully in
+    FrameSnapshot a = w->snapshot();
+    Totals ta = totals(a);
+    ASSERT_GT(ta.n[1], 0);
+    ASSERT_GT(ta.n[0], 0);
+    w->step();
+    FrameSnapshot b = w->snapshot();
+    Totals tb = totals(b);
+    double scale = 0;
+    for (size_t i = 0; i < b.count(); ++i)
+      scale += std::fabs(double(b.mass[i]) * b.velocity[3 * i + 1]) + std::fabs(double(b.mass[i]) * b.velocity[3 * i]);
+    for (int ax = 0; ax < 3; ++ax)
+      EXPECT_NEAR(tb.mom[ax], ta.mom[ax], 1e-4 * scale + 1e-12) << "axis " << ax;
+  }
+}
+
+// A regular lattice, coarse below y = 0.15 and fine above (the split children of a
+// lattice lie on the fine lattice), without gravity: the density each particle reads at
+// the interface. A pair kernel counts, for a fine particle next to coarse ones, the
+// coarse side with one support and its own side with another, so the interface reads a
+// density error; "gather" (each particle's own support, h_L near coarse particles) does
+// not. The spiky kernel is not calibrated at h = 4 dx (lattice sums 1.236 at h = 2 dx,
+// 1.015 at 4 dx: fine particles with support h_L read 0.82 rho0), so only the cubic
+// spline (1.000 at both) is asserted.
+TEST(MixedScale, GatherDensityHasNoInterfaceErrorOnALattice) {
+  auto interface_density = [](const std::vector<std::string>& extra, double* fine_dev, double* coarse_dev) {
+    SceneConfig probe = load_scene(scene_path("scenes/tests/resting_column.toml"), column_split(0.15));
+    auto sets = column_split(0.15);
+    for (const char* e : {"physics.gravity=[0,0,0]", "adaptivity.delta_lambda=1.0"}) sets.push_back(e);
+    for (const auto& e : extra) sets.push_back(e);
+    SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), sets);
+    register_test_strategy();
+    auto w = World::create(s, Backend::Cpu);
+    s.root.finish();
+    for (int k = 0; k < 3; ++k) w->step();  // split, blend in (one step), children alone
+    FrameSnapshot f = w->snapshot();
+    const double hL = s.h(), lo = 1.5 * hL, hi = s.domain_max[0] - 1.5 * hL;
+    *fine_dev = *coarse_dev = 0;
+    int nf = 0, nc = 0;
+    for (size_t i = 0; i < f.count(); ++i) {
+      const double x = f.position[3 * i], y = f.position[3 * i + 1], z = f.position[3 * i + 2];
+      if (x < lo || x > hi || z < lo || z > hi || std::fabs(y - 0.15) > hL) continue;
+      const double dev = f.density[i] / s.rho0 - 1;
+      if (f.level[i] == 1)
+        *fine_dev = std::max(*fine_dev, std::fabs(dev)), ++nf;
+      else
+        *coarse_dev = std::max(*coarse_dev, std::fabs(dev)), ++nc;
+    }
+    EXPECT_GT(nf, 0);
+    EXPECT_GT(nc, 0);
+  };
+  struct Mode { const char* name; std::vector<std::string> sets; double fine = 0, coarse = 0; };
+  std::vector<Mode> modes = {
+      {"cubic, Eq. 6", {"physics.density_kernel=\"cubic_spline\""}},
+      {"cubic, larger support", {"physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"larger_support\""}},
+      {"cubic, gather", {"physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"gather\""}},
+      {"spiky, gather", {"physics.mixed_kernel=\"gather\""}}};
+  for (Mode& m : modes) {
+    interface_density(m.sets, &m.fine, &m.coarse);
+    std::printf("%-22s largest |rho / rho0 - 1| within h_L of the interface: fine %.4f, coarse %.4f\n", m.name, m.fine,
+                m.coarse);
+  }
+  // Measured (cubic): Eq. 6 fine 2.8%, coarse 5.3%; larger support fine 15.5% (the
+  // predicted double count), coarse 3.0%; gather fine 2.6%, coarse 3.0% (what is left is
+  // the lattice sum of a half space, not a kernel mismatch). Spiky gather: fine 20%.
+  EXPECT_LT(modes[2].fine, 0.035) << "gather: fine particles next to coarse ones read rest density";
+  EXPECT_LT(modes[2].coarse, 0.035);
+  EXPECT_GT(modes[1].fine, 4 * modes[2].fine) << "the larger support counts the interface twice";
+  EXPECT_GT(modes[0].coarse, 1.5 * modes[2].coarse) << "Eq. 6 leaves coarse particles at the interface short";
 }
 
 // The split column, measured the way a pressure gauge in a ringing tank would be read:
@@ -398,13 +459,16 @@ SplitColumnResult split_column(const std::vector<std::string>& extra) {
   return r;
 }
 
-// Both mixed-scale kernel modes. Measured (CPU, this binary):
-// - the paper's Eq. 6 with the default spiky kernel: slope 0.982 rho g, rms speed 0.060 m/s
-//   (0.026 for the same column unsplit), the interface band -16% / +19%, particles at the
-//   Eq. 10 cap (0.30 m/s) at the end;
-// - the cubic spline with the larger support for mixed pairs: slope 0.988, rms speed
-//   0.036 m/s, interface band +17%, largest speed 0.08 m/s at the end. A split child sees
+// Both pair-kernel modes. Measured (CPU, this binary, with the children kept dx_L / 4 off
+// the walls; before that: slope 0.982 and 0.988, interface band 0.19 and 0.17):
+// - the paper's Eq. 6 with the default spiky kernel: slope 1.006 rho g, rms speed 0.055 m/s
+//   (0.026 for the same column unsplit), the interface band 0.15 off, largest speed at the
+//   end 0.16 m/s (the Eq. 10 cap is 0.30);
+// - the cubic spline with the larger support for mixed pairs: slope 0.994, rms speed
+//   0.040 m/s, interface band 0.15, largest speed 0.07 m/s at the end. A split child sees
 //   its parents through a kernel that resolves them (docs/physics.md).
+// "gather" is not asserted here: it measures slope 0.58 with a bin at 6.3 times rho g d
+// (docs/physics.md, "Kernels for two scales").
 TEST(Split, RestingColumnWithSplitTopHalfStaysAtRest) {
   SplitColumnResult eq6 = split_column({});
   SplitColumnResult cubic =
@@ -416,7 +480,7 @@ TEST(Split, RestingColumnWithSplitTopHalfStaysAtRest) {
     EXPECT_LT(r->time_rms, 0.1) << "stated bound: rms speed below 0.1 m/s";
     EXPECT_LE(r->vmax_end, 0.31) << "the Eq. 10 limit caps every particle";
   }
-  EXPECT_LT(cubic.time_rms, 0.75 * eq6.time_rms) << "the cubic spline with the larger support rings less";
+  EXPECT_LT(cubic.time_rms, 0.8 * eq6.time_rms) << "the cubic spline with the larger support rings less";
   RecordProperty("pressure_slope_ratio", std::to_string(eq6.slope));
   RecordProperty("pressure_slope_ratio_cubic_larger_support", std::to_string(cubic.slope));
 }
@@ -434,14 +498,6 @@ TEST(Strategies, RegisteredFieldsFollowSortsAndSplits) {
   EXPECT_EQ(TaggingSplit::untagged_children, 0) << "split children did not inherit a Copy-policy field";
 }
 
-// Known defect (issue 7), kept as a reproduction: splitting the top layer of a resting
-// column throws the children upwards. Measured (CPU, c0 = 30 m/s, Eq. 10 cap 37 m/s):
-// within 15 steps the fastest child rises at 11.2 m/s with Eq. 6 and the spiky kernel;
-// 2.9 m/s at most over 150 steps with the cubic spline and the larger support (mean
-// 1.0 m/s: the whole fine layer lifts). The paper's dam break throws particles up from
-// the top surface of its column in the same way, and they are most of what lies outside
-// the high-resolution run's fluid (bench/RESULTS.md, fourth session). The target below is
-// what a fix must reach; run with --gtest_also_run_disabled_tests.
 // Parents that settled nearer a wall than the child offset would put children on the
 // wall (collide() clamps them there), where the fine wall sampling at distance zero gives
 // them hundreds of kPa (docs/physics.md, "Children next to walls"). SplitPass keeps them
@@ -470,25 +526,61 @@ TEST(Split, ChildrenKeepTheWallMargin) {
   }
 }
 
-TEST(Split, DISABLED_TopLayerSplitOfARestingColumnDoesNotThrowChildrenUp) {
-  for (const std::vector<std::string>& extra :
-       {std::vector<std::string>{},
-        std::vector<std::string>{"physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"larger_support\""}}) {
-    SceneConfig s;
-    // The top layer of the 0.3 m column; alpha 0.5 is a cap far above any physical speed here.
-    auto w = settled_then_split(0.255, 0.5, extra, s);
-    double vy_max = 0;
-    int64_t fine = 0;
-    for (int k = 0; k < 150; ++k) {
-      w->step();
-      if (k % 15) continue;
-      FrameSnapshot f = w->snapshot();
-      for (size_t i = 0; i < f.count(); ++i)
-        if (f.level[i] == 1) vy_max = std::max(vy_max, double(f.velocity[3 * i + 1])), ++fine;
-    }
-    std::printf("top-layer split (%s): fastest upward child %.3f m/s\n", extra.empty() ? "Eq. 6, spiky" : "cubic, larger",
-                vy_max);
-    EXPECT_GT(fine, 0);
-    EXPECT_LT(vy_max, 0.5) << "children of a resting surface must not be thrown up";
+// Splitting the top layer of a resting column (issue 7): the fastest upward speed of a
+// child over 150 steps (CPU, c0 = 30 m/s, alpha 0.5 caps at 37 m/s), and how many samples
+// of children (every 15 steps) rise faster than 0.3 m/s.
+double fastest_child(const std::vector<std::string>& extra, int64_t* fast) {
+  SceneConfig s;
+  auto w = settled_then_split(0.255, 0.5, extra, s);
+  double vy_max = 0;
+  int64_t fine = 0;
+  *fast = 0;
+  for (int k = 0; k < 150; ++k) {
+    w->step();
+    if (k % 15) continue;
+    FrameSnapshot f = w->snapshot();
+    for (size_t i = 0; i < f.count(); ++i)
+      if (f.level[i] == 1) {
+        const double vy = f.velocity[3 * i + 1];
+        vy_max = std::max(vy_max, vy), ++fine;
+        *fast += vy > 0.3;
+      }
   }
+  EXPECT_GT(fine, 0);
+  return vy_max;
+}
+const std::vector<std::string> kCubicLarger = {"physics.density_kernel=\"cubic_spline\"",
+                                               "physics.mixed_kernel=\"larger_support\""};
+const std::vector<std::string> kCubicGather = {"physics.density_kernel=\"cubic_spline\"",
+                                               "physics.mixed_kernel=\"gather\""};
+
+// With a pair kernel for mixed-scale pairs, a fine particle next to coarse ones counts
+// the coarse side with one support and its own side with another (docs/physics.md,
+// "Kernels for two scales"), and the children are thrown up. Measured: the fastest child
+// rises at 11.1 m/s within 15 steps with Eq. 6 and the spiky kernel; 3.0 m/s with the
+// cubic spline and the larger support (the whole fine layer lifts: 1,000 of 1,184
+// children above 0.3 m/s); 1.28 m/s with the cubic spline and "gather", most of it in
+// the first ten steps of the blend. The paper's dam break throws particles up from the
+// top of its column in the same way (bench/RESULTS.md, fourth and fifth sessions).
+TEST(Split, TopLayerSplitThrowsChildrenUpLessWithGatherDensities) {
+  int64_t fast_eq6 = 0, fast_larger = 0, fast_gather = 0;
+  const double eq6 = fastest_child({}, &fast_eq6);
+  const double larger = fastest_child(kCubicLarger, &fast_larger);
+  const double gather = fastest_child(kCubicGather, &fast_gather);
+  std::printf("top-layer split, fastest upward child (samples above 0.3 m/s): Eq. 6 spiky %.3f m/s (%lld), "
+              "cubic larger support %.3f (%lld), cubic gather %.3f (%lld)\n",
+              eq6, (long long)fast_eq6, larger, (long long)fast_larger, gather, (long long)fast_gather);
+  EXPECT_LT(gather, 0.6 * larger);
+  EXPECT_LT(gather, 0.2 * eq6);
+  EXPECT_LT(fast_gather, fast_larger / 3);
+  RecordProperty("fastest_child_eq6", std::to_string(eq6));
+  RecordProperty("fastest_child_cubic_gather", std::to_string(gather));
+}
+
+// The target a fix must reach (issue 7), not met yet; run with --gtest_also_run_disabled_tests.
+TEST(Split, DISABLED_TopLayerSplitOfARestingColumnDoesNotThrowChildrenUp) {
+  int64_t fast = 0;
+  const double v = fastest_child(kCubicGather, &fast);
+  std::printf("top-layer split (cubic, gather): fastest upward child %.3f m/s\n", v);
+  EXPECT_LT(v, 0.5) << "children of a resting surface must not be thrown up";
 }

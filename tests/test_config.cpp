@@ -399,9 +399,18 @@ TEST(SceneConfig, KernelKeys) {
             int(kDensityPoly6));
   EXPECT_EQ(load_scene_from_string(kBase, kFile, {"physics.mixed_kernel=\"average\""}).density_kernel,
             int(kDensitySpiky));
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"physics.density_kernel=\"cubic_spline\"",
+                                                   "physics.mixed_kernel=\"gather\""})
+                .density_kernel,
+            kDensityCubic | kMixedGather);
   std::string msg = load_error(kBase, {"physics.mixed_kernel=\"max\""});
   EXPECT_NE(msg.find("physics.mixed_kernel"), npos) << msg;
   EXPECT_NE(msg.find("larger_support"), npos) << msg;
+  EXPECT_NE(msg.find("gather"), npos) << msg;
+  // adaptivity.split_wall_margin: a fraction of dx in [0, 1]
+  EXPECT_DOUBLE_EQ(load_scene_from_string(kBase, kFile).adaptivity.split_wall_margin, 0.25);
+  msg = load_error(kBase, {"adaptivity.split_wall_margin=1.5"});
+  EXPECT_NE(msg.find("adaptivity.split_wall_margin"), npos) << msg;
   msg = load_error(kBase, {"physics.density_kernel=\"cubic\""});
   EXPECT_NE(msg.find("cubic_spline"), npos) << msg;
 }

@@ -92,21 +92,29 @@ TEST(GpuParity, SplitMergeCountsPerLevelAgree) {
   EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1);
 }
 
-// The same with the cubic spline density kernel and the larger support for mixed-scale
-// pairs (physics.density_kernel, physics.mixed_kernel): the kernel choice reaches the
-// CUDA passes as it reaches the CPU ones (same tolerances, plus the mean density error).
-TEST(GpuParity, SplitMergeWithCubicSplineAndLargerSupportAgrees) {
-  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
-  const auto [a, b] =
-      split_merge_on_both({"physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"larger_support\""});
-  std::printf("split_merge, cubic spline + larger support, after 400 steps: cpu %lld low / %lld high, "
+// The same with the cubic spline density kernel and each alternative for mixed-scale
+// pairs (physics.density_kernel, physics.mixed_kernel: the larger support, and gather
+// with its GatherSupportPass): the kernel choice reaches the CUDA passes as it reaches
+// the CPU ones (same tolerances, plus the mean density error).
+void expect_cubic_mode_agrees(const char* mode) {
+  const auto [a, b] = split_merge_on_both(
+      {"physics.density_kernel=\"cubic_spline\"", std::string("physics.mixed_kernel=\"") + mode + "\""});
+  std::printf("split_merge, cubic spline + %s, after 400 steps: cpu %lld low / %lld high, "
               "gpu %lld low / %lld high; mean density error cpu %.4f gpu %.4f\n",
-              (long long)a.per_level[0], (long long)a.per_level[1], (long long)b.per_level[0],
+              mode, (long long)a.per_level[0], (long long)a.per_level[1], (long long)b.per_level[0],
               (long long)b.per_level[1], a.mean_density_error, b.mean_density_error);
   EXPECT_GT(a.per_level[1], 0);
   EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8);
   EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1);
   EXPECT_NEAR(a.mean_density_error, b.mean_density_error, 0.1 * a.mean_density_error + 1e-4);
+}
+TEST(GpuParity, SplitMergeWithCubicSplineAndLargerSupportAgrees) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  expect_cubic_mode_agrees("larger_support");
+}
+TEST(GpuParity, SplitMergeWithCubicSplineAndGatherAgrees) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  expect_cubic_mode_agrees("gather");
 }
 
 // Contract on the CUDA backend: every registered split criterion and surface detector

@@ -173,8 +173,11 @@ void read_physics(const Params& ph, SceneConfig& sc) {
     sc.density_kernel = k == "poly6" ? kDensityPoly6 : k == "cubic_spline" ? kDensityCubic : kDensitySpiky;
     // Eq. 6 (average of both kernels) or the larger support, for density and pressure of
     // mixed-scale pairs (kernels.h, kMixedLargerSupport); viscosity and cohesion keep Eq. 6.
-    if (ph.get_enum("mixed_kernel", {"average", "larger_support"}, std::string("average")) == "larger_support")
-      sc.density_kernel |= kMixedLargerSupport;
+    // "gather": own support for density, h_L for fine particles next to coarse ones (kMixedGather).
+    const std::string mk =
+        ph.get_enum("mixed_kernel", {"average", "larger_support", "gather"}, std::string("average"));
+    if (mk == "larger_support") sc.density_kernel |= kMixedLargerSupport;
+    if (mk == "gather") sc.density_kernel |= kMixedGather;
   }
   sc.gravity = vec3(ph, "gravity", {0.0, -9.81, 0.0});
   sc.up_axis = 1;

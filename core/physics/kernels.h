@@ -70,8 +70,16 @@ enum DensityKernel : int { kDensitySpiky = 0, kDensityPoly6 = 1, kDensityCubic =
 // particles with its own support h_H = dx_L, one coarse spacing, which no kernel resolves:
 // a split child's first density is 0.66 to 1.09 rho0 (spiky) and the column rings;
 // docs/physics.md gives the measurements of both modes.
+// A third mode, kMixedGather (physics.mixed_kernel = "gather"), is not a pair kernel: each
+// particle sums its density with its own support (gather), and a high-resolution particle
+// with a low-resolution one within h_L takes h_L as its support (GatherSupportPass), so
+// that no particle mixes two kernel widths in its own density; pressure gradients stay
+// the Eq. 6 average of both particles' supports (antisymmetric). docs/physics.md,
+// "Kernels for two scales", says why: with a pair kernel, a fine particle next to coarse
+// ones counts the coarse side with one width and its own side with another.
 constexpr int kKernelMask = 15;
 constexpr int kMixedLargerSupport = 16;
+constexpr int kMixedGather = 32;
 
 // Gradient of poly6: -6 * 315 / (64 pi h^9) (h^2 - r^2)^2 r.
 SPH_HD SPH_INLINE Vec3 grad_poly6(Vec3 r, float rlen, float h) {

@@ -119,6 +119,10 @@ struct SphConsts {
   float level_h[2];  // support radius of each level
   int num_levels;
   int density_kernel;  // DensityKernel
+  // Least search radius of every fluid grid: 0, or h_L with "gather" (kMixedGather), where
+  // a fine particle's neighbour may have a larger support than its own and both must
+  // find each other for the pair forces to stay antisymmetric.
+  float gather_reach = 0.f;
   int grad_correction; // scalar kernel-gradient normalisation of pressure forces
   // Per level-0 cell: 1 if a level-1 particle lies within h_L of it (MarkLevel1Pass).
   // A level-0 particle skips the level-1 grid (125 cells of h_H) where this is 0.
@@ -138,6 +142,7 @@ SPH_HD SPH_INLINE void for_each_fluid_candidate(const GridView* grids, const Sph
                                                 RowSplit& rows, F&& f) {
   for (int l = 0; l < C.num_levels; ++l) {
     float r = hi > C.level_h[l] ? hi : C.level_h[l];
+    if (C.gather_reach > r) r = C.gather_reach;
     if (l == 1 && C.level1_near && hi > C.level_h[1]) {
       Int3 c = C.level0_geom.cell_of(x);
       if (!C.level1_near[C.level0_geom.linear(c.x, c.y, c.z)]) continue;
@@ -248,6 +253,34 @@ struct PackPass {
     K.velw[i] = Vec4{v.x, v.y, v.z, blend_weight(kStateDefault, P.state[i], P.blend[i]) * P.mass[i]};
   }
 };
+// physics.mixed_kernel = "gather" (kernels.h, kMixedGather): the support a high-resolution
+// particle sums its density with, from the distance d to its nearest low-resolution
+// particle: h_L for d <= h_L, h_H beyond 1.5 h_L, linear in between, so that it changes
+// continuously as particles move (a switch from h_L to h_H kicked the particle that
+// switched). Written into the packed positions (posh.w), which DensityPass and
+// ForcesPass read for h_i and h_j. Reads posh of level-0 particles and writes posh.w of
+// level-1 ones only: no race.
+struct GatherSupportPass {
+  const int8_t* level;
+  NeighborPack K;
+  GridView g0;  // level-0 cells (h_L)
+  float hL, hH;
+  SPH_HD void operator()(int i) const {
+    if (level[i] != 1) return;
+    const Vec4 pi = load4(K.posh, i);
+    const Vec3 x = xyz(pi);
+    const float reach = 1.5f * hL;
+    float d2min = reach * reach;
+    g0.for_each_candidate(x, reach, [&](uint32_t j) {
+      const float d2 = length2(x - xyz(load4(K.posh, j)));
+      if (d2 < d2min) d2min = d2;
+    });
+    const float d = sqrtf(d2min);
+    const float t = d <= hL ? 1.f : (reach - d) / (reach - hL);  // 1 at h_L, 0 at 1.5 h_L
+    K.posh[i] = Vec4{pi.x, pi.y, pi.z, hH + (hL - hH) * t};
+  }
+};
+
 // The density pass packs aux itself; this pass packs it again after a blending scheme's
 // after_density hook that may change density and pressure (BlendingScheme::changes_density).
 SPH_HD SPH_INLINE Vec4 pack_aux(float rho, float p, float gnorm) { return Vec4{rho, p / (rho * rho), gnorm, p}; }
@@ -277,7 +310,8 @@ struct DensityPass {
   using Acc = TeamAcc<3>;  // density, F_i * 3, neighbour count (including i)
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
     Vec3 xi = P.pos[i];
-    float hi = P.h[i];
+    const float hi = load4(K.posh, i).w;  // P.h[i], or h_L for "gather" (GatherSupportPass)
+    const bool own = (C.density_kernel & kMixedGather) != 0;
     float rho = 0.f, tr = 0.f;
     int nb = 0;
     for_each_fluid_candidate(grids, C, xi, hi, rows, [&](uint32_t j) {
@@ -288,13 +322,15 @@ struct DensityPass {
       float hm = hi > hj ? hi : hj;
       if (r2 < hm * hm) {
         float mj = load_w(K.velw, j);  // Lambda_j m_j (Eq. 8)
-        rho += mj * w_density_avg(r2, hi, hj, C.density_kernel);  // Eq. 4, 6, 8
+        // Eq. 4, 6, 8 (gather: the own support only)
+        rho += mj * (own ? w_density(r2, hi, C.density_kernel) : w_density_avg(r2, hi, hj, C.density_kernel));
         if (C.grad_correction && r2 > 0.f)
           tr -= mj * dot(d, grad_pressure_avg(d, sqrtf(r2), hi, hj, C.density_kernel));
         ++nb;
       }
     });
-    // Akinci et al. 2012, Eq. 6: boundary particles add rho0 * psi_b * W.
+    // Akinci et al. 2012, Eq. 6: boundary particles add rho0 * psi_b * W (a fine particle
+    // with a larger "gather" support keeps the fine wall sampling, which resolves it).
     const BoundaryLevel& B = bnd.level[P.level[i]];
     const float psi = B.psi;
     float trb = 0.f;
@@ -341,7 +377,7 @@ struct ForcesPass {
   using Acc = TeamAcc<3>;  // acceleration
   SPH_HD void gather(int i, RowSplit& rows, Acc& out) const {
     Vec3 xi = P.pos[i], vi = P.vel[i];
-    float hi = P.h[i], rhoi = P.rho[i], pi = P.p[i];
+    float hi = load4(K.posh, i).w, rhoi = P.rho[i], pi = P.p[i];  // hi as in DensityPass
     float pri = pi / (rhoi * rhoi);
     const float gni = gnorm[i];
     // One accumulator for the three pair terms (fewer registers: the forces kernel is

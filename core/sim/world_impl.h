@@ -131,6 +131,9 @@ class WorldImpl final : public World {
   // density pass (Eqs. 4-5, 6, 8) over the packed arrays.
   void density(const ParticleView& P) {
     Exec::for_each_dev("pack", d_live(), m_bound, PackPass{P, pack()});
+    if ((m_consts.density_kernel & kMixedGather) && m_consts.num_levels > 1)
+      Exec::for_each_dev("gather support", d_live(), m_bound,
+                         GatherSupportPass{P.level, pack(), grid_view(0), m_consts.level_h[0], m_consts.level_h[1]});
     DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()};
     Exec::for_each_team_dev("density", d_live(), m_bound, lanes(), dens);
   }
@@ -648,6 +651,7 @@ class WorldImpl final : public World {
     m_consts.num_levels = levels;
     m_consts.level1_near = nullptr;
     m_consts.density_kernel = s.density_kernel;
+    m_consts.gather_reach = (s.density_kernel & kMixedGather) ? m_consts.level_h[0] : 0.f;
     m_consts.grad_correction = s.gradient_correction ? 1 : 0;
     SolidSet& S = m_consts.solids;
     auto v3 = [](const Vec3d& a) { return Vec3{float(a[0]), float(a[1]), float(a[2])}; };
