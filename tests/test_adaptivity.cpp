@@ -316,12 +316,11 @@ TEST(MixedScale, PairForcesAreAntisymmetric) {
 // spline (1.000 at both) is asserted.
 TEST(MixedScale, GatherDensityHasNoInterfaceErrorOnALattice) {
   auto interface_density = [](const std::vector<std::string>& extra, double* fine_dev, double* coarse_dev) {
-    SceneConfig probe = load_scene(scene_path("scenes/tests/resting_column.toml"), column_split(0.15));
+    register_test_strategy();
     auto sets = column_split(0.15);
     for (const char* e : {"physics.gravity=[0,0,0]", "adaptivity.delta_lambda=1.0"}) sets.push_back(e);
     for (const auto& e : extra) sets.push_back(e);
     SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), sets);
-    register_test_strategy();
     auto w = World::create(s, Backend::Cpu);
     s.root.finish();
     for (int k = 0; k < 3; ++k) w->step();  // split, blend in (one step), children alone
@@ -467,8 +466,8 @@ SplitColumnResult split_column(const std::vector<std::string>& extra) {
 // - the cubic spline with the larger support for mixed pairs: slope 0.994, rms speed
 //   0.040 m/s, interface band 0.15, largest speed 0.07 m/s at the end. A split child sees
 //   its parents through a kernel that resolves them (docs/physics.md).
-// "gather" is not asserted here: it measures slope 0.58 with a bin at 6.3 times rho g d
-// (docs/physics.md, "Kernels for two scales").
+// "gather" with the cubic spline is not asserted here: slope 1.031 rho g (outside the 3%),
+// interface band 0.10 (docs/physics.md, "Kernels for two scales").
 TEST(Split, RestingColumnWithSplitTopHalfStaysAtRest) {
   SplitColumnResult eq6 = split_column({});
   SplitColumnResult cubic =

@@ -39,10 +39,10 @@ struct SplitFlagPass {
 // velocity inherited, Lambda = 0 and state insert; the parent goes to state delete.
 // Where a child would lie closer than wall_margin to a wall or obstacle (a parent that
 // had settled nearer the wall than the offset), the cube is moved out until it does not
-// (then each child on its own, for the corners of a cylinder): wall_margin defaults to
-// dx_L / 4, as far as the fine lattice puts fine particles from a wall; placed on the wall it would see the
-// fine wall sampling at distance zero and start with hundreds of kPa (docs/physics.md,
-// "Children next to walls"). Mass and momentum are unchanged by this.
+// (then each child on its own, for the corners of a cylinder). wall_margin defaults to
+// dx_L / 4, as far as the fine lattice puts fine particles from a wall; a child placed on
+// the wall would see the fine wall sampling at distance zero and start with hundreds of
+// kPa (docs/physics.md, "Children next to walls"). Mass and momentum are unchanged.
 struct SplitPass {
   ParticleView P;
   const int* flags;

@@ -72,8 +72,8 @@ enum DensityKernel : int { kDensitySpiky = 0, kDensityPoly6 = 1, kDensityCubic =
 // docs/physics.md gives the measurements of both modes.
 // A third mode, kMixedGather (physics.mixed_kernel = "gather"), is not a pair kernel: each
 // particle sums its density with its own support (gather), and a high-resolution particle
-// with a low-resolution one within h_L takes h_L as its support (GatherSupportPass), so
-// that no particle mixes two kernel widths in its own density; pressure gradients stay
+// near low-resolution ones takes a support up to h_L (GatherSupportPass), so that no
+// particle mixes two kernel widths in its own density; pressure gradients stay
 // the Eq. 6 average of both particles' supports (antisymmetric). docs/physics.md,
 // "Kernels for two scales", says why: with a pair kernel, a fine particle next to coarse
 // ones counts the coarse side with one width and its own side with another.

@@ -310,7 +310,7 @@ struct DensityPass {
   using Acc = TeamAcc<3>;  // density, F_i * 3, neighbour count (including i)
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
     Vec3 xi = P.pos[i];
-    const float hi = load4(K.posh, i).w;  // P.h[i], or h_L for "gather" (GatherSupportPass)
+    const float hi = load4(K.posh, i).w;  // P.h[i], or the "gather" support (GatherSupportPass)
     const bool own = (C.density_kernel & kMixedGather) != 0;
     float rho = 0.f, tr = 0.f;
     int nb = 0;
