@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# The cubic spline + "gather" mixed-scale densities (docs/physics.md) on the GPU machine,
+# in stages so that a short device window still brings something back:
+#   source .device/prelude.sh && bash bench/gpu_gather.sh build   # build, ctest -L gpu, timings
+#   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
+# Outputs under $OUT (else /tmp/out).
+set -uo pipefail
+OUTD=${OUT:-/tmp/out}
+mkdir -p "$OUTD"
+B=build-gpu
+G='--set physics.density_kernel="cubic_spline" --set physics.mixed_kernel="gather"'
+t0=$(date +%s)
+stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUTD/card.txt"
+git rev-parse --short HEAD 2> /dev/null | tee "$OUTD/commit.txt"
+case "${1:-build}" in
+build)
+  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+  cmake --build $B -j 16 -- -k 0 > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
+  stamp "built"
+  timeout 240 ctest --test-dir $B -L gpu -j 4 --timeout 200 > "$OUTD/ctest_gpu.log" 2>&1
+  grep -E "tests passed|Failed|\*\*\*|Not Run" "$OUTD/ctest_gpu.log" | head -30
+  stamp "ctest -L gpu done"
+  SB=$B/bench/scene_bench
+  run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases"; }
+  run scenes/paper/high_res.toml --backend cuda --steps 1000
+  run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200
+  eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $G
+  run scenes/paper/high_res.toml --backend cuda --steps 1000 --set physics.density_kernel=\"cubic_spline\"
+  stamp "scene_bench done"
+  for extra in "" "$G"; do
+    echo "== split_merge through the CLI, 2 s, frames off ${extra}"
+    eval $B/apps/spindrift run scenes/paper/split_merge.toml --backend cuda --out /tmp/sm --progress none \
+      --set output.write_frames=false $extra 2>&1 | grep -E "^wall"
+    awk -F, 'END{print "final: level0 "$4", level1 "$5", splits "$8", merges "$9}' /tmp/sm/stats.csv
+  done
+  echo "== high_res through the CLI"
+  $B/apps/spindrift run scenes/paper/high_res.toml --backend cuda --out /tmp/hr --progress none \
+    --set output.write_frames=false 2>&1 | grep -E "^wall"
+  stamp "done"
+  ;;
+quality)
+  $B/bench/ablation --configs bench/configs/quality_sweep.txt --backend cuda --end 1.0 --out "$OUTD/quality_sweep" \
+    > "$OUTD/quality_sweep.log" 2>&1
+  tail -25 "$OUTD/quality_sweep.log"
+  stamp "quality sweep done"
+  timeout 400 bash bench/gpu_ablation.sh $B 2>&1 | tail -30
+  stamp "paper ablation done"
+  for d in "$OUTD/quality_sweep" "$OUTD/ablation"; do
+    [ -d "$d/configs" ] && { find "$d/configs" -name '*.h5' -delete; tar czf "$d/configs.tgz" -C "$d" configs; rm -rf "$d/configs"; }
+  done
+  ;;
+esac
