@@ -27,6 +27,9 @@ build)
   run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200
   eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $G
   run scenes/paper/high_res.toml --backend cuda --steps 1000 --set physics.density_kernel=\"cubic_spline\"
+  echo "== per-step floor: the same scenes at 2,000 particles (launch and gap overhead)"
+  run scenes/paper/high_res.toml --backend cuda --steps 1000 --set resolution.target_count=2000
+  run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set resolution.target_count=2000
   stamp "scene_bench done"
   for extra in "" "$G"; do
     echo "== split_merge through the CLI, 2 s, frames off ${extra}"
