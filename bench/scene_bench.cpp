@@ -46,6 +46,7 @@ int main(int argc, char** argv) {
     w->sync();
     double total = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     WorldStats st = w->stats();
+    const World::GraphCounts gc = w->graph_counts();
     // Per-phase, with a synchronisation after each phase.
     w->set_timing(true);
     int phase_steps = std::max(10, steps / 4);
@@ -59,6 +60,9 @@ int main(int argc, char** argv) {
                 w->device_bytes() >> 20, double(w->device_bytes()) / double(w->capacity()), w->capacity(),
                 double(w->device_bytes()) / double(std::max<int64_t>(st.count, 1)));
     std::printf("ms/step %.4f  particle-steps/s %.3e  (%d steps)\n", ms, st.count / (ms * 1e-3), steps);
+    if (b == Backend::Cuda)
+      std::printf("cuda graphs (warm-up and timed steps): %lld recorded, %lld replayed, %lld steps launched directly\n",
+                  (long long)gc.recorded, (long long)gc.replayed, (long long)(warmup + steps - gc.recorded - gc.replayed));
     double n = double(p.steps);
     std::printf("levels: low %lld  high %lld  (after %d warm-up steps)\n", (long long)st.per_level[0],
                 (long long)st.per_level[1], warmup);

@@ -178,3 +178,71 @@ TEST(GpuParity, EveryBlendingIdRunsOnCudaLikeOnCpu) {
     EXPECT_TRUE(std::isfinite(b.max_speed)) << id;
   }
 }
+
+namespace {
+// Largest position difference between two snapshots, particles matched by id (0 when
+// both hold the same particles at the same places bit for bit).
+double max_position_difference(const FrameSnapshot& a, const FrameSnapshot& b) {
+  if (a.count() != b.count()) return INFINITY;
+  std::unordered_map<int64_t, size_t> idx;
+  for (size_t i = 0; i < b.count(); ++i) idx[b.id[i]] = i;
+  double m = 0;
+  for (size_t i = 0; i < a.count(); ++i) {
+    auto it = idx.find(a.id[i]);
+    if (it == idx.end()) return INFINITY;
+    for (int c = 0; c < 3; ++c) m = std::max(m, std::fabs(double(a.position[3 * i + c]) - b.position[3 * it->second + c]));
+  }
+  return m;
+}
+}  // namespace
+
+// performance.cuda_graphs: steps replayed from recorded CUDA graphs compute what steps
+// launched one kernel at a time compute. Two runs without graphs give the control (the
+// GPU's own run-to-run difference, 0 unless some sum depends on atomics' order); with
+// graphs the difference must not exceed it. On the single-scale dam break and on the
+// reduced split_merge scene with both blending schemes (splits and merges change the
+// launch bound and the reorder's buffers; every graph key must follow).
+TEST(GpuParity, CudaGraphStepsMatchDirectLaunches) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  struct Case {
+    const char* scene;
+    std::vector<std::string> sets;
+  };
+  const std::vector<Case> cases = {
+      {"/scenes/tests/dam_break_small.toml", {}},
+      {"/scenes/paper/split_merge.toml", {"resolution.target_count=4000"}},
+      {"/scenes/paper/split_merge.toml",
+       {"resolution.target_count=4000", "strategies.blending={type=\"orthmann_kolb_2012\"}"}},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(std::string(c.scene) + (c.sets.size() > 1 ? " " + c.sets[1] : std::string()));
+    auto run = [&](bool graphs, World::GraphCounts* gc) {
+      std::vector<std::string> sets = c.sets;
+      sets.push_back(std::string("performance.cuda_graphs=") + (graphs ? "true" : "false"));
+      SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + c.scene, sets);
+      auto w = World::create(s, Backend::Cuda);
+      for (int k = 0; k < 400; ++k) w->step();
+      if (gc) *gc = w->graph_counts();
+      WorldStats st = w->stats();
+      return std::make_pair(w->snapshot(), st);
+    };
+    World::GraphCounts on_counts, off_counts;
+    auto [off1, st_off] = run(false, &off_counts);
+    auto [off2, st_off2] = run(false, nullptr);
+    auto [on, st_on] = run(true, &on_counts);
+    const double control = max_position_difference(off1, off2);
+    const double diff = max_position_difference(off1, on);
+    std::printf("cuda graphs: %lld recorded, %lld replayed of 400 steps; max |dx| graphs vs direct %.3g m, "
+                "direct vs direct %.3g m; high-resolution particles %lld vs %lld\n",
+                (long long)on_counts.recorded, (long long)on_counts.replayed, diff, control,
+                (long long)st_on.per_level[1], (long long)st_off.per_level[1]);
+    EXPECT_EQ(off_counts.recorded + off_counts.replayed, 0);
+    EXPECT_GT(on_counts.replayed, 200);  // most steps come from graphs
+    EXPECT_LE(diff, control + 1e-7);
+    if (control == 0) {  // a deterministic GPU run: the same decisions, the same counts
+      EXPECT_EQ(st_on.per_level[0], st_off.per_level[0]);
+      EXPECT_EQ(st_on.per_level[1], st_off.per_level[1]);
+    }
+  }
+}

@@ -25,9 +25,10 @@ class RadixSorter<CudaExec> {
   }
   void sort_pairs(const uint32_t* keys_in, const uint32_t* vals_in, uint32_t* keys_out, uint32_t* vals_out, int n,
                   int end_bit) {
+    if (detail::replaying()) return;
     size_t bytes = m_bytes;
     detail::cuda_check(cub::DeviceRadixSort::SortPairs(m_temp.data(), bytes, keys_in, keys_out, vals_in, vals_out, n,
-                                                       0, end_bit),
+                                                       0, end_bit, detail::stream()),
                        "radix sort", std::to_string(n) + " keys, " + std::to_string(end_bit) + " bits");
   }
 
@@ -50,12 +51,13 @@ class Scanner<CudaExec> {
     m_last.reserve(1, "scan last");
   }
   void exclusive_sum(const int* in, int* out, int n, int* total) {
+    if (detail::replaying()) return;
     size_t bytes = m_bytes;
     if (n == 0) {
-      detail::cuda_check(cudaMemsetAsync(total, 0, sizeof(int)), "scan");
+      detail::cuda_check(cudaMemsetAsync(total, 0, sizeof(int), detail::stream()), "scan");
       return;
     }
-    detail::cuda_check(cub::DeviceScan::ExclusiveSum(m_temp.data(), bytes, in, out, n), "exclusive scan");
+    detail::cuda_check(cub::DeviceScan::ExclusiveSum(m_temp.data(), bytes, in, out, n, detail::stream()), "exclusive scan");
     // total = out[n-1] + in[n-1], computed on the device
     const int* o = out;
     CudaExec::for_each("scan total", 1, [=] __device__(int) { *total = o[n - 1] + in[n - 1]; });

@@ -159,6 +159,9 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // Level-0 search cells of h_L / cells_per_h: 1 is the classic 27-cell search, 2 and 3
   // visit fewer candidates per neighbour in more rows (docs/benchmarks.md has the timings).
   sc.cells_per_h = int(p.get_int_in("cells_per_h", sc.cells_per_h, 1, 3));
+  // cuda_graphs: on the CUDA backend, record a step once as a CUDA graph and replay it on
+  // the steps that make no split/merge decision (World::step). No effect on the CPU.
+  sc.cuda_graphs = p.get_bool("cuda_graphs", sc.cuda_graphs);
 }
 
 void read_physics(const Params& ph, SceneConfig& sc) {

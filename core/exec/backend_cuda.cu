@@ -38,6 +38,24 @@ int64_t resident_threads() {
   }();
   return n;
 }
+cudaStream_t stream() {
+  static cudaStream_t s = [] {
+    cudaStream_t t = nullptr;
+    cuda_check(cudaStreamCreate(&t), "creation of the engine's CUDA stream");
+    return t;
+  }();
+  return s;
+}
+bool& replaying() {
+  thread_local bool on = false;
+  return on;
+}
+void replay_violation(const char* what) {
+  replaying() = false;
+  throw DeviceError(std::string("internal error: ") + what +
+                    " inside a step replayed from a CUDA graph; a strategy's per-step hook reads or writes the host. "
+                    "Set performance.cuda_graphs = false, or make the strategy's graph_safe() return false");
+}
 }  // namespace detail
 
 }  // namespace sph

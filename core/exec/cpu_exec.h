@@ -16,6 +16,8 @@ namespace sph {
 
 struct CpuExec {
   static constexpr Backend backend = Backend::Cpu;
+  // No CUDA graphs on the CPU (World::step launches every step directly).
+  static constexpr bool supports_graphs = false;
 
   template <class F>
   static void for_each(const char* /*name*/, int64_t n, const F& f) {

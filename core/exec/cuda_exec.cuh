@@ -67,6 +67,16 @@ inline void cuda_check(cudaError_t e, const char* phase, const std::string& deta
 }
 int sm_count();
 int64_t resident_threads();  // SMs times the threads one SM holds at once
+// The stream every launch, copy and fill of the engine goes to: one stream created at the
+// first use, blocking (it orders with the legacy default stream, so code that still uses
+// stream 0, such as the GL interop, sees its work in order). Streams, unlike the legacy
+// default stream, can be captured into CUDA graphs (World::step, performance.cuda_graphs).
+cudaStream_t stream();
+// While a captured graph stands in for a step (World::step replays it), the step's host
+// code still runs, so that its host-side effects (buffer swaps of the reorder) happen, but
+// its launches, copies and fills are skipped: the graph does them.
+bool& replaying();
+[[noreturn]] void replay_violation(const char* what);
 }  // namespace detail
 
 struct CudaExec {
@@ -75,19 +85,19 @@ struct CudaExec {
 
   template <class F>
   static void for_each(const char* name, int64_t n, const F& f) {
-    if (n <= 0) return;
+    if (n <= 0 || detail::replaying()) return;
     int grid = static_cast<int>((n + block - 1) / block);
-    detail::generic_kernel<<<grid, block>>>(static_cast<int>(n), f);
+    detail::generic_kernel<<<grid, block, 0, detail::stream()>>>(static_cast<int>(n), f);
     cudaError_t e = cudaGetLastError();  // the message is built only on failure
     if (e != cudaSuccess) detail::cuda_check(e, name, "launch of " + std::to_string(n) + " threads");
   }
   template <class F>
   static void for_each_dev(const char* name, const int* d_count, int64_t capacity, const F& f) {
-    if (capacity <= 0) return;
+    if (capacity <= 0 || detail::replaying()) return;
     int64_t want = (capacity + block - 1) / block;
     int64_t cap = int64_t(detail::sm_count()) * 16;
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::generic_kernel_dev<<<grid, block>>>(d_count, f);
+    detail::generic_kernel_dev<<<grid, block, 0, detail::stream()>>>(d_count, f);
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess) detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity));
   }
@@ -107,11 +117,11 @@ struct CudaExec {
   }
   template <int T, class F>
   static void team_launch(const char* name, const int* d_count, int64_t capacity, const F& f) {
-    if (capacity <= 0) return;
+    if (capacity <= 0 || detail::replaying()) return;
     int64_t want = (capacity * T + block - 1) / block;
     int64_t cap = int64_t(detail::sm_count()) * 16;
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::team_kernel_dev<T><<<grid, block>>>(d_count, f);
+    detail::team_kernel_dev<T><<<grid, block, 0, detail::stream()>>>(d_count, f);
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess)
       detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity) + " with " + std::to_string(T) +
@@ -146,31 +156,88 @@ struct CudaExec {
   }
   static void free_pinned(void* p) { if (p) cudaFreeHost(p); }
   static void to_host_async(void* h, const void* d, size_t bytes) {
-    if (bytes) detail::cuda_check(cudaMemcpyAsync(h, d, bytes, cudaMemcpyDeviceToHost), "asynchronous copy to host");
+    if (detail::replaying()) detail::replay_violation("an asynchronous copy to the host");
+    if (bytes)
+      detail::cuda_check(cudaMemcpyAsync(h, d, bytes, cudaMemcpyDeviceToHost, detail::stream()),
+                         "asynchronous copy to host");
   }
   static void* event_create() {
     cudaEvent_t ev = nullptr;
     detail::cuda_check(cudaEventCreateWithFlags(&ev, cudaEventDisableTiming), "event creation");
     return ev;
   }
-  static void event_record(void* ev) { detail::cuda_check(cudaEventRecord(static_cast<cudaEvent_t>(ev)), "event record"); }
+  static void event_record(void* ev) {
+    if (detail::replaying()) detail::replay_violation("an event record");
+    detail::cuda_check(cudaEventRecord(static_cast<cudaEvent_t>(ev), detail::stream()), "event record");
+  }
   static void event_wait(void* ev) {
     detail::cuda_check(cudaEventSynchronize(static_cast<cudaEvent_t>(ev)), "event wait (an earlier kernel failed)");
   }
   static void event_destroy(void* ev) { if (ev) cudaEventDestroy(static_cast<cudaEvent_t>(ev)); }
   static void copy(void* dst, const void* src, size_t bytes) {
-    if (bytes) detail::cuda_check(cudaMemcpyAsync(dst, src, bytes, cudaMemcpyDeviceToDevice), "device copy");
+    if (bytes && !detail::replaying())
+      detail::cuda_check(cudaMemcpyAsync(dst, src, bytes, cudaMemcpyDeviceToDevice, detail::stream()), "device copy");
   }
+  // Synchronous copies: on the engine's stream, then wait for it (not the whole device).
   static void to_host(void* h, const void* d, size_t bytes) {
-    if (bytes) detail::cuda_check(cudaMemcpy(h, d, bytes, cudaMemcpyDeviceToHost), "copy to host");
+    if (detail::replaying()) detail::replay_violation("a copy to the host");
+    if (!bytes) return;
+    detail::cuda_check(cudaMemcpyAsync(h, d, bytes, cudaMemcpyDeviceToHost, detail::stream()), "copy to host");
+    detail::cuda_check(cudaStreamSynchronize(detail::stream()), "copy to host (an earlier kernel failed)");
   }
   static void from_host(void* d, const void* h, size_t bytes) {
-    if (bytes) detail::cuda_check(cudaMemcpy(d, h, bytes, cudaMemcpyHostToDevice), "copy to device");
+    if (detail::replaying()) detail::replay_violation("a copy to the device");
+    if (!bytes) return;
+    detail::cuda_check(cudaMemcpyAsync(d, h, bytes, cudaMemcpyHostToDevice, detail::stream()), "copy to device");
+    detail::cuda_check(cudaStreamSynchronize(detail::stream()), "copy to device");
   }
   static void fill_bytes(void* d, int value, size_t bytes) {
-    if (bytes) detail::cuda_check(cudaMemsetAsync(d, value, bytes), "memset");
+    if (bytes && !detail::replaying())
+      detail::cuda_check(cudaMemsetAsync(d, value, bytes, detail::stream()), "memset");
   }
-  static void sync() { detail::cuda_check(cudaDeviceSynchronize(), "device synchronize"); }
+  static void sync() {
+    if (detail::replaying()) detail::replay_violation("a device synchronisation");
+    detail::cuda_check(cudaDeviceSynchronize(), "device synchronize");
+  }
+
+  // --- CUDA graphs (World::step; docs/performance.md) ---
+  static constexpr bool supports_graphs = true;
+  // Records every launch, copy and fill on the engine's stream until graph_end(), which
+  // returns the instantiated graph (an opaque handle for graph_launch / graph_destroy).
+  static void graph_begin() {
+    detail::cuda_check(cudaStreamBeginCapture(detail::stream(), cudaStreamCaptureModeThreadLocal),
+                       "begin of a CUDA graph capture");
+  }
+  static void* graph_end() {
+    cudaGraph_t g = nullptr;
+    cudaError_t e = cudaStreamEndCapture(detail::stream(), &g);
+    if (e != cudaSuccess) {
+      if (g) cudaGraphDestroy(g);
+      cudaGetLastError();
+      detail::cuda_check(e, "CUDA graph capture of a step",
+                         "something in the step cannot be captured; set performance.cuda_graphs = false");
+    }
+    cudaGraphExec_t x = nullptr;
+    e = cudaGraphInstantiate(&x, g, 0);
+    cudaGraphDestroy(g);
+    detail::cuda_check(e, "instantiation of a step's CUDA graph", "set performance.cuda_graphs = false to run without");
+    return x;
+  }
+  // Abandons a capture that an exception interrupted (the stream leaves capture mode).
+  static void graph_abort() {
+    cudaStreamCaptureStatus st = cudaStreamCaptureStatusNone;
+    if (cudaStreamIsCapturing(detail::stream(), &st) == cudaSuccess && st != cudaStreamCaptureStatusNone) {
+      cudaGraph_t g = nullptr;
+      cudaStreamEndCapture(detail::stream(), &g);
+      if (g) cudaGraphDestroy(g);
+    }
+    cudaGetLastError();
+  }
+  static void graph_launch(void* x) {
+    detail::cuda_check(cudaGraphLaunch(static_cast<cudaGraphExec_t>(x), detail::stream()), "launch of a step's CUDA graph");
+  }
+  static void graph_destroy(void* x) { if (x) cudaGraphExecDestroy(static_cast<cudaGraphExec_t>(x)); }
+  static void set_replaying(bool on) { detail::replaying() = on; }
   static void check(const char* phase) { detail::cuda_check(cudaGetLastError(), phase); }
 };
 

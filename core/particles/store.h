@@ -143,6 +143,14 @@ class ParticleStore {
       for (int k = 0; k < g.njobs; ++k) m_data[moved[k].first].swap(*moved[k].second);  // same size and capacity
     }
   }
+  // Every array the reorder reads or writes, fields then scratch, in a fixed order. The
+  // reorder swaps fields with scratch arrays, so these pointers tell which arrays a step
+  // will use (World::step keys its recorded CUDA graphs by them).
+  void buffer_pointers(std::vector<const void*>& out) const {
+    for (const auto& b : m_data) out.push_back(b.data());
+    for (int c = 0; c < 4; ++c)
+      for (const auto& b : m_scratch[c]) out.push_back(b.data());
+  }
   // Bytes of scratch per particle of capacity (World::device_bytes()).
   size_t scratch_bytes_per_particle() const {
     size_t b = 0;

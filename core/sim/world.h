@@ -79,6 +79,12 @@ class World {
 
   virtual void set_timing(bool on) = 0;    // per-phase timers (adds synchronisation)
   virtual PhaseTimes phase_times() const = 0;
+  // Steps recorded into CUDA graphs and steps replayed from them (performance.cuda_graphs;
+  // both 0 on the CPU backend).
+  struct GraphCounts {
+    int64_t recorded = 0, replayed = 0;
+  };
+  virtual GraphCounts graph_counts() const { return {}; }
 
   // --- embedding API (issue 6) ---
   // The particle arrays in the backend's memory (device memory on CUDA), for hosts that

@@ -65,11 +65,21 @@ class WorldImpl final : public World {
     m_times = PhaseTimes{};
   }
   PhaseTimes phase_times() const override { return m_times; }
+  GraphCounts graph_counts() const override { return {m_graph_records, m_graph_replays}; }
   CameraState camera() const override { return m_camera ? *m_camera : camera_at(m_scene.camera, m_time); }
   void set_camera(const CameraState& c) override { m_camera = c; }
   void clear_camera() override { m_camera.reset(); }
 
   void step() override {
+    if constexpr (Exec::supports_graphs) {
+      if (graphs_usable()) return step_from_graph();
+    }
+    step_body();
+  }
+
+  // One step of Algorithm 1 (below), launched directly, or recorded into / replayed from a
+  // CUDA graph by step_from_graph().
+  void step_body() {
     auto t3 = rebuild();
     // Algorithm 1: density and pressure (Eqs. 4-5, 8), forces (Eqs. 1-3, 6, 8), the
     // resampling criteria (Section 4.3), integration with blending (Eqs. 7, 10), then
@@ -104,13 +114,95 @@ class WorldImpl final : public World {
       // [0, total) instead of the whole capacity.
       int total = 0;
       Exec::to_host(&total, d_total(), sizeof(int));
-      m_bound = std::max<int64_t>(total, 1);
+      m_bound = launch_bound(total);
     }
     lap(t6, m_times.adapt);
     Exec::check("step");
     ++m_steps;
     ++m_times.steps;
     m_time = double(m_steps) * m_scene.dt;
+  }
+
+  // --- CUDA graphs (performance.cuda_graphs; docs/performance.md) ---
+  // A step that makes no split/merge decision launches the same work every time, given
+  // which arrays the reorder swaps in (the store's buffer pointers), the launch bound and
+  // the lanes per particle. Such a step is recorded once per key as a CUDA graph; later
+  // steps with the same key run their host code with launches suppressed (so that the
+  // reorder's buffer swaps happen on the host) and launch the graph instead. Steps that
+  // decide (they read the new total on the host), timed steps (set_timing) and blending
+  // schemes that are not graph_safe() always launch directly.
+  bool graphs_usable() const {
+    if (!m_scene.cuda_graphs || m_timing) return false;
+    if (m_adaptive) {
+      if (m_steps % m_scene.adaptivity.decide_interval == 0) return false;
+      if (!m_blending || !m_blending->graph_safe()) return false;
+    }
+    return true;
+  }
+  struct GraphEntry {
+    std::vector<const void*> key;
+    void* exec = nullptr;
+    uint64_t last_use = 0;
+  };
+  static constexpr size_t kMaxGraphs = 8;  // the reorder's swaps cycle with a short period
+  void step_from_graph() {
+    std::vector<const void*>& key = m_graph_key;
+    key.clear();
+    m_store.buffer_pointers(key);
+    key.push_back(reinterpret_cast<const void*>(uintptr_t(m_bound)));
+    key.push_back(reinterpret_cast<const void*>(uintptr_t(lanes())));
+    ++m_graph_clock;
+    for (GraphEntry& e : m_graphs)
+      if (e.key == key) {
+        Exec::set_replaying(true);
+        try {
+          step_body();
+        } catch (...) {
+          Exec::set_replaying(false);
+          throw;
+        }
+        Exec::set_replaying(false);
+        e.last_use = m_graph_clock;
+        Exec::graph_launch(e.exec);
+        ++m_graph_replays;
+        return;
+      }
+    Exec::graph_begin();
+    try {
+      step_body();
+    } catch (...) {
+      Exec::graph_abort();
+      throw;
+    }
+    void* x = Exec::graph_end();
+    if (m_graphs.size() >= kMaxGraphs) {
+      auto old = std::min_element(m_graphs.begin(), m_graphs.end(),
+                                  [](const GraphEntry& a, const GraphEntry& b) { return a.last_use < b.last_use; });
+      Exec::graph_destroy(old->exec);
+      m_graphs.erase(old);
+    }
+    m_graphs.push_back(GraphEntry{key, x, m_graph_clock});
+    Exec::graph_launch(x);
+    ++m_graph_records;
+  }
+  void drop_graphs() {
+    if constexpr (Exec::supports_graphs)
+      for (GraphEntry& e : m_graphs) Exec::graph_destroy(e.exec);
+    m_graphs.clear();
+  }
+  // Host bound of the launches over particles after splits and merges changed the total:
+  // the total itself, or with CUDA graphs the total rounded up to kGraphBoundQuantum
+  // (within the capacity), so that a slowly growing count does not make every decision
+  // interval record new graphs. Particles in [total, bound) get the invalid cell key and
+  // are left out by every pass (they read the device counts), so results do not change.
+  static constexpr int64_t kGraphBoundQuantum = 4096;
+  int64_t launch_bound(int total) const {
+    int64_t b = std::max<int64_t>(total, 1);
+    if (Exec::supports_graphs && m_scene.cuda_graphs) {
+      b = (b + kGraphBoundQuantum - 1) / kGraphBoundQuantum * kGraphBoundQuantum;
+      b = std::min<int64_t>(b, int64_t(m_capacity));
+    }
+    return b;
   }
 
   NeighborPack pack() { return NeighborPack{m_posh.data(), m_velw.data(), m_aux.data()}; }
@@ -323,8 +415,9 @@ class WorldImpl final : public World {
     if (total_count() != int(n)) mismatch("counter of particles differs from the field length");
     m_steps = s.steps;
     m_time = double(m_steps) * m_scene.dt;  // as step() computes it
-    m_bound = std::max<int64_t>(int64_t(n), 1);
+    m_bound = launch_bound(int(n));
     m_guard_pending = false;
+    drop_graphs();
     Exec::sync();
   }
 
@@ -622,6 +715,7 @@ class WorldImpl final : public World {
     m_consts.g = Vec3{float(s.gravity[0]), float(s.gravity[1]), float(s.gravity[2])};
     m_consts.mu = float(s.viscosity);
     m_consts.av_alpha = float(s.artificial_viscosity);
+    drop_graphs();  // recorded steps hold the old constants in their kernel arguments
   }
   // --- end embedding API ---
 
@@ -946,6 +1040,15 @@ class WorldImpl final : public World {
   } m_stage;
   bool m_guard_pending = false;
   int64_t m_guard_step = 0;
+  // Recorded steps (step_from_graph), destroyed with the world.
+  std::vector<GraphEntry> m_graphs;
+  std::vector<const void*> m_graph_key;
+  uint64_t m_graph_clock = 0;
+  int64_t m_graph_records = 0, m_graph_replays = 0;
+  struct GraphOwner {
+    WorldImpl* w;
+    ~GraphOwner() { w->drop_graphs(); }
+  } m_graph_owner{this};
 };
 
 }  // namespace sph

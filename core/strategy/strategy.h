@@ -91,6 +91,12 @@ class BlendingScheme {
   // default) the core packs them again after the hook. A scheme whose hook does nothing
   // returns false and saves that pass.
   virtual bool changes_density() const { return true; }
+  // Whether on_step() and after_density() launch the same work on every step that makes
+  // no split/merge decision: only Exec launches, copies and fills, with arguments that do
+  // not change from step to step (no host reads, no step or time in a kernel argument).
+  // Then the CUDA backend may record a step once as a CUDA graph and replay it
+  // (performance.cuda_graphs). The safe default is false: graphs stay off for the scheme.
+  virtual bool graph_safe() const { return false; }
 };
 
 }  // namespace sph

@@ -196,6 +196,9 @@ class OrthmannKolb2012 final : public BlendingScheme {
     Exec::for_each_dev("ok commit", c.live, c.capacity, commit);
   }
 
+  // after_density launches two passes with the same arguments every step.
+  bool graph_safe() const override { return true; }
+
   int64_t blend_steps() const { return m_steps; }
   double blend_time() const { return m_time; }
   float velocity_blend() const { return m_beta; }
