@@ -35,7 +35,7 @@
 
 // Bumped whenever a type a plugin sees changes incompatibly (strategy interfaces,
 // StrategyContext, the views, PluginRegistrar, the entry-point structs).
-#define SPINDRIFT_PLUGIN_ABI_VERSION 1u
+#define SPINDRIFT_PLUGIN_ABI_VERSION 2u  // 2: BlendingScheme::graph_safe()
 // The entry point's name, looked up with dlsym.
 #define SPINDRIFT_PLUGIN_ENTRY_NAME "spindrift_plugin_entry"
 
