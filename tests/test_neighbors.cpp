@@ -4,12 +4,14 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstring>
 #include <random>
 #include <set>
 #include <vector>
 
 #include "core/algo/sort_scan.h"
 #include "core/exec/cpu_exec.h"
+#include "core/particles/store.h"
 #include "core/physics/sph_passes.h"
 
 using namespace sph;
@@ -205,4 +207,53 @@ TEST(NeighborSearch, RemovedParticlesSortToTheEndAndAreCounted) {
   // The core's live count: the total of the per-cell counts (removed particles have none).
   Scanner<CpuExec>().exclusive_sum(count.data(), off.data(), int(nkeys), off.data() + nkeys);
   EXPECT_EQ(off[nkeys], 3);
+}
+
+// The reorder (ParticleStore::permute) moves every non-transient field by the
+// permutation, through scratch arrays it swaps with the fields, and alternates the
+// direction of its launches so that the arrays in use repeat every two calls (the CUDA
+// backend keys recorded step graphs by them; World::step). With two extra 4-byte fields
+// registered, as the Orthmann-Kolb blending does (always forwards: period 60).
+TEST(Reorder, MovesEveryFieldAndItsArraysRepeatEveryTwoCalls) {
+  ParticleStore<CpuExec> store;
+  const int ea = store.register_field({"extra_a", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average});
+  const int eb = store.register_field({"extra_b", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average});
+  const int n = 97;
+  store.allocate(size_t(n));
+  auto fill = [&](int f, int salt) {
+    const size_t b = field_type_bytes(store.desc(f).type);
+    auto* d = static_cast<unsigned char*>(store.raw(f));
+    for (int i = 0; i < n; ++i)
+      for (size_t k = 0; k < b; ++k) d[size_t(i) * b + k] = static_cast<unsigned char>(i * 7 + salt + int(k));
+  };
+  for (size_t f = 0; f < store.num_fields(); ++f) fill(int(f), int(f) * 13);
+  std::vector<uint32_t> perm(n);
+  for (int i = 0; i < n; ++i) perm[i] = uint32_t((i * 31 + 5) % n);  // 31 and 97 coprime
+  std::vector<const void*> p0, p1, p2;
+  store.buffer_pointers(p0);
+  store.permute(perm.data(), n);
+  store.buffer_pointers(p1);
+  // After one call: field f holds at i what it held at perm[i] (transient fields: not moved).
+  for (size_t f = 0; f < store.num_fields(); ++f) {
+    if (store.desc(int(f)).transient) continue;
+    const size_t b = field_type_bytes(store.desc(int(f)).type);
+    const auto* d = static_cast<const unsigned char*>(store.raw(int(f)));
+    for (int i = 0; i < n; ++i)
+      for (size_t k = 0; k < b; ++k)
+        ASSERT_EQ(d[size_t(i) * b + k], static_cast<unsigned char>(int(perm[i]) * 7 + int(f) * 13 + int(k)))
+            << store.desc(int(f)).name << " at " << i;
+  }
+  EXPECT_NE(p0, p1);
+  store.permute(perm.data(), n);
+  store.buffer_pointers(p2);
+  EXPECT_EQ(p0, p2);  // period two
+  // and the data is the permutation applied twice
+  const auto* a = static_cast<const float*>(store.raw(ea));
+  (void)eb;
+  for (int i = 0; i < n; ++i) {
+    const int src = int(perm[perm[i]]);
+    unsigned char want[4];
+    for (int k = 0; k < 4; ++k) want[k] = static_cast<unsigned char>(src * 7 + ea * 13 + k);
+    ASSERT_EQ(std::memcmp(a + i, want, 4), 0) << "extra_a at " << i;
+  }
 }

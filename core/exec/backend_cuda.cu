@@ -38,10 +38,16 @@ int64_t resident_threads() {
   }();
   return n;
 }
-cudaStream_t stream() {
-  static cudaStream_t s = [] {
+cudaStream_t& stream() {
+  thread_local cudaStream_t s = nullptr;  // 0: the legacy default stream
+  return s;
+}
+cudaStream_t capture_stream() {
+  // One per thread, so that worlds stepped on different threads record independently.
+  // Never destroyed: it lives as long as the thread's CUDA context use.
+  thread_local cudaStream_t s = [] {
     cudaStream_t t = nullptr;
-    cuda_check(cudaStreamCreate(&t), "creation of the engine's CUDA stream");
+    cuda_check(cudaStreamCreateWithFlags(&t, cudaStreamNonBlocking), "creation of a CUDA graph capture stream");
     return t;
   }();
   return s;
@@ -52,9 +58,11 @@ bool& replaying() {
 }
 void replay_violation(const char* what) {
   replaying() = false;
+  stream() = nullptr;
   throw DeviceError(std::string("internal error: ") + what +
-                    " inside a step replayed from a CUDA graph; a strategy's per-step hook reads or writes the host. "
-                    "Set performance.cuda_graphs = false, or make the strategy's graph_safe() return false");
+                    " inside a step recorded into or replayed from a CUDA graph; a strategy's per-step hook reads or "
+                    "writes the host. Set performance.cuda_graphs = false, or make the strategy's graph_safe() return "
+                    "false");
 }
 }  // namespace detail
 

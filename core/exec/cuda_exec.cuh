@@ -67,14 +67,14 @@ inline void cuda_check(cudaError_t e, const char* phase, const std::string& deta
 }
 int sm_count();
 int64_t resident_threads();  // SMs times the threads one SM holds at once
-// The stream every launch, copy and fill of the engine goes to: one stream created at the
-// first use, blocking (it orders with the legacy default stream, so code that still uses
-// stream 0, such as the GL interop, sees its work in order). Streams, unlike the legacy
-// default stream, can be captured into CUDA graphs (World::step, performance.cuda_graphs).
-cudaStream_t stream();
-// While a captured graph stands in for a step (World::step replays it), the step's host
-// code still runs, so that its host-side effects (buffer swaps of the reorder) happen, but
-// its launches, copies and fills are skipped: the graph does them.
+// The stream the engine's launches, copies and fills go to: the legacy default stream
+// (0), so that they stay ordered with any other work of the process as they always were,
+// except while World::step records a CUDA graph (performance.cuda_graphs): then they go to
+// this thread's capture stream (created at its first capture, non-blocking, so that
+// legacy-stream work of other threads neither joins nor breaks the capture). Recorded
+// graphs are launched on the legacy stream again.
+cudaStream_t& stream();
+cudaStream_t capture_stream();
 bool& replaying();
 [[noreturn]] void replay_violation(const char* what);
 }  // namespace detail
@@ -156,7 +156,7 @@ struct CudaExec {
   }
   static void free_pinned(void* p) { if (p) cudaFreeHost(p); }
   static void to_host_async(void* h, const void* d, size_t bytes) {
-    if (detail::replaying()) detail::replay_violation("an asynchronous copy to the host");
+    if (detail::replaying() || detail::stream()) detail::replay_violation("an asynchronous copy to the host");
     if (bytes)
       detail::cuda_check(cudaMemcpyAsync(h, d, bytes, cudaMemcpyDeviceToHost, detail::stream()),
                          "asynchronous copy to host");
@@ -167,7 +167,7 @@ struct CudaExec {
     return ev;
   }
   static void event_record(void* ev) {
-    if (detail::replaying()) detail::replay_violation("an event record");
+    if (detail::replaying() || detail::stream()) detail::replay_violation("an event record");
     detail::cuda_check(cudaEventRecord(static_cast<cudaEvent_t>(ev), detail::stream()), "event record");
   }
   static void event_wait(void* ev) {
@@ -178,25 +178,21 @@ struct CudaExec {
     if (bytes && !detail::replaying())
       detail::cuda_check(cudaMemcpyAsync(dst, src, bytes, cudaMemcpyDeviceToDevice, detail::stream()), "device copy");
   }
-  // Synchronous copies: on the engine's stream, then wait for it (not the whole device).
+  // Synchronous copies (never inside a recorded or replayed step).
   static void to_host(void* h, const void* d, size_t bytes) {
-    if (detail::replaying()) detail::replay_violation("a copy to the host");
-    if (!bytes) return;
-    detail::cuda_check(cudaMemcpyAsync(h, d, bytes, cudaMemcpyDeviceToHost, detail::stream()), "copy to host");
-    detail::cuda_check(cudaStreamSynchronize(detail::stream()), "copy to host (an earlier kernel failed)");
+    if (detail::replaying() || detail::stream()) detail::replay_violation("a copy to the host");
+    if (bytes) detail::cuda_check(cudaMemcpy(h, d, bytes, cudaMemcpyDeviceToHost), "copy to host");
   }
   static void from_host(void* d, const void* h, size_t bytes) {
-    if (detail::replaying()) detail::replay_violation("a copy to the device");
-    if (!bytes) return;
-    detail::cuda_check(cudaMemcpyAsync(d, h, bytes, cudaMemcpyHostToDevice, detail::stream()), "copy to device");
-    detail::cuda_check(cudaStreamSynchronize(detail::stream()), "copy to device");
+    if (detail::replaying() || detail::stream()) detail::replay_violation("a copy to the device");
+    if (bytes) detail::cuda_check(cudaMemcpy(d, h, bytes, cudaMemcpyHostToDevice), "copy to device");
   }
   static void fill_bytes(void* d, int value, size_t bytes) {
     if (bytes && !detail::replaying())
       detail::cuda_check(cudaMemsetAsync(d, value, bytes, detail::stream()), "memset");
   }
   static void sync() {
-    if (detail::replaying()) detail::replay_violation("a device synchronisation");
+    if (detail::replaying() || detail::stream()) detail::replay_violation("a device synchronisation");
     detail::cuda_check(cudaDeviceSynchronize(), "device synchronize");
   }
 
@@ -205,12 +201,14 @@ struct CudaExec {
   // Records every launch, copy and fill on the engine's stream until graph_end(), which
   // returns the instantiated graph (an opaque handle for graph_launch / graph_destroy).
   static void graph_begin() {
-    detail::cuda_check(cudaStreamBeginCapture(detail::stream(), cudaStreamCaptureModeThreadLocal),
-                       "begin of a CUDA graph capture");
+    cudaStream_t s = detail::capture_stream();
+    detail::cuda_check(cudaStreamBeginCapture(s, cudaStreamCaptureModeThreadLocal), "begin of a CUDA graph capture");
+    detail::stream() = s;
   }
   static void* graph_end() {
     cudaGraph_t g = nullptr;
-    cudaError_t e = cudaStreamEndCapture(detail::stream(), &g);
+    detail::stream() = nullptr;
+    cudaError_t e = cudaStreamEndCapture(detail::capture_stream(), &g);
     if (e != cudaSuccess) {
       if (g) cudaGraphDestroy(g);
       cudaGetLastError();
@@ -225,16 +223,18 @@ struct CudaExec {
   }
   // Abandons a capture that an exception interrupted (the stream leaves capture mode).
   static void graph_abort() {
+    detail::stream() = nullptr;
     cudaStreamCaptureStatus st = cudaStreamCaptureStatusNone;
-    if (cudaStreamIsCapturing(detail::stream(), &st) == cudaSuccess && st != cudaStreamCaptureStatusNone) {
+    if (cudaStreamIsCapturing(detail::capture_stream(), &st) == cudaSuccess && st != cudaStreamCaptureStatusNone) {
       cudaGraph_t g = nullptr;
-      cudaStreamEndCapture(detail::stream(), &g);
+      cudaStreamEndCapture(detail::capture_stream(), &g);
       if (g) cudaGraphDestroy(g);
     }
     cudaGetLastError();
   }
+  // On the legacy stream, like every direct launch: ordered with all the process's work.
   static void graph_launch(void* x) {
-    detail::cuda_check(cudaGraphLaunch(static_cast<cudaGraphExec_t>(x), detail::stream()), "launch of a step's CUDA graph");
+    detail::cuda_check(cudaGraphLaunch(static_cast<cudaGraphExec_t>(x), cudaStreamLegacy), "launch of a step's CUDA graph");
   }
   static void graph_destroy(void* x) { if (x) cudaGraphExecDestroy(static_cast<cudaGraphExec_t>(x)); }
   static void set_replaying(bool on) { detail::replaying() = on; }

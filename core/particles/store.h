@@ -89,6 +89,8 @@ class ParticleStore {
 
   void allocate(size_t capacity) {
     m_capacity = capacity;
+    m_schedule.clear();
+    m_backwards = false;
     for (auto& t : m_reorder) t.clear();
     for (size_t f = 0; f < m_desc.size(); ++f) {
       size_t b = field_type_bytes(m_desc[f].type);
@@ -124,24 +126,28 @@ class ParticleStore {
   // dst[i] = src[perm[i]] for every field but the transient ones, i < n (the reorder at
   // the start of a step). Fields go in rounds: each launch moves as many fields as there
   // are scratch arrays of their sizes, and each moved field swaps with its scratch.
+  // The launches alternate direction from one call to the next (the schedule forwards,
+  // then backwards): a swap sequence followed by its reverse restores every pointer, so
+  // the arrays each field and scratch slot use repeat every two calls. (Always forwards,
+  // a field chain of length n through one scratch array cycles with period n + 1, and the
+  // periods of the size classes multiply: 12 steps for the core fields, 60 with the
+  // Orthmann-Kolb fields.) World::step keys its recorded CUDA graphs by these pointers.
   void permute(const uint32_t* perm, int n) {
-    const std::vector<int>* todo = m_reorder;
-    size_t next[4] = {0, 0, 0, 0};
-    for (;;) {
+    if (m_schedule.empty()) build_schedule();
+    const int nl = int(m_schedule.size());
+    for (int k = 0; k < nl; ++k) {
+      const Launch& l = m_schedule[size_t(m_backwards ? nl - 1 - k : k)];
       detail::GatherFields g{};
       g.perm = perm;
-      std::pair<int, Buffer<unsigned char, Exec>*> moved[detail::GatherFields::kMaxJobs];
-      for (int c = 0; c < 4; ++c)
-        for (auto& sb : m_scratch[c]) {
-          if (next[c] >= todo[c].size() || g.njobs == detail::GatherFields::kMaxJobs) break;
-          const int f = todo[c][next[c]++];
-          g.job[g.njobs] = {m_data[f].data(), sb.data(), int(kSlotBytes[c])};
-          moved[g.njobs++] = {f, &sb};
-        }
-      if (g.njobs == 0) break;
+      for (int j = 0; j < l.njobs; ++j) {
+        const Job& jb = l.job[j];
+        g.job[j] = {m_data[jb.field].data(), m_scratch[jb.cls][jb.slot].data(), int(kSlotBytes[jb.cls])};
+      }
+      g.njobs = l.njobs;
       Exec::for_each("permute fields", n, g);
-      for (int k = 0; k < g.njobs; ++k) m_data[moved[k].first].swap(*moved[k].second);  // same size and capacity
+      for (int j = 0; j < l.njobs; ++j) m_data[l.job[j].field].swap(m_scratch[l.job[j].cls][l.job[j].slot]);
     }
+    m_backwards = !m_backwards;
   }
   // Every array the reorder reads or writes, fields then scratch, in a fixed order. The
   // reorder swaps fields with scratch arrays, so these pointers tell which arrays a step
@@ -164,6 +170,31 @@ class ParticleStore {
   static int slot(size_t bytes) { return bytes == 1 ? 0 : bytes == 4 ? 1 : bytes == 8 ? 2 : 3; }
 
   std::vector<FieldDesc> m_desc;
+  // The reorder's launches (permute): which field moves through which scratch slot.
+  struct Job {
+    int field, cls, slot;
+  };
+  struct Launch {
+    Job job[detail::GatherFields::kMaxJobs];
+    int njobs = 0;
+  };
+  std::vector<Launch> m_schedule;
+  bool m_backwards = false;
+  // Rounds of at most one field per scratch slot and kMaxJobs per launch, as many fields
+  // per launch as the slots allow; a slot is used at most once per launch.
+  void build_schedule() {
+    size_t next[4] = {0, 0, 0, 0};
+    for (;;) {
+      Launch l;
+      for (int c = 0; c < 4; ++c)
+        for (size_t q = 0; q < m_scratch[c].size(); ++q) {
+          if (next[c] >= m_reorder[c].size() || l.njobs == detail::GatherFields::kMaxJobs) break;
+          l.job[l.njobs++] = Job{m_reorder[c][next[c]++], c, int(q)};
+        }
+      if (l.njobs == 0) break;
+      m_schedule.push_back(l);
+    }
+  }
   std::vector<Buffer<unsigned char, Exec>> m_data;
   std::vector<Buffer<unsigned char, Exec>> m_scratch[4];  // per element size: 1, 4, 8, 12 bytes
   std::vector<int> m_reorder[4];  // the fields the reorder moves, per element size (allocate())

@@ -71,6 +71,9 @@ class WorldImpl final : public World {
   void clear_camera() override { m_camera.reset(); }
 
   void step() override {
+    if (m_graph_broken)
+      throw DeviceError("this world's state was lost when a CUDA graph of a step failed to record or launch; "
+                        "create the world again (performance.cuda_graphs = false runs without graphs)");
     if constexpr (Exec::supports_graphs) {
       if (graphs_usable()) return step_from_graph();
     }
@@ -115,6 +118,7 @@ class WorldImpl final : public World {
       int total = 0;
       Exec::to_host(&total, d_total(), sizeof(int));
       m_bound = launch_bound(total);
+      m_total_hint = total;
     }
     lap(t6, m_times.adapt);
     Exec::check("step");
@@ -144,7 +148,9 @@ class WorldImpl final : public World {
     void* exec = nullptr;
     uint64_t last_use = 0;
   };
-  static constexpr size_t kMaxGraphs = 8;  // the reorder's swaps cycle with a short period
+  // The reorder's arrays repeat every two steps (ParticleStore::permute), so two graphs
+  // serve a launch bound; a few bounds are kept.
+  static constexpr size_t kMaxGraphs = 8;
   void step_from_graph() {
     std::vector<const void*>& key = m_graph_key;
     key.clear();
@@ -159,22 +165,32 @@ class WorldImpl final : public World {
           step_body();
         } catch (...) {
           Exec::set_replaying(false);
+          m_graph_broken = true;  // the host part ran, the device part did not
           throw;
         }
         Exec::set_replaying(false);
         e.last_use = m_graph_clock;
-        Exec::graph_launch(e.exec);
+        launch_or_break(e.exec);
         ++m_graph_replays;
         return;
       }
+    // The host part of the step (buffer swaps, the step count) runs while recording: if
+    // recording fails, the device did not do that step and the world cannot go on.
     Exec::graph_begin();
     try {
       step_body();
     } catch (...) {
       Exec::graph_abort();
+      m_graph_broken = true;
       throw;
     }
-    void* x = Exec::graph_end();
+    void* x = nullptr;
+    try {
+      x = Exec::graph_end();
+    } catch (...) {
+      m_graph_broken = true;
+      throw;
+    }
     if (m_graphs.size() >= kMaxGraphs) {
       auto old = std::min_element(m_graphs.begin(), m_graphs.end(),
                                   [](const GraphEntry& a, const GraphEntry& b) { return a.last_use < b.last_use; });
@@ -182,8 +198,16 @@ class WorldImpl final : public World {
       m_graphs.erase(old);
     }
     m_graphs.push_back(GraphEntry{key, x, m_graph_clock});
-    Exec::graph_launch(x);
+    launch_or_break(x);
     ++m_graph_records;
+  }
+  void launch_or_break(void* x) {
+    try {
+      Exec::graph_launch(x);
+    } catch (...) {
+      m_graph_broken = true;
+      throw;
+    }
   }
   void drop_graphs() {
     if constexpr (Exec::supports_graphs)
@@ -215,8 +239,10 @@ class WorldImpl final : public World {
   int lanes() const {
     if (m_lanes > 0) return m_lanes;
     const int64_t budget = Exec::resident_threads() * 3 / 4;
+    // From the total, not the launch bound (which CUDA graphs round up): the choice,
+    // and with it the order of the neighbour sums, does not depend on graphs being on.
     int l = 1;
-    while (l < 8 && m_bound * int64_t(2 * l) <= budget) l *= 2;
+    while (l < 8 && m_total_hint * int64_t(2 * l) <= budget) l *= 2;
     return l;
   }
   // Packs what neighbours read (positions, supports, velocities, weights), then the
@@ -416,6 +442,7 @@ class WorldImpl final : public World {
     m_steps = s.steps;
     m_time = double(m_steps) * m_scene.dt;  // as step() computes it
     m_bound = launch_bound(int(n));
+    m_total_hint = std::max<int64_t>(int64_t(n), 1);
     m_guard_pending = false;
     drop_graphs();
     Exec::sync();
@@ -727,6 +754,7 @@ class WorldImpl final : public World {
     double cap = s.adaptivity.enabled ? s.adaptivity.capacity_factor * n0 : n0;
     m_capacity = size_t(std::ceil(cap));
     m_bound = std::max(n0, 1);
+    m_total_hint = m_bound;
     m_lanes = s.lanes_per_particle;  // 0: "auto" (lanes())
 
     float hL = st.h_low;
@@ -963,6 +991,7 @@ class WorldImpl final : public World {
   SphConsts m_consts{};
   ParticleStore<Exec> m_store;
   size_t m_capacity = 0, m_bytes = 0;
+  int64_t m_total_hint = 1;  // the particle total at the last host read (lanes())
   int64_t m_bound = 1;  // host upper bound of the particle total (<= capacity), see step()
   int m_lanes = 1;      // threads per particle in the density and force passes
   GridGeom m_geom[2];
@@ -1044,6 +1073,7 @@ class WorldImpl final : public World {
   std::vector<GraphEntry> m_graphs;
   std::vector<const void*> m_graph_key;
   uint64_t m_graph_clock = 0;
+  bool m_graph_broken = false;  // a recording or graph launch failed (step() refuses)
   int64_t m_graph_records = 0, m_graph_replays = 0;
   struct GraphOwner {
     WorldImpl* w;
