@@ -23,8 +23,8 @@ build)
   stamp "ctest -L gpu done"
   SB=$B/bench/scene_bench
   run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs"; }
-  NG="--set performance.cuda_graphs=false"
-  for ng in "" "$NG"; do
+  YG="--set performance.cuda_graphs=true"  # graphs on (the default is off)
+  for ng in "" "$YG"; do
     run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
     run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
@@ -32,12 +32,12 @@ build)
   eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $G
   run scenes/paper/high_res.toml --backend cuda --steps 1000 --set physics.density_kernel=\"cubic_spline\"
   echo "== per-step floor: the same scenes at 2,000 particles (launch and gap overhead)"
-  for ng in "" "$NG"; do
+  for ng in "" "$YG"; do
     run scenes/paper/high_res.toml --backend cuda --steps 1000 --set resolution.target_count=2000 $ng
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set resolution.target_count=2000 $ng
   done
   stamp "scene_bench done"
-  for extra in "" "$G" "$NG"; do
+  for extra in "" "$G" "$YG"; do
     echo "== split_merge through the CLI, 2 s, frames off ${extra}"
     eval $B/apps/spindrift run scenes/paper/split_merge.toml --backend cuda --out /tmp/sm --progress none \
       --set output.write_frames=false $extra 2>&1 | grep -E "^wall"

@@ -388,8 +388,8 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("\"auto\" or one of 1, 2, 4, 8, 16, 32, not \"many\""), npos) << msg;
   msg = load_error(kBase, {"performance.cells_per_h=4"});
   EXPECT_NE(msg.find("performance.cells_per_h"), npos) << msg;
-  EXPECT_TRUE(load_scene_from_string(kBase, kFile).cuda_graphs);  // on by default
-  EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.cuda_graphs=false"}).cuda_graphs);
+  EXPECT_FALSE(load_scene_from_string(kBase, kFile).cuda_graphs);  // off until measured on a GPU
+  EXPECT_TRUE(load_scene_from_string(kBase, kFile, {"performance.cuda_graphs=true"}).cuda_graphs);
   msg = load_error(kBase, {"performance.cuda_graphs=2"});
   EXPECT_NE(msg.find("performance.cuda_graphs"), npos) << msg;
 }

@@ -116,7 +116,8 @@ struct SceneConfig {
   // (WorldImpl::lanes(); bench/RESULTS.md has the timings). The CPU backend emulates it.
   int lanes_per_particle = 0;
   int cells_per_h = 1;  // level-0 search cells of h_L / cells_per_h ([performance])
-  bool cuda_graphs = true;  // replay steps from CUDA graphs on the CUDA backend ([performance])
+  bool cuda_graphs = false;  // replay steps from CUDA graphs on the CUDA backend ([performance]);
+                            // off until measured on a GPU (docs/ARCHITECTURE.md)
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};
 
