@@ -3,6 +3,8 @@
 # in stages so that a short device window still brings something back:
 #   source .device/prelude.sh && bash bench/gpu_gather.sh build   # build, ctest -L gpu, timings
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
+#   source .device/prelude.sh && bash bench/gpu_gather.sh all     # build, then bench/configs/gather_gpu.txt
+#                                                                  # in what is left of ALL_S (default 560) s
 # Outputs under $OUT (else /tmp/out).
 set -uo pipefail
 OUTD=${OUT:-/tmp/out}
@@ -13,7 +15,9 @@ t0=$(date +%s)
 stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUTD/card.txt"
 git rev-parse --short HEAD 2> /dev/null | tee "$OUTD/commit.txt"
-case "${1:-build}" in
+MODE=${1:-build}
+[ "$MODE" = all ] && MODE=build && ALL=1
+case "$MODE" in
 build)
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
   cmake --build $B -j 16 -- -k 0 > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
@@ -47,6 +51,16 @@ build)
   $B/apps/spindrift run scenes/paper/high_res.toml --backend cuda --out /tmp/hr --progress none \
     --set output.write_frames=false 2>&1 | grep -E "^wall"
   stamp "done"
+  if [ "${ALL:-0}" = 1 ]; then
+    left=$(( ${ALL_S:-560} - ($(date +%s) - t0) ))
+    echo "== gather_gpu.txt quality rows, at most $left s"
+    timeout $left $B/bench/ablation --configs bench/configs/gather_gpu.txt --backend cuda --end 1.0 \
+      --out "$OUTD/gather_gpu" > "$OUTD/gather_gpu.log" 2>&1
+    echo "exit $?"; tail -15 "$OUTD/gather_gpu.log"
+    d="$OUTD/gather_gpu"
+    [ -d "$d/configs" ] && { find "$d/configs" -name '*.h5' -delete; tar czf "$d/configs.tgz" -C "$d" configs; rm -rf "$d/configs"; }
+    stamp "all done"
+  fi
   ;;
 quality)
   $B/bench/ablation --configs bench/configs/quality_sweep.txt --backend cuda --end 1.0 --out "$OUTD/quality_sweep" \
