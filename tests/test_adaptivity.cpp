@@ -576,10 +576,39 @@ TEST(Split, TopLayerSplitThrowsChildrenUpLessWithGatherDensities) {
   RecordProperty("fastest_child_cubic_gather", std::to_string(gather));
 }
 
-// The target a fix must reach (issue 7), not met yet; run with --gtest_also_run_disabled_tests.
-TEST(Split, DISABLED_TopLayerSplitOfARestingColumnDoesNotThrowChildrenUp) {
+// The target (issue 7): children of a resting surface are not thrown up. Met with the
+// full Orthmann-Kolb blending on top of "gather" densities, its configuration sums taken
+// with the supports the density pass uses (StrategyContext::support): an inserted child
+// reads (1 - Lambda) times the Shepard density of the old configuration plus Lambda times
+// the new configuration's sum instead of the coarse kernel sum at a point between settled
+// coarse particles, which kicked it in the first ten steps of the blend with the
+// simplified scheme (1.28 m/s above). Measured (CPU): fastest upward child 0.244 m/s, no
+// sample above 0.3 m/s; with Orthmann-Kolb over the pair kernel instead (before its sums
+// followed gather) 3.25 m/s.
+TEST(Split, TopLayerSplitOfARestingColumnDoesNotThrowChildrenUpWithOrthmannKolbAndGather) {
+  std::vector<std::string> ok = kCubicGather;
+  ok.push_back("strategies.blending={type=\"orthmann_kolb_2012\"}");
   int64_t fast = 0;
-  const double v = fastest_child(kCubicGather, &fast);
-  std::printf("top-layer split (cubic, gather): fastest upward child %.3f m/s\n", v);
+  const double v = fastest_child(ok, &fast);
+  std::printf("top-layer split (cubic, gather, orthmann_kolb_2012): fastest upward child %.3f m/s, %lld samples "
+              "above 0.3 m/s\n", v, (long long)fast);
   EXPECT_LT(v, 0.5) << "children of a resting surface must not be thrown up";
+  EXPECT_EQ(fast, 0);
+  RecordProperty("fastest_child_ok_gather", std::to_string(v));
 }
+
+// The half-split column of RestingColumnWithSplitTopHalfStaysAtRest with Orthmann-Kolb over
+// "gather" densities (cubic spline), with the same Eq. 10 cap (alpha = 0.002; without a
+// cap the scheme's default alpha = 0 lets this column ring up: rms 0.28 m/s with Eq. 6
+// and the pair kernel, and it blows up with gather). Measured (CPU): slope 1.028 rho g,
+// interface band 0.12, rms speed 0.044 m/s, largest speed at the end 0.15 m/s.
+TEST(Split, RestingColumnWithSplitTopHalfStaysAtRestWithOrthmannKolbAndGather) {
+  SplitColumnResult r = split_column({"physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"gather\"",
+                                      "strategies.blending={type=\"orthmann_kolb_2012\", alpha=0.002}"});
+  EXPECT_GT(r.totals.n[1], 0);
+  EXPECT_NEAR(r.slope, 1.0, 0.03) << "issue 3: the pressure-depth profile within 3% of hydrostatic";
+  EXPECT_LT(r.worst_bin, 0.3);
+  EXPECT_LT(r.time_rms, 0.1) << "stated bound: rms speed below 0.1 m/s";
+  EXPECT_LE(r.vmax_end, 0.31) << "the Eq. 10 limit caps every particle";
+}
+

@@ -276,6 +276,7 @@ class WorldImpl final : public World {
     c.fields = m_field_ptrs.data();
     c.num_fields = m_field_ptrs.size();
     c.lanes = lanes();
+    c.support = m_posh.data();
     return c;
   }
 

@@ -47,6 +47,10 @@ struct StrategyContext {
   // world's lanes_per_particle, "auto" resolved): more than 1 while the particles alone
   // do not fill the GPU.
   int lanes = 1;
+  // Per particle (x, h) as the density pass used them (NeighborPack::posh): h is P.h, or
+  // with physics.mixed_kernel = "gather" the support a fine particle takes next to coarse
+  // ones (GatherSupportPass). Valid after the density pass (BlendingScheme hooks).
+  const Vec4* support = nullptr;
   template <class T>
   T* field(int id) const {
     if (id < 0 || size_t(id) >= num_fields) throw std::out_of_range("StrategyContext::field: no field " + std::to_string(id));

@@ -77,21 +77,27 @@ struct OkBlendPass {
   float* rho_old;  // ok_rho_old
   float* rho_out;  // ok_rho_new
   float beta;      // velocity_blend
+  const Vec4* support;  // (x, h) of the density pass: h is the "gather" support where used
   SPH_HD void operator()(int i) const {
     const int8_t si = P.state[i];
     if (si == kStateDefault) return;
     const Vec3 xi = P.pos[i];
-    const float hi = P.h[i];
+    // The supports the density pass used: with "gather" densities each particle's own
+    // (h_L for a fine particle next to coarse ones), so that OK1, OK2 and OK4 are the
+    // sums the density pass makes, only split between the two configurations.
+    const float hi = support[i].w;
+    const bool own = (C.density_kernel & kMixedGather) != 0;
     float sum_o = 0.f, sum_n = 0.f;  // kernel sums over O and N (OK2, OK4)
     float num_o = 0.f, den_o = 0.f;  // Shepard sums of rho~_O (OK1)
     Vec3 vel_o{};                    // Shepard numerator of v~_O (OK5)
     for_each_fluid_candidate(grids, C, xi, hi, [&](uint32_t j) {
       Vec3 d = xi - P.pos[j];
       float r2 = length2(d);
-      float hj = P.h[j];
+      float hj = support[j].w;
       float hm = hi > hj ? hi : hj;
       if (r2 >= hm * hm) return;
-      const float mw = P.mass[j] * w_density_avg(r2, hi, hj, C.density_kernel);
+      const float mw =
+          P.mass[j] * (own ? w_density(r2, hi, C.density_kernel) : w_density_avg(r2, hi, hj, C.density_kernel));
       const int8_t sj = P.state[j];
       if (sj != kStateInsert) {  // j in O
         sum_o += mw;
@@ -190,7 +196,8 @@ class OrthmannKolb2012 final : public BlendingScheme {
     if (m_rho_old < 0) return;  // fields not registered (not inside a world)
     float* ro = c.field<float>(m_rho_old);
     float* rn = c.field<float>(m_rho_new);
-    OkBlendPass blend{c.P, {c.grids[0], c.grids[1]}, c.bnd, c.C, ro, rn, m_beta};
+    if (!c.support) throw std::logic_error("orthmann_kolb_2012: after_density needs StrategyContext::support");
+    OkBlendPass blend{c.P, {c.grids[0], c.grids[1]}, c.bnd, c.C, ro, rn, m_beta, c.support};
     Exec::for_each_dev("ok blend", c.live, c.capacity, blend);
     OkCommitPass commit{c.P, c.C, ro, rn};
     Exec::for_each_dev("ok commit", c.live, c.capacity, commit);
