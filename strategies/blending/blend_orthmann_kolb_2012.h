@@ -17,7 +17,9 @@
 //        (the interpolated quantity of Orthmann and Kolb, not a kernel sum with the small
 //        support of a child, which under-counts the coarse sampling):
 //          rho~_O(x_i) = sum_{j in O} m_j W_ij / sum_{j in O} (m_j / rho_j) W_ij
-//        with W_ij the Eq. 6 averaged kernel, walls counted with volume psi_b and density
+//        with W_ij the kernel of the density pass (Eq. 6 averaged, or with
+//        physics.mixed_kernel = "gather" the own kernel of the support the density pass
+//        gave i, StrategyContext::support), walls counted with volume psi_b and density
 //        rho0 (Akinci et al. 2012). Where no old particle is in reach, the value stored
 //        at creation is kept: the parent's density (split, Copy policy) or the mean of the
 //        eight (merge, Average policy; the eight have equal mass, so that is the
