@@ -217,7 +217,7 @@ TEST(NeighborSearch, RemovedParticlesSortToTheEndAndAreCounted) {
 TEST(Reorder, MovesEveryFieldAndItsArraysRepeatEveryTwoCalls) {
   ParticleStore<CpuExec> store;
   const int ea = store.register_field({"extra_a", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average});
-  const int eb = store.register_field({"extra_b", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average});
+  store.register_field({"extra_b", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average});
   const int n = 97;
   store.allocate(size_t(n));
   auto fill = [&](int f, int salt) {
@@ -249,7 +249,6 @@ TEST(Reorder, MovesEveryFieldAndItsArraysRepeatEveryTwoCalls) {
   EXPECT_EQ(p0, p2);  // period two
   // and the data is the permutation applied twice
   const auto* a = static_cast<const float*>(store.raw(ea));
-  (void)eb;
   for (int i = 0; i < n; ++i) {
     const int src = int(perm[perm[i]]);
     unsigned char want[4];

@@ -155,11 +155,14 @@ struct CudaExec {
     return p;
   }
   static void free_pinned(void* p) { if (p) cudaFreeHost(p); }
+  // Host copies, event records and synchronisations run on the legacy stream and never
+  // inside a step that is being recorded into or replayed from a CUDA graph.
+  static void direct_only(const char* what) {
+    if (detail::replaying() || detail::stream()) detail::replay_violation(what);
+  }
   static void to_host_async(void* h, const void* d, size_t bytes) {
-    if (detail::replaying() || detail::stream()) detail::replay_violation("an asynchronous copy to the host");
-    if (bytes)
-      detail::cuda_check(cudaMemcpyAsync(h, d, bytes, cudaMemcpyDeviceToHost, detail::stream()),
-                         "asynchronous copy to host");
+    direct_only("an asynchronous copy to the host");
+    if (bytes) detail::cuda_check(cudaMemcpyAsync(h, d, bytes, cudaMemcpyDeviceToHost), "asynchronous copy to host");
   }
   static void* event_create() {
     cudaEvent_t ev = nullptr;
@@ -167,8 +170,8 @@ struct CudaExec {
     return ev;
   }
   static void event_record(void* ev) {
-    if (detail::replaying() || detail::stream()) detail::replay_violation("an event record");
-    detail::cuda_check(cudaEventRecord(static_cast<cudaEvent_t>(ev), detail::stream()), "event record");
+    direct_only("an event record");
+    detail::cuda_check(cudaEventRecord(static_cast<cudaEvent_t>(ev)), "event record");
   }
   static void event_wait(void* ev) {
     detail::cuda_check(cudaEventSynchronize(static_cast<cudaEvent_t>(ev)), "event wait (an earlier kernel failed)");
@@ -180,11 +183,11 @@ struct CudaExec {
   }
   // Synchronous copies (never inside a recorded or replayed step).
   static void to_host(void* h, const void* d, size_t bytes) {
-    if (detail::replaying() || detail::stream()) detail::replay_violation("a copy to the host");
+    direct_only("a copy to the host");
     if (bytes) detail::cuda_check(cudaMemcpy(h, d, bytes, cudaMemcpyDeviceToHost), "copy to host");
   }
   static void from_host(void* d, const void* h, size_t bytes) {
-    if (detail::replaying() || detail::stream()) detail::replay_violation("a copy to the device");
+    direct_only("a copy to the device");
     if (bytes) detail::cuda_check(cudaMemcpy(d, h, bytes, cudaMemcpyHostToDevice), "copy to device");
   }
   static void fill_bytes(void* d, int value, size_t bytes) {
@@ -192,14 +195,14 @@ struct CudaExec {
       detail::cuda_check(cudaMemsetAsync(d, value, bytes, detail::stream()), "memset");
   }
   static void sync() {
-    if (detail::replaying() || detail::stream()) detail::replay_violation("a device synchronisation");
+    direct_only("a device synchronisation");
     detail::cuda_check(cudaDeviceSynchronize(), "device synchronize");
   }
 
-  // --- CUDA graphs (World::step; docs/performance.md) ---
+  // --- CUDA graphs (World::step; docs/ARCHITECTURE.md, "CUDA graphs per step") ---
   static constexpr bool supports_graphs = true;
-  // Records every launch, copy and fill on the engine's stream until graph_end(), which
-  // returns the instantiated graph (an opaque handle for graph_launch / graph_destroy).
+  // Records every launch, copy and fill on this thread's capture stream until graph_end(),
+  // which returns the instantiated graph (an opaque handle for graph_launch / graph_destroy).
   static void graph_begin() {
     cudaStream_t s = detail::capture_stream();
     detail::cuda_check(cudaStreamBeginCapture(s, cudaStreamCaptureModeThreadLocal), "begin of a CUDA graph capture");

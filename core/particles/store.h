@@ -89,8 +89,6 @@ class ParticleStore {
 
   void allocate(size_t capacity) {
     m_capacity = capacity;
-    m_schedule.clear();
-    m_backwards = false;
     for (auto& t : m_reorder) t.clear();
     for (size_t f = 0; f < m_desc.size(); ++f) {
       size_t b = field_type_bytes(m_desc[f].type);
@@ -106,6 +104,7 @@ class ParticleStore {
       m_scratch[c].resize(size_t(k));
       for (auto& sb : m_scratch[c]) sb.reserve(capacity * kSlotBytes[c], "particle scratch (reorder)");
     }
+    build_schedule();
   }
 
   size_t capacity() const { return m_capacity; }
@@ -133,7 +132,6 @@ class ParticleStore {
   // periods of the size classes multiply: 12 steps for the core fields, 60 with the
   // Orthmann-Kolb fields.) World::step keys its recorded CUDA graphs by these pointers.
   void permute(const uint32_t* perm, int n) {
-    if (m_schedule.empty()) build_schedule();
     const int nl = int(m_schedule.size());
     for (int k = 0; k < nl; ++k) {
       const Launch& l = m_schedule[size_t(m_backwards ? nl - 1 - k : k)];
@@ -183,6 +181,8 @@ class ParticleStore {
   // Rounds of at most one field per scratch slot and kMaxJobs per launch, as many fields
   // per launch as the slots allow; a slot is used at most once per launch.
   void build_schedule() {
+    m_schedule.clear();
+    m_backwards = false;
     size_t next[4] = {0, 0, 0, 0};
     for (;;) {
       Launch l;

@@ -96,6 +96,11 @@ SPH_HD SPH_INLINE float w_density_avg(float r2, float hi, float hj, int kind) {
   if (kind & kMixedLargerSupport) return w_density(r2, hi > hj ? hi : hj, kind);
   return 0.5f * (w_density(r2, hi, kind) + w_density(r2, hj, kind));
 }
+// The weight of neighbour j in particle i's density sum: the pair kernel above, or with
+// kMixedGather i's own support only (every density sum of the engine goes through here).
+SPH_HD SPH_INLINE float w_density_sum(float r2, float hi, float hj, int kind) {
+  return (kind & kMixedGather) ? w_density(r2, hi, kind) : w_density_avg(r2, hi, hj, kind);
+}
 
 // Spiky gradient: grad W(r,h) = -45 / (pi h^6) (h - r)^2 r/|r| for 0 < r <= h.
 SPH_HD SPH_INLINE Vec3 grad_spiky(Vec3 r, float rlen, float h) {

@@ -311,7 +311,6 @@ struct DensityPass {
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
     Vec3 xi = P.pos[i];
     const float hi = load4(K.posh, i).w;  // P.h[i], or the "gather" support (GatherSupportPass)
-    const bool own = (C.density_kernel & kMixedGather) != 0;
     float rho = 0.f, tr = 0.f;
     int nb = 0;
     for_each_fluid_candidate(grids, C, xi, hi, rows, [&](uint32_t j) {
@@ -322,8 +321,7 @@ struct DensityPass {
       float hm = hi > hj ? hi : hj;
       if (r2 < hm * hm) {
         float mj = load_w(K.velw, j);  // Lambda_j m_j (Eq. 8)
-        // Eq. 4, 6, 8 (gather: the own support only)
-        rho += mj * (own ? w_density(r2, hi, C.density_kernel) : w_density_avg(r2, hi, hj, C.density_kernel));
+        rho += mj * w_density_sum(r2, hi, hj, C.density_kernel);  // Eq. 4, 6, 8 (gather: own support)
         if (C.grad_correction && r2 > 0.f)
           tr -= mj * dot(d, grad_pressure_avg(d, sqrtf(r2), hi, hj, C.density_kernel));
         ++nb;

@@ -53,6 +53,7 @@ template <class Exec>
 class WorldImpl final : public World {
  public:
   explicit WorldImpl(const SceneConfig& scene) : m_scene(scene) { init(); }
+  ~WorldImpl() override { drop_graphs(); }  // recorded steps go before the buffers they use
 
   Backend backend() const override { return Exec::backend; }
   const SceneConfig& scene() const override { return m_scene; }
@@ -127,7 +128,7 @@ class WorldImpl final : public World {
     m_time = double(m_steps) * m_scene.dt;
   }
 
-  // --- CUDA graphs (performance.cuda_graphs; docs/performance.md) ---
+  // --- CUDA graphs (performance.cuda_graphs; docs/ARCHITECTURE.md, "CUDA graphs per step") ---
   // A step that makes no split/merge decision launches the same work every time, given
   // which arrays the reorder swaps in (the store's buffer pointers), the launch bound and
   // the lanes per particle. Such a step is recorded once per key as a CUDA graph; later
@@ -158,6 +159,10 @@ class WorldImpl final : public World {
     key.push_back(reinterpret_cast<const void*>(uintptr_t(m_bound)));
     key.push_back(reinterpret_cast<const void*>(uintptr_t(lanes())));
     ++m_graph_clock;
+    // The host part of the step (buffer swaps, the step count) runs before the graph is
+    // launched: if anything up to the launch throws, the device did not do that step and
+    // the world cannot go on. Cleared once the graph is launched.
+    m_graph_broken = true;
     for (GraphEntry& e : m_graphs)
       if (e.key == key) {
         Exec::set_replaying(true);
@@ -165,32 +170,23 @@ class WorldImpl final : public World {
           step_body();
         } catch (...) {
           Exec::set_replaying(false);
-          m_graph_broken = true;  // the host part ran, the device part did not
           throw;
         }
         Exec::set_replaying(false);
         e.last_use = m_graph_clock;
-        launch_or_break(e.exec);
+        Exec::graph_launch(e.exec);
         ++m_graph_replays;
+        m_graph_broken = false;
         return;
       }
-    // The host part of the step (buffer swaps, the step count) runs while recording: if
-    // recording fails, the device did not do that step and the world cannot go on.
     Exec::graph_begin();
     try {
       step_body();
     } catch (...) {
       Exec::graph_abort();
-      m_graph_broken = true;
       throw;
     }
-    void* x = nullptr;
-    try {
-      x = Exec::graph_end();
-    } catch (...) {
-      m_graph_broken = true;
-      throw;
-    }
+    void* x = Exec::graph_end();
     if (m_graphs.size() >= kMaxGraphs) {
       auto old = std::min_element(m_graphs.begin(), m_graphs.end(),
                                   [](const GraphEntry& a, const GraphEntry& b) { return a.last_use < b.last_use; });
@@ -198,16 +194,9 @@ class WorldImpl final : public World {
       m_graphs.erase(old);
     }
     m_graphs.push_back(GraphEntry{key, x, m_graph_clock});
-    launch_or_break(x);
+    Exec::graph_launch(x);
     ++m_graph_records;
-  }
-  void launch_or_break(void* x) {
-    try {
-      Exec::graph_launch(x);
-    } catch (...) {
-      m_graph_broken = true;
-      throw;
-    }
+    m_graph_broken = false;
   }
   void drop_graphs() {
     if constexpr (Exec::supports_graphs)
@@ -1076,10 +1065,6 @@ class WorldImpl final : public World {
   uint64_t m_graph_clock = 0;
   bool m_graph_broken = false;  // a recording or graph launch failed (step() refuses)
   int64_t m_graph_records = 0, m_graph_replays = 0;
-  struct GraphOwner {
-    WorldImpl* w;
-    ~GraphOwner() { w->drop_graphs(); }
-  } m_graph_owner{this};
 };
 
 }  // namespace sph

@@ -88,7 +88,6 @@ struct OkBlendPass {
     // (h_L for a fine particle next to coarse ones), so that OK1, OK2 and OK4 are the
     // sums the density pass makes, only split between the two configurations.
     const float hi = support[i].w;
-    const bool own = (C.density_kernel & kMixedGather) != 0;
     float sum_o = 0.f, sum_n = 0.f;  // kernel sums over O and N (OK2, OK4)
     float num_o = 0.f, den_o = 0.f;  // Shepard sums of rho~_O (OK1)
     Vec3 vel_o{};                    // Shepard numerator of v~_O (OK5)
@@ -98,8 +97,7 @@ struct OkBlendPass {
       float hj = support[j].w;
       float hm = hi > hj ? hi : hj;
       if (r2 >= hm * hm) return;
-      const float mw =
-          P.mass[j] * (own ? w_density(r2, hi, C.density_kernel) : w_density_avg(r2, hi, hj, C.density_kernel));
+      const float mw = P.mass[j] * w_density_sum(r2, hi, hj, C.density_kernel);
       const int8_t sj = P.state[j];
       if (sj != kStateInsert) {  // j in O
         sum_o += mw;
