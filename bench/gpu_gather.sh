@@ -2,6 +2,7 @@
 # The cubic spline + "gather" mixed-scale densities (docs/physics.md) on the GPU machine,
 # in stages so that a short device window still brings something back:
 #   source .device/prelude.sh && bash bench/gpu_gather.sh build   # build, ctest -L gpu, timings
+#                                                                  # (graphs, row prefetch 1 and 2, gather)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
 #   source .device/prelude.sh && bash bench/gpu_gather.sh all     # build, then bench/configs/gather_gpu.txt
 #                                                                  # in what is left of ALL_S (default 560) s
@@ -22,6 +23,13 @@ build)
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
   cmake --build $B -j 16 -- -k 0 > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
   stamp "built"
+  # The row-prefetch variants (core/base/macros.h, SPH_ROW_PREFETCH 1 and 2), scene_bench
+  # only, built while the GPU tests run.
+  for p in 1 2; do
+    (cmake -S . -B $B-p$p $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_ROW_PREFETCH=$p" \
+       > "$OUTD/cmake_p$p.log" 2>&1 && cmake --build $B-p$p -j 6 --target scene_bench > "$OUTD/build_p$p.log" 2>&1 ||
+       echo "row-prefetch $p build failed (build_p$p.log)") &
+  done
   timeout 240 ctest --test-dir $B -L gpu -j 4 --timeout 200 > "$OUTD/ctest_gpu.log" 2>&1
   grep -E "tests passed|Failed|\*\*\*|Not Run" "$OUTD/ctest_gpu.log" | head -30
   stamp "ctest -L gpu done"
@@ -33,6 +41,18 @@ build)
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
     run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
   done
+  wait  # the row-prefetch builds
+  for p in 1 2; do
+    [ -x $B-p$p/bench/scene_bench ] || continue
+    echo "== row prefetch $p (SPH_ROW_PREFETCH=$p), without and with graphs"
+    SB=$B-p$p/bench/scene_bench
+    for ng in "" "$YG"; do
+      run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
+      run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
+      run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
+    done
+  done
+  SB=$B/bench/scene_bench
   eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $G
   run scenes/paper/high_res.toml --backend cuda --steps 1000 --set physics.density_kernel=\"cubic_spline\"
   echo "== per-step floor: the same scenes at 2,000 particles (launch and gap overhead)"

@@ -4,8 +4,10 @@
 #   source .device/prelude.sh && bash bench/gpu_variants.sh
 # A variant uNbM builds with -DSPH_CANDIDATE_UNROLL=N (candidate loop unrolled N times,
 # core/base/macros.h) and -DSPH_TEAM_MIN_BLOCKS=M (launch bounds of the team kernels,
-# core/exec/cuda_exec.cuh; 0 = none). u1b8 is the default build; the first variant is
-# built in full and runs the CLI scenarios and ctest -L gpu.
+# core/exec/cuda_exec.cuh; 0 = none); a suffix pK adds -DSPH_ROW_PREFETCH=K (the next
+# row's cell offsets loaded before this row's candidates, core/neighbors/grid.h; 0 by
+# default). u1b8 is the default build; the first variant is built in full and runs the
+# CLI scenarios and ctest -L gpu.
 set -uo pipefail
 OUTD=${OUT:-/tmp/out}
 mkdir -p "$OUTD"
@@ -13,12 +15,13 @@ nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
 VARIANTS=${VARIANTS:-"u1b8 u1b0 u4b8"}
 FULL=${VARIANTS%% *}
 for v in $VARIANTS; do
-  u=${v#u}; u=${u%b*}; b=${v#*b}
+  u=${v#u}; u=${u%b*}; b=${v#*b}; b=${b%p*}; p=0
+  case "$v" in *p*) p=${v##*p} ;; esac
   targets="--target scene_bench"
   jobs=${JOBS:-4}
   [ "$v" = "$FULL" ] && targets="" && jobs=${JOBS_FULL:-8}  # everything: ctest -L gpu at the end
   (cmake -S . -B "build-$v" $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release \
-     -DCMAKE_CUDA_FLAGS="-DSPH_CANDIDATE_UNROLL=$u -DSPH_TEAM_MIN_BLOCKS=$b" > "$OUTD/cmake_$v.log" 2>&1 &&
+     -DCMAKE_CUDA_FLAGS="-DSPH_CANDIDATE_UNROLL=$u -DSPH_TEAM_MIN_BLOCKS=$b -DSPH_ROW_PREFETCH=$p" > "$OUTD/cmake_$v.log" 2>&1 &&
    cmake --build "build-$v" -j "$jobs" $targets -- -k 0 > "$OUTD/build_$v.log" 2>&1 ||
    echo "build $v failed (see build_$v.log)") &
 done

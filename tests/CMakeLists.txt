@@ -9,6 +9,16 @@ endfunction()
 foreach(t test_kernels test_neighbors test_config test_output)
   spindrift_test(${t})
 endforeach()
+# The neighbour-search tests again with each row prefetch of the search compiled in
+# (SPH_ROW_PREFETCH = 1 or 2, core/base/macros.h): every variant is checked against
+# brute force.
+foreach(p 1 2)
+  add_executable(test_neighbors_prefetch${p} test_neighbors.cpp)
+  target_link_libraries(test_neighbors_prefetch${p} PRIVATE spindrift_strategies spindrift_core GTest::gtest_main)
+  target_compile_definitions(test_neighbors_prefetch${p} PRIVATE SPH_ROW_PREFETCH=${p})
+  gtest_discover_tests(test_neighbors_prefetch${p} TEST_PREFIX "row_prefetch${p}." DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS "cpu")
+endforeach()
 spindrift_test(test_physics)
 target_compile_definitions(test_physics PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 spindrift_test(test_cli)

@@ -15,6 +15,14 @@
 #ifndef SPH_CANDIDATE_UNROLL
 #define SPH_CANDIDATE_UNROLL 1
 #endif
+// Row prefetch in the neighbour search (core/neighbors/grid.h): 1 loads the next row's
+// cell offsets into registers before the current row's candidates are visited, 2
+// prefetches the next row's offsets into L1 (no registers held); both visit the same
+// candidates in the same order. A build-time knob like the unrolling until a GPU has
+// measured it; 0 is neither.
+#ifndef SPH_ROW_PREFETCH
+#define SPH_ROW_PREFETCH 0
+#endif
 #define SPH_STR2(x) #x
 #define SPH_STR(x) SPH_STR2(x)
 #if defined(__CUDA_ARCH__)

@@ -66,56 +66,127 @@ struct GridView {
     for_each_candidate(x, r, all, f);
   }
   // The same, visiting only this lane's share of the candidates (see RowSplit).
+  //
+  // Rows of cells are culled against the sphere of radius r (slightly inflated, so that
+  // rounding never drops a candidate within r): a row whose nearest point is farther
+  // than r is skipped, and a row's x range shrinks to the chord of the sphere. Only
+  // candidates beyond r are dropped, which contribute nothing: results are unchanged.
   template <class F>
   SPH_HD SPH_INLINE void for_each_candidate(Vec3 x, float r, RowSplit& rows, F&& f) const {
-    Int3 lo = g.cell_of(Vec3{x.x - r, x.y - r, x.z - r});
-    Int3 hi = g.cell_of(Vec3{x.x + r, x.y + r, x.z + r});
-    // Rows of cells are culled against the sphere of radius r (slightly inflated, so that
-    // rounding never drops a candidate within r): a row whose nearest point is farther
-    // than r is skipped, and a row's x range shrinks to the chord of the sphere. Only
-    // candidates beyond r are dropped, which contribute nothing: results are unchanged.
-    const float rr = r * 1.0001f + 1e-7f, rr2 = rr * rr;
-    for (int cz = lo.z; cz <= hi.z; ++cz) {
-      const float z0 = g.origin.z + float(cz) * g.cell;
+    RowWalk w = row_walk(x, r);
+    uint32_t k0, k1;
+    if (!off) {
+      while (next_row(w, k0, k1)) {
+        uint32_t s = kEmptyCell, e = 0;
+        for (uint32_t k = k0; k <= k1; ++k) {
+          uint32_t ks = start[k];
+          if (ks != kEmptyCell) {
+            if (s == kEmptyCell) s = ks;
+            e = end[k];
+          }
+        }
+        if (s != kEmptyCell) visit_row(s, e, rows, f);
+      }
+      return;
+    }
+#if SPH_ROW_PREFETCH == 1
+    // The offsets of the next row are loaded before this row's candidates are visited,
+    // so that their latency overlaps the candidates' instead of adding to it (the same
+    // rows in the same order: results are unchanged).
+    bool have = next_row(w, k0, k1);
+    uint32_t s = have ? off[k0] : 0u, e = have ? off[k1 + 1] : 0u;
+    while (have) {
+      uint32_t n0, n1, ns = 0u, ne = 0u;
+      const bool more = next_row(w, n0, n1);
+      if (more) {
+        ns = off[n0];
+        ne = off[n1 + 1];
+      }
+      visit_row(s, e, rows, f);
+      s = ns;
+      e = ne;
+      have = more;
+    }
+#elif SPH_ROW_PREFETCH == 2
+    // The offsets of the next row of this z slab (keys + nx) are prefetched into L1 before
+    // this row's candidates are visited: no registers are held for them, and the next
+    // row's loads then mostly hit L1. The prefetched key is clamped into this grid's keys.
+    const uint32_t last = g.key_offset + g.ncells();
+    while (next_row(w, k0, k1)) {
+      const uint32_t s = off[k0], e = off[k1 + 1];
+      const uint32_t p0 = k0 + uint32_t(g.nx), p1 = k1 + 1u + uint32_t(g.nx);
+      prefetch_l1(off + (p0 < last ? p0 : last));
+      prefetch_l1(off + (p1 < last ? p1 : last));
+      visit_row(s, e, rows, f);
+    }
+#else
+    while (next_row(w, k0, k1)) visit_row(off[k0], off[k1 + 1], rows, f);
+#endif
+  }
+
+ private:
+  // The rows of cells (cy, cz) of the cube [x - r, x + r], walked in key order.
+  struct RowWalk {
+    Vec3 x;
+    float rr2;
+    Int3 lo, hi;
+    int cy, cz;
+  };
+  SPH_HD SPH_INLINE RowWalk row_walk(Vec3 x, float r) const {
+    RowWalk w;
+    w.x = x;
+    const float rr = r * 1.0001f + 1e-7f;
+    w.rr2 = rr * rr;
+    w.lo = g.cell_of(Vec3{x.x - r, x.y - r, x.z - r});
+    w.hi = g.cell_of(Vec3{x.x + r, x.y + r, x.z + r});
+    w.cy = w.lo.y;
+    w.cz = w.lo.z;
+    return w;
+  }
+  // Advances to the next row that is not culled; its cells along x are contiguous in key
+  // space, [k0, k1]. False when no row is left.
+  SPH_HD SPH_INLINE bool next_row(RowWalk& w, uint32_t& k0, uint32_t& k1) const {
+    const Vec3 x = w.x;
+    for (; w.cz <= w.hi.z; ++w.cz, w.cy = w.lo.y) {
+      const float z0 = g.origin.z + float(w.cz) * g.cell;
       const float dz = x.z < z0 ? z0 - x.z : (x.z > z0 + g.cell ? x.z - z0 - g.cell : 0.f);
-      for (int cy = lo.y; cy <= hi.y; ++cy) {
+      for (; w.cy <= w.hi.y; ++w.cy) {
+        const int cy = w.cy, cz = w.cz;
         const float y0 = g.origin.y + float(cy) * g.cell;
         const float dy = x.y < y0 ? y0 - x.y : (x.y > y0 + g.cell ? x.y - y0 - g.cell : 0.f);
         const float d2 = dy * dy + dz * dz;
         // Border cells also hold the (clamped) particles beyond the grid: never cull there.
         const bool border = cy == 0 || cz == 0 || cy == g.ny - 1 || cz == g.nz - 1;
-        int xl = lo.x, xh = hi.x;
+        int xl = w.lo.x, xh = w.hi.x;
         if (!border) {
-          if (d2 > rr2) continue;
-          const float rx = sqrtf(rr2 - d2);
+          if (d2 > w.rr2) continue;
+          const float rx = sqrtf(w.rr2 - d2);
           xl = g.clampi(int(floorf((x.x - rx - g.origin.x) * g.inv_cell)), g.nx);
           xh = g.clampi(int(floorf((x.x + rx - g.origin.x) * g.inv_cell)), g.nx);
-          if (xl < lo.x) xl = lo.x;
-          if (xh > hi.x) xh = hi.x;
-          if (xl == 0) xl = lo.x;           // border cells along x: keep the full range
-          if (xh == g.nx - 1) xh = hi.x;
+          if (xl < w.lo.x) xl = w.lo.x;
+          if (xh > w.hi.x) xh = w.hi.x;
+          if (xl == 0) xl = w.lo.x;  // border cells along x: keep the full range
+          if (xh == g.nx - 1) xh = w.hi.x;
         }
-        // cells along x are contiguous in key space: one merged range per row
-        uint32_t k0 = g.key_offset + g.linear(xl, cy, cz);
-        uint32_t k1 = g.key_offset + g.linear(xh, cy, cz);
-        uint32_t s = kEmptyCell, e = 0;
-        if (off) {
-          s = off[k0];
-          e = off[k1 + 1];
-        } else {
-          for (uint32_t k = k0; k <= k1; ++k) {
-            uint32_t ks = start[k];
-            if (ks != kEmptyCell) {
-              if (s == kEmptyCell) s = ks;
-              e = end[k];
-            }
-          }
-          if (s == kEmptyCell) continue;
-        }
-        SPH_UNROLL_CANDIDATES
-        for (uint32_t j = s + uint32_t(rows.lane); j < e; j += uint32_t(rows.mask) + 1u) f(j);
+        k0 = g.key_offset + g.linear(xl, cy, cz);
+        k1 = g.key_offset + g.linear(xh, cy, cz);
+        ++w.cy;  // resume after this row
+        return true;
       }
     }
+    return false;
+  }
+  SPH_HD SPH_INLINE static void prefetch_l1(const uint32_t* p) {
+#if defined(__CUDA_ARCH__)
+    asm volatile("prefetch.global.L1 [%0];" ::"l"(p));
+#else
+    __builtin_prefetch(p);
+#endif
+  }
+  template <class F>
+  SPH_HD SPH_INLINE static void visit_row(uint32_t s, uint32_t e, const RowSplit& rows, F& f) {
+    SPH_UNROLL_CANDIDATES
+    for (uint32_t j = s + uint32_t(rows.lane); j < e; j += uint32_t(rows.mask) + 1u) f(j);
   }
 };
 
