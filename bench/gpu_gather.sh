@@ -41,6 +41,10 @@ build)
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
     run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
   done
+  echo "== the forces and the integration as two passes (performance.fuse_integrate=false)"
+  NF="--set performance.fuse_integrate=false"
+  run scenes/paper/high_res.toml --backend cuda --steps 1000 $NF
+  run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $NF
   wait  # the row-prefetch builds
   for p in 1 2; do
     [ -x $B-p$p/bench/scene_bench ] || continue

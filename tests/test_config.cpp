@@ -388,6 +388,10 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("\"auto\" or one of 1, 2, 4, 8, 16, 32, not \"many\""), npos) << msg;
   msg = load_error(kBase, {"performance.cells_per_h=4"});
   EXPECT_NE(msg.find("performance.cells_per_h"), npos) << msg;
+  EXPECT_TRUE(load_scene_from_string(kBase, kFile).fuse_integrate);
+  EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.fuse_integrate=false"}).fuse_integrate);
+  msg = load_error(kBase, {"performance.fuse_integrate=\"yes\""});
+  EXPECT_NE(msg.find("performance.fuse_integrate"), npos) << msg;
   EXPECT_FALSE(load_scene_from_string(kBase, kFile).cuda_graphs);  // off until measured on a GPU
   EXPECT_TRUE(load_scene_from_string(kBase, kFile, {"performance.cuda_graphs=true"}).cuda_graphs);
   msg = load_error(kBase, {"performance.cuda_graphs=2"});

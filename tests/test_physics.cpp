@@ -265,6 +265,46 @@ TEST(SearchTuning, CellsPerHAndLanesChangeOnlyRounding) {
   }
 }
 
+// performance.fuse_integrate: where nothing runs between the forces and the integration,
+// the fused pass does the same arithmetic as the two passes, so the state is the same bit
+// for bit, on a single-scale dam break and on a split-and-merge scene whose decisions
+// (every 5th step) run the two passes. The phase timers show which path ran: with fusion
+// the single-scale run never times an integration pass.
+TEST(FusedIntegration, SameStateBitForBitAsTheTwoPasses) {
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* rel : kSingleAndAdaptive) {
+    SCOPED_TRACE(rel);
+    const bool adaptive = std::string(rel).find("split") != std::string::npos;
+    SceneConfig base = load_small(rel);
+    if (adaptive) base.adaptivity.decide_interval = 5;
+    FrameSnapshot f[2];
+    PhaseTimes t[2];
+    int64_t fine = 0;
+    for (int fused = 0; fused < 2; ++fused) {
+      SceneConfig s = base;
+      s.fuse_integrate = fused == 1;
+      auto w = World::create(s, Backend::Cpu);
+      w->set_timing(true);
+      for (int k = 0; k < 60; ++k) w->step();
+      f[fused] = w->snapshot();
+      t[fused] = w->phase_times();
+      fine = w->stats().per_level[1];
+    }
+    if (adaptive) EXPECT_GT(fine, 0);  // splits and blending happened
+    if (!adaptive) {
+      EXPECT_EQ(t[1].integrate, 0.0);
+      EXPECT_GT(t[0].integrate, 0.0);
+    }
+    ASSERT_EQ(f[0].count(), f[1].count());
+    EXPECT_EQ(f[0].id, f[1].id);
+    EXPECT_EQ(f[0].position, f[1].position);
+    EXPECT_EQ(f[0].velocity, f[1].velocity);
+    EXPECT_EQ(f[0].density, f[1].density);
+    EXPECT_EQ(f[0].blend, f[1].blend);
+    EXPECT_EQ(f[0].state, f[1].state);
+  }
+}
+
 // World::stats() is reduced on the device (core/sim/stats_pass.h); it must agree with
 // the same numbers computed on the host from a snapshot, on a single-scale dam break and
 // on a split-and-merge scene with particles in every state.

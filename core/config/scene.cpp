@@ -162,6 +162,10 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // cuda_graphs: on the CUDA backend, record a step once as a CUDA graph and replay it on
   // the steps that make no split/merge decision (World::step). No effect on the CPU.
   sc.cuda_graphs = p.get_bool("cuda_graphs", sc.cuda_graphs);
+  // fuse_integrate: on steps where nothing runs between the forces and the integration,
+  // integrate each particle at the end of its forces pass (the same arithmetic, one pass
+  // fewer). false keeps the two passes (for timing them apart).
+  sc.fuse_integrate = p.get_bool("fuse_integrate", sc.fuse_integrate);
 }
 
 void read_physics(const Params& ph, SceneConfig& sc) {

@@ -116,6 +116,7 @@ struct SceneConfig {
   // (WorldImpl::lanes(); bench/RESULTS.md has the timings). The CPU backend emulates it.
   int lanes_per_particle = 0;
   int cells_per_h = 1;  // level-0 search cells of h_L / cells_per_h ([performance])
+  bool fuse_integrate = true;  // integrate in the forces pass where nothing runs between ([performance])
   bool cuda_graphs = false;  // replay steps from CUDA graphs on the CUDA backend ([performance]);
                             // off until measured on a GPU (docs/ARCHITECTURE.md)
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)

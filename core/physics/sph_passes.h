@@ -449,8 +449,10 @@ struct IntegratePass {
   const Vec3* acc;
   SphConsts C;
   float delta_lambda;
-  SPH_HD void operator()(int i) const {
-    Vec3 v = P.vel[i] + acc[i] * C.dt;
+  SPH_HD void operator()(int i) const { apply(i, acc[i]); }
+  // Integrates particle i with acceleration a (ForcesIntegratePass passes it directly).
+  SPH_HD void apply(int i, Vec3 a) const {
+    Vec3 v = P.vel[i] + a * C.dt;
     if (C.vel_alpha > 0.f) {
       float vmax = C.vel_alpha * P.h[i] / C.dt;  // Eq. 9
       float s = length(v);
@@ -469,6 +471,27 @@ struct IntegratePass {
       float b = P.blend[i] - delta_lambda;
       P.blend[i] = b <= 1e-6f ? 0.f : b;
     }
+  }
+};
+
+// The forces pass with the integration of each particle at its end (performance.
+// fuse_integrate): the acceleration stays in registers instead of a round trip through
+// memory and a second launch. Safe because the forces read neighbours only through the
+// packed arrays (K.posh, K.velw, K.aux), which this pass does not write, and a particle's
+// own position and velocity only in its own gather, before its finish. Used on steps
+// without a split/merge decision and without a blending on_step() hook, which run
+// between the two; the arithmetic is that of ForcesPass then IntegratePass.
+struct ForcesIntegratePass {
+  ForcesPass forces;
+  IntegratePass integ;
+  using Acc = ForcesPass::Acc;
+  SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const { forces.gather(i, rows, acc); }
+  SPH_HD void finish(int i, const Acc& a) const { integ.apply(i, Vec3{a.v[0], a.v[1], a.v[2]}); }
+  SPH_HD void operator()(int i) const {
+    Acc a{};
+    RowSplit rows;
+    gather(i, rows, a);
+    finish(i, a);
   }
 };
 

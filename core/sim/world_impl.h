@@ -97,9 +97,18 @@ class WorldImpl final : public World {
     }
     auto t4 = lap(t3, m_times.density);
     ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
+    IntegratePass integ{P, m_acc.data(), m_consts, m_delta_lambda};
+    const bool decide = m_adaptive && m_steps % m_scene.adaptivity.decide_interval == 0;
+    // Nothing runs between the forces and the integration on this step: one fused pass
+    // (its time counts as forces; performance.fuse_integrate).
+    if (m_scene.fuse_integrate && !decide && !(m_adaptive && m_blending->has_step_hook())) {
+      Exec::for_each_team_dev("forces and integrate", d_live(), m_bound, lanes(), ForcesIntegratePass{forces, integ});
+      lap(t4, m_times.forces);
+      finish_step();
+      return;
+    }
     Exec::for_each_team_dev("forces", d_live(), m_bound, lanes(), forces);
     auto t5 = lap(t4, m_times.forces);
-    const bool decide = m_adaptive && m_steps % m_scene.adaptivity.decide_interval == 0;
     if (decide) {
       StrategyContext ctx = context();
       if (m_criterion->needs_surface()) m_detector->detect(ctx);
@@ -107,7 +116,6 @@ class WorldImpl final : public World {
     }
     if (m_adaptive) m_blending->on_step(context());
     auto t5b = lap(t5, m_times.adapt);
-    IntegratePass integ{P, m_acc.data(), m_consts, m_delta_lambda};
     Exec::for_each_dev("integrate", d_live(), m_bound, integ);
     auto t6 = lap(t5b, m_times.integrate);
     if (decide) {
@@ -122,6 +130,9 @@ class WorldImpl final : public World {
       m_total_hint = total;
     }
     lap(t6, m_times.adapt);
+    finish_step();
+  }
+  void finish_step() {
     Exec::check("step");
     ++m_steps;
     ++m_times.steps;

@@ -101,6 +101,11 @@ class BlendingScheme {
   // Then the CUDA backend may record a step once as a CUDA graph and replay it
   // (performance.cuda_graphs). The safe default is false: graphs stay off for the scheme.
   virtual bool graph_safe() const { return false; }
+  // Whether on_step() does anything. It runs between the forces and the integration; a
+  // scheme without it returns false, and on steps that make no split/merge decision the
+  // core then integrates each particle at the end of its forces pass (one pass fewer,
+  // the same arithmetic; performance.fuse_integrate). The safe default is true.
+  virtual bool has_step_hook() const { return true; }
 };
 
 }  // namespace sph

@@ -35,7 +35,7 @@
 
 // Bumped whenever a type a plugin sees changes incompatibly (strategy interfaces,
 // StrategyContext, the views, PluginRegistrar, the entry-point structs).
-#define SPINDRIFT_PLUGIN_ABI_VERSION 2u  // 2: BlendingScheme::graph_safe()
+#define SPINDRIFT_PLUGIN_ABI_VERSION 3u  // 2: BlendingScheme::graph_safe(); 3: has_step_hook()
 // The entry point's name, looked up with dlsym.
 #define SPINDRIFT_PLUGIN_ENTRY_NAME "spindrift_plugin_entry"
 

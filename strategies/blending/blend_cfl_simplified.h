@@ -29,6 +29,7 @@ class CflSimplified final : public BlendingScheme {
   const char* id() const override { return kId; }
   bool changes_density() const override { return false; }  // no after_density hook
   bool graph_safe() const override { return true; }          // no per-step hooks at all
+  bool has_step_hook() const override { return false; }
 
   void configure(SphConsts& C, float& delta_lambda) override {
     if (m_has_delta_lambda) delta_lambda = m_delta_lambda;

@@ -205,6 +205,7 @@ class OrthmannKolb2012 final : public BlendingScheme {
 
   // after_density launches two passes with the same arguments every step.
   bool graph_safe() const override { return true; }
+  bool has_step_hook() const override { return false; }  // all its work is in after_density()
 
   int64_t blend_steps() const { return m_steps; }
   double blend_time() const { return m_time; }
