@@ -305,6 +305,25 @@ TEST(FusedIntegration, SameStateBitForBitAsTheTwoPasses) {
   }
 }
 
+// World::device_bytes() counts the buffers the world holds (core/memory/buffer.h,
+// AllocTally), not a formula: the separate acceleration array of the unfused passes is
+// exactly 12 bytes per particle of capacity, and a world holds at least its particle
+// fields and the cell offsets of its grid.
+TEST(DeviceMemory, CountsTheBuffersTheWorldHolds) {
+  register_builtin_strategies(StrategyRegistry::global());
+  SceneConfig s = load_small(kSingleAndAdaptive[0]);
+  auto fused = World::create(s, Backend::Cpu);
+  s.fuse_integrate = false;
+  auto two = World::create(s, Backend::Cpu);
+  ASSERT_EQ(fused->capacity(), two->capacity());
+  EXPECT_EQ(two->device_bytes() - fused->device_bytes(), 12 * fused->capacity());
+  // pos, vel (12 + 12), mass, h, density, pressure, blend (5 x 4), id (8), level, state
+  EXPECT_GT(fused->device_bytes(), (12 + 12 + 5 * 4 + 8 + 2) * fused->capacity());
+  const size_t before = fused->device_bytes();
+  for (int k = 0; k < 5; ++k) fused->step();
+  EXPECT_EQ(fused->device_bytes(), before);  // steps allocate nothing
+}
+
 // World::stats() is reduced on the device (core/sim/stats_pass.h); it must agree with
 // the same numbers computed on the host from a snapshot, on a single-scale dam break and
 // on a split-and-merge scene with particles in every state.

@@ -54,6 +54,15 @@ class Scanner<CpuExec> {
     }
     *total = acc;
   }
+  // data[i] = sum of the old data[0..i-1], in place (n <= the reserved capacity + 1).
+  void exclusive_sum_in_place(int* data, int n) {
+    int acc = 0;
+    for (int i = 0; i < n; ++i) {
+      const int v = data[i];
+      data[i] = acc;
+      acc += v;
+    }
+  }
 };
 
 inline int bits_for(uint64_t max_value) {

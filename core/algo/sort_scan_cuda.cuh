@@ -62,6 +62,14 @@ class Scanner<CudaExec> {
     const int* o = out;
     CudaExec::for_each("scan total", 1, [=] __device__(int) { *total = o[n - 1] + in[n - 1]; });
   }
+  // data[i] = sum of the old data[0..i-1], in place (CUB scans in place when the input and
+  // output are the same; n <= the reserved capacity + 1).
+  void exclusive_sum_in_place(int* data, int n) {
+    if (detail::replaying() || n == 0) return;
+    size_t bytes = m_bytes;
+    detail::cuda_check(cub::DeviceScan::ExclusiveSum(m_temp.data(), bytes, data, data, n, detail::stream()),
+                       "exclusive scan in place");
+  }
 
  private:
   Buffer<unsigned char, CudaExec> m_temp;

@@ -51,8 +51,15 @@ struct BoundaryForcePass {
 
 template <class Exec>
 class WorldImpl final : public World {
+  // Live bytes of every buffer the world holds (device_bytes()); declared first, so that
+  // it outlives them all.
+  AllocTally m_tally;
+
  public:
-  explicit WorldImpl(const SceneConfig& scene) : m_scene(scene) { init(); }
+  explicit WorldImpl(const SceneConfig& scene) : m_scene(scene) {
+    ScopedAllocTally scope(m_tally);  // every buffer made here joins the world's tally
+    init();
+  }
   ~WorldImpl() override { drop_graphs(); }  // recorded steps go before the buffers they use
 
   Backend backend() const override { return Exec::backend; }
@@ -60,7 +67,7 @@ class WorldImpl final : public World {
   double time() const override { return m_time; }
   int64_t steps() const override { return m_steps; }
   size_t capacity() const override { return m_capacity; }
-  size_t device_bytes() const override { return m_bytes; }
+  size_t device_bytes() const override { return m_tally.bytes; }
   void set_timing(bool on) override {
     m_timing = on;
     m_times = PhaseTimes{};
@@ -352,18 +359,18 @@ class WorldImpl final : public World {
   std::chrono::steady_clock::time_point rebuild() {
     auto t0 = now();
     // 1. cell keys (removed particles get the invalid key) and particles per cell, sort.
-    Exec::fill_bytes(m_cell_count.data(), 0, sizeof(int) * m_num_keys);
+    Exec::fill_bytes(m_cell_off.data(), 0, sizeof(int) * (m_num_keys + 1));
     KeysPass keys{m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL),
                   m_store.template get<int8_t>(F_STATE), m_store.template get<float>(F_BLEND),
                   m_keys_in.data(), m_vals_in.data(), {m_geom[0], m_geom[1]}, d_total(), m_invalid_key,
-                  m_cell_count.data()};
+                  m_cell_off.data()};
     const int nb = int(m_bound);  // >= the total count on the device
     Exec::for_each("cell keys", nb, keys);
     m_sorter.sort_pairs(m_keys_in.data(), m_vals_in.data(), m_keys.data(), m_vals.data(), nb, m_key_bits);
     auto t1 = lap(t0, m_times.keys_sort);
     // 2. dense offsets of both grids by an exclusive scan of the counts (cell k holds
     // [off[k], off[k + 1]) of the sorted order); the total is the live count.
-    m_cell_scanner.exclusive_sum(m_cell_count.data(), m_cell_off.data(), int(m_num_keys), m_cell_off.data() + m_num_keys);
+    m_cell_scanner.exclusive_sum_in_place(m_cell_off.data(), int(m_num_keys) + 1);
     Exec::copy(d_live(), m_cell_off.data() + m_num_keys, sizeof(int));
     auto t2 = lap(t1, m_times.cells);
     // 3. reorder every registered field into cell order (compacts removed particles).
@@ -451,7 +458,10 @@ class WorldImpl final : public World {
 
   // Queues reset, guard pass and capture of the first offender into the device record.
   void launch_guards(const GuardLimits& g) {
-    if (m_guard_record.capacity() == 0) m_guard_record.reserve(kGuardRecordInts, "guard record");
+    if (m_guard_record.capacity() == 0) {
+      ScopedAllocTally scope(m_tally);
+      m_guard_record.reserve(kGuardRecordInts, "guard record");
+    }
     int* rec = m_guard_record.data();
     Exec::for_each("guard reset", 1, GuardResetPass{rec});
     GuardPass pass{m_store.template get<Vec3>(F_POS), m_store.template get<Vec3>(F_VEL),
@@ -576,7 +586,10 @@ class WorldImpl final : public World {
     // particle arrays. Particles appended this step (split children, merged particles)
     // have no density yet and are only counted; removed ones (delete state, Lambda 0)
     // leave at the next sort and are skipped.
-    if (m_stats_acc.capacity() == 0) m_stats_acc.reserve(kNumStatsSlots, "statistics");
+    if (m_stats_acc.capacity() == 0) {
+      ScopedAllocTally scope(m_tally);
+      m_stats_acc.reserve(kNumStatsSlots, "statistics");
+    }
     Exec::fill_bytes(m_stats_acc.data(), 0, sizeof(unsigned long long) * kNumStatsSlots);
     auto& S = m_store;
     StatsView V{S.template get<float>(F_DENSITY), S.template get<int8_t>(F_LEVEL), S.template get<int8_t>(F_STATE),
@@ -823,12 +836,13 @@ class WorldImpl final : public World {
     m_vals_in.reserve(m_capacity, "sort values");
     m_keys.reserve(m_capacity, "sorted keys");
     m_vals.reserve(m_capacity, "sorted values");
-    m_acc.reserve(m_capacity, "acceleration");
+    // The accelerations between the forces and the integration: only where the two are
+    // separate passes (decision steps of adaptive worlds, performance.fuse_integrate off).
+    if (m_adaptive || !s.fuse_integrate) m_acc.reserve(m_capacity, "acceleration");
     m_gnorm.reserve(m_capacity, "gradient normalisation");
     m_posh.reserve(m_capacity, "packed neighbour positions");
     m_velw.reserve(m_capacity, "packed neighbour velocities");
     m_aux.reserve(m_capacity, "packed neighbour densities");
-    m_cell_count.reserve(m_num_keys + 1, "cell counts");
     m_cell_off.reserve(m_num_keys + 1, "cell offsets");
     m_cell_scanner.reserve(m_num_keys);
     m_counters.reserve(kNumCounters, "counters");
@@ -867,9 +881,6 @@ class WorldImpl final : public World {
 
     init_boundary(st);
 
-    m_bytes += (m_store.bytes_per_particle() + m_store.scratch_bytes_per_particle()) * m_capacity +
-              (4 * 4 + 12 + 4 + 3 * 16) * m_capacity +
-              2 * 4 * size_t(m_num_keys);  // counts and offsets
     // Grids and a first density evaluation, so that the state at t = 0 is complete.
     rebuild();
     density(view());
@@ -931,7 +942,6 @@ class WorldImpl final : public World {
     m_scanner.reserve(cap);
     m_level1_near.reserve(m_geom[0].ncells(), "level-1 occupancy");
     m_consts.level1_near = m_level1_near.data();
-    m_bytes += cap * 12 + size_t(nc) * 16 + m_geom[0].ncells();
   }
 
   // Boundary sets, one per level, each sorted once into its own grid (cells h_l).
@@ -951,27 +961,23 @@ class WorldImpl final : public World {
       std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key[a] < key[b]; });
       std::vector<Vec3> sp(n);
       std::vector<int> so(n);
-      std::vector<uint32_t> start(g.ncells() + 1, kEmptyCell), end(g.ncells() + 1, 0);
+      // Dense offsets only (GridView::off; 4 bytes per cell, not 12 with start/end ranges:
+      // the boundary grid covers the whole domain at the fluid's level-0 cells).
+      std::vector<uint32_t> off(g.ncells() + 1, 0);
       for (int i = 0; i < n; ++i) {
         sp[i] = bp[order[i]];
         so[i] = st.bobject[l][order[i]];
-        uint32_t k = key[order[i]];
-        if (start[k] == kEmptyCell) start[k] = uint32_t(i);
-        end[k] = uint32_t(i + 1);
+        ++off[key[order[i]] + 1];
       }
+      for (uint32_t k = 0; k < g.ncells(); ++k) off[k + 1] += off[k];
       B.pos.upload(sp);
       B.obj.upload(so);
-      B.start.upload(start);
-      B.end.upload(end);
-      std::vector<uint32_t> off(g.ncells() + 1, 0);  // dense offsets (GridView::off)
-      for (uint32_t k = 0; k < g.ncells(); ++k)
-        off[k + 1] = off[k] + (start[k] == kEmptyCell ? 0u : end[k] - start[k]);
       B.off.upload(off);
       B.force.reserve(std::max(n, 1), "boundary forces");
       BoundaryLevel& V = m_bview.level[l];
       V.pos = B.pos.data();
       V.object = B.obj.data();
-      V.grid = GridView{g, B.start.data(), B.end.data(), B.off.data()};
+      V.grid = GridView{g, nullptr, nullptr, B.off.data()};
       V.count = n;
       // Boundary volume. Akinci et al. 2012 set psi_b = 1 / sum_k W_bk over boundary
       // neighbours; walls here are lattices at least h_l thick, for which that sum is the
@@ -982,7 +988,6 @@ class WorldImpl final : public World {
       const double dx_l = m_scene.spacing * (l == 0 ? 1.0 : 0.5);
       V.psi = float(wall_volume(dx_l, m_consts.level_h[l], m_scene.boundary_spacing_ratio * dx_l,
                                 m_consts.density_kernel));
-      m_bytes += size_t(n) * (12 + 4 + 12) + 12 * size_t(g.ncells());
     }
     if (m_consts.num_levels == 1) m_bview.level[1] = m_bview.level[0];  // unused; keeps views valid
   }
@@ -991,7 +996,7 @@ class WorldImpl final : public World {
   SceneConfig m_scene;
   SphConsts m_consts{};
   ParticleStore<Exec> m_store;
-  size_t m_capacity = 0, m_bytes = 0;
+  size_t m_capacity = 0;
   int64_t m_total_hint = 1;  // the particle total at the last host read (lanes())
   int64_t m_bound = 1;  // host upper bound of the particle total (<= capacity), see step()
   int m_lanes = 1;      // threads per particle in the density and force passes
@@ -1007,7 +1012,9 @@ class WorldImpl final : public World {
   RadixSorter<Exec> m_sorter;
   Scanner<Exec> m_scanner;
   Scanner<Exec> m_cell_scanner;                // dense cell offsets (GridView::off)
-  Buffer<int, Exec> m_cell_count, m_cell_off;  // per key, plus one
+  // Per key plus one: the keys pass counts particles per cell into it, and an exclusive
+  // scan in place turns the counts into offsets, the last entry the live count.
+  Buffer<int, Exec> m_cell_off;
   // Cell k of the fluid grids holds [off[k], off[k + 1]) of the sorted order: as start
   // and end arrays, cell_first()[k] and cell_last()[k] (the merge passes read them so).
   const uint32_t* cell_first() const { return reinterpret_cast<const uint32_t*>(m_cell_off.data()); }
@@ -1029,7 +1036,7 @@ class WorldImpl final : public World {
     Buffer<Vec3, Exec> pos, force;
     Buffer<int, Exec> obj;
     std::vector<int> obj_host;  // host copy of obj (object_forces())
-    Buffer<uint32_t, Exec> start, end, off;
+    Buffer<uint32_t, Exec> off;  // dense cell offsets of the boundary grid
   };
   BoundarySet m_bnd[2];
   BoundaryView m_bview;
