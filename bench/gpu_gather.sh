@@ -34,7 +34,7 @@ build)
   grep -E "tests passed|Failed|\*\*\*|Not Run" "$OUTD/ctest_gpu.log" | head -30
   stamp "ctest -L gpu done"
   SB=$B/bench/scene_bench
-  run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs"; }
+  run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|device bytes"; }
   YG="--set performance.cuda_graphs=true"  # graphs on (the default is off)
   for ng in "" "$YG"; do
     run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
@@ -71,6 +71,8 @@ build)
       --set output.write_frames=false $extra 2>&1 | grep -E "^wall"
     awk -F, 'END{print "final: level0 "$4", level1 "$5", splits "$8", merges "$9}' /tmp/sm/stats.csv
   done
+  echo "== scale: high_res at 3.9M particles (device bytes per particle, counted)"
+  run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004
   echo "== high_res through the CLI"
   $B/apps/spindrift run scenes/paper/high_res.toml --backend cuda --out /tmp/hr --progress none \
     --set output.write_frames=false 2>&1 | grep -E "^wall"

@@ -1,5 +1,6 @@
 // Scene benchmark: ms/step, particle-steps/s and per-phase times for a scene on one
 // backend. Usage: scene_bench SCENE.toml [--backend cpu|cuda] [--steps N] [--set k=v]...
+// [--memory] (the device bytes by buffer).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -19,11 +20,12 @@ using namespace sph;
 int main(int argc, char** argv) {
   register_builtin_strategies(StrategyRegistry::global());
   if (argc < 2) {
-    std::fprintf(stderr, "usage: scene_bench SCENE.toml [--backend cpu|cuda|auto] [--steps N] [--warmup N] [--set k=v]...\n");
+    std::fprintf(stderr, "usage: scene_bench SCENE.toml [--backend cpu|cuda|auto] [--steps N] [--warmup N] [--set k=v]... [--memory]\n");
     return 2;
   }
   std::string scene_path = argv[1], backend = "auto";
   int steps = 200, warmup = 20;
+  bool memory = false;
   std::vector<std::string> sets;
   for (int a = 2; a < argc; ++a) {
     std::string s = argv[a];
@@ -31,6 +33,7 @@ int main(int argc, char** argv) {
     else if (s == "--steps" && a + 1 < argc) steps = std::atoi(argv[++a]);
     else if (s == "--warmup" && a + 1 < argc) warmup = std::atoi(argv[++a]);
     else if (s == "--set" && a + 1 < argc) sets.push_back(argv[++a]);
+    else if (s == "--memory") memory = true;
     else { std::fprintf(stderr, "unknown argument %s\n", s.c_str()); return 2; }
   }
   try {
@@ -59,6 +62,14 @@ int main(int argc, char** argv) {
     std::printf("device bytes ~%zu MB: %.0f B per particle of capacity %zu, %.0f B per live particle\n",
                 w->device_bytes() >> 20, double(w->device_bytes()) / double(w->capacity()), w->capacity(),
                 double(w->device_bytes()) / double(std::max<int64_t>(st.count, 1)));
+    if (memory) {  // --memory: where the device bytes go, largest first
+      auto parts = w->device_bytes_by_buffer();
+      std::stable_sort(parts.begin(), parts.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+      for (const auto& [name, bytes] : parts)
+        if (bytes > 0)
+          std::printf("  %-32s %10.2f MB  %6.1f B per particle of capacity\n", name.c_str(), double(bytes) / 1048576.0,
+                      double(bytes) / double(w->capacity()));
+    }
     std::printf("ms/step %.4f  particle-steps/s %.3e  (%d steps)\n", ms, st.count / (ms * 1e-3), steps);
     if (b == Backend::Cuda)
       std::printf("cuda graphs (warm-up and timed steps): %lld recorded, %lld replayed, %lld steps launched directly\n",

@@ -42,8 +42,10 @@ Built build(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, floa
   int total = n;
   // Counts per cell as the core builds them: atomics in the keys pass.
   std::vector<int> count(nkeys, 0), off(nkeys + 1);
+  // ... and the level-1 occupancy of the level-0 cells, marked there too.
+  std::vector<uint8_t> near_keys(b.geom[0].ncells(), 0);
   KeysPass kp{pts.data(), level.data(), state.data(), blend.data(), keys.data(), vals.data(),
-              {b.geom[0], b.geom[1]}, &total, nkeys, count.data()};
+              {b.geom[0], b.geom[1]}, &total, nkeys, count.data(), near_keys.data(), c};
   CpuExec::for_each("keys", n, kp);
   RadixSorter<CpuExec> sorter;
   sorter.reserve(n);
@@ -74,6 +76,7 @@ Built build(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, floa
   b.near.assign(b.geom[0].ncells(), 0);
   MarkLevel1Pass mark{b.sorted.data(), b.level_sorted.data(), b.geom[0], b.near.data(), c};
   CpuExec::for_each("mark", n, mark);
+  EXPECT_EQ(near_keys, b.near);  // the keys pass marks what the pass of its own marks
   return b;
 }
 

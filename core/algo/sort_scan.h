@@ -17,13 +17,14 @@ template <class Exec>
 class Scanner;
 
 // Sorts (key, value) pairs by key, stable (ties keep value order because values are the
-// original indices). Results land in keys_out / vals_out.
+// original indices). Results land in keys_out / vals_out; keys_in / vals_in may be
+// overwritten (the CUDA sorter uses them as its second buffers).
 template <>
 class RadixSorter<CpuExec> {
  public:
   void reserve(size_t capacity) { m_pairs.reserve(capacity); }
-  void sort_pairs(const uint32_t* keys_in, const uint32_t* vals_in, uint32_t* keys_out, uint32_t* vals_out,
-                  int n, int /*end_bit*/) {
+  void sort_pairs(uint32_t* keys_in, uint32_t* vals_in, uint32_t* keys_out, uint32_t* vals_out, int n,
+                  int /*end_bit*/) {
     m_pairs.resize(n);
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i) m_pairs[i] = {keys_in[i], vals_in[i]};

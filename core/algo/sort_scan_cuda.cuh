@@ -13,23 +13,34 @@ namespace sph {
 template <>
 class RadixSorter<CudaExec> {
  public:
+  // The double-buffer form: CUB ping-pongs between the input and output arrays instead
+  // of allocating alternates of its own (8 bytes per particle less temporary storage).
   void reserve(size_t capacity) {
     if (capacity <= m_cap) return;
     size_t bytes = 0;
-    detail::cuda_check(cub::DeviceRadixSort::SortPairs(nullptr, bytes, (const uint32_t*)nullptr, (uint32_t*)nullptr,
-                                                       (const uint32_t*)nullptr, (uint32_t*)nullptr, int(capacity)),
-                       "radix sort size query");
+    cub::DoubleBuffer<uint32_t> k(nullptr, nullptr), v(nullptr, nullptr);
+    detail::cuda_check(cub::DeviceRadixSort::SortPairs(nullptr, bytes, k, v, int(capacity)), "radix sort size query");
     m_temp.reserve(bytes, "radix sort temp storage");
     m_bytes = bytes;
     m_cap = capacity;
   }
-  void sort_pairs(const uint32_t* keys_in, const uint32_t* vals_in, uint32_t* keys_out, uint32_t* vals_out, int n,
-                  int end_bit) {
+  // Sorted pairs land in keys_out / vals_out; keys_in / vals_in are overwritten. CUB
+  // reports on the host which pair of arrays holds the result (it depends on the number
+  // of digit passes); when that is the input pair, one device copy moves it.
+  void sort_pairs(uint32_t* keys_in, uint32_t* vals_in, uint32_t* keys_out, uint32_t* vals_out, int n, int end_bit) {
     if (detail::replaying()) return;
     size_t bytes = m_bytes;
-    detail::cuda_check(cub::DeviceRadixSort::SortPairs(m_temp.data(), bytes, keys_in, keys_out, vals_in, vals_out, n,
-                                                       0, end_bit, detail::stream()),
+    cub::DoubleBuffer<uint32_t> k(keys_in, keys_out), v(vals_in, vals_out);
+    detail::cuda_check(cub::DeviceRadixSort::SortPairs(m_temp.data(), bytes, k, v, n, 0, end_bit, detail::stream()),
                        "radix sort", std::to_string(n) + " keys, " + std::to_string(end_bit) + " bits");
+    if (k.Current() != keys_out)
+      detail::cuda_check(cudaMemcpyAsync(keys_out, k.Current(), sizeof(uint32_t) * size_t(n), cudaMemcpyDeviceToDevice,
+                                         detail::stream()),
+                         "radix sort result copy");
+    if (v.Current() != vals_out)
+      detail::cuda_check(cudaMemcpyAsync(vals_out, v.Current(), sizeof(uint32_t) * size_t(n), cudaMemcpyDeviceToDevice,
+                                         detail::stream()),
+                         "radix sort result copy");
   }
 
  private:

@@ -2,6 +2,7 @@
 // happens at setup (capacity); a steady-state step never allocates.
 #pragma once
 #include <cstddef>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -14,6 +15,22 @@ namespace sph {
 // tallies with the allocations. The tally must outlive its buffers.
 struct AllocTally {
   size_t bytes = 0;
+  // Live bytes per buffer name (the `what` of reserve()), in the order first seen.
+  std::vector<std::pair<std::string, size_t>> parts;
+  int part(const char* what) {
+    for (size_t k = 0; k < parts.size(); ++k)
+      if (parts[k].first == what) return int(k);
+    parts.emplace_back(what, 0);
+    return int(parts.size()) - 1;
+  }
+  void add(int part, size_t b) {
+    bytes += b;
+    parts[size_t(part)].second += b;
+  }
+  void sub(int part, size_t b) {
+    bytes -= b;
+    parts[size_t(part)].second -= b;
+  }
 };
 inline thread_local AllocTally* g_alloc_tally = nullptr;
 class ScopedAllocTally {
@@ -37,7 +54,7 @@ class Buffer {
   Buffer& operator=(Buffer&& o) noexcept { swap(o); return *this; }
   ~Buffer() {
     Exec::free(m_ptr);
-    if (m_tally) m_tally->bytes -= m_cap * sizeof(T);
+    if (m_tally) m_tally->sub(m_part, m_cap * sizeof(T));
   }
 
   // Grows to at least n elements (contents are not preserved on growth).
@@ -45,11 +62,14 @@ class Buffer {
     if (n <= m_cap) return;
     Exec::free(m_ptr);
     m_ptr = nullptr;
-    if (m_tally) m_tally->bytes -= m_cap * sizeof(T);
+    if (m_tally) m_tally->sub(m_part, m_cap * sizeof(T));
     m_cap = 0;
     m_ptr = static_cast<T*>(Exec::alloc(n * sizeof(T), what));
-    if (!m_tally) m_tally = g_alloc_tally;
-    if (m_tally) m_tally->bytes += n * sizeof(T);
+    if (!m_tally && g_alloc_tally) {
+      m_tally = g_alloc_tally;
+      m_part = m_tally->part(what);
+    }
+    if (m_tally) m_tally->add(m_part, n * sizeof(T));
     m_cap = n;
   }
   T* data() { return m_ptr; }
@@ -59,9 +79,13 @@ class Buffer {
     std::swap(m_ptr, o.m_ptr);
     std::swap(m_cap, o.m_cap);
     std::swap(m_tally, o.m_tally);
+    std::swap(m_part, o.m_part);
   }
 
-  void upload(const std::vector<T>& v) { reserve(v.size(), "upload"); Exec::from_host(m_ptr, v.data(), v.size() * sizeof(T)); }
+  void upload(const std::vector<T>& v, const char* what = "uploaded array") {
+    reserve(v.size(), what);
+    Exec::from_host(m_ptr, v.data(), v.size() * sizeof(T));
+  }
   std::vector<T> download(size_t n) const {
     std::vector<T> v(n);
     Exec::to_host(v.data(), m_ptr, n * sizeof(T));
@@ -73,6 +97,7 @@ class Buffer {
   T* m_ptr = nullptr;
   size_t m_cap = 0;
   AllocTally* m_tally = nullptr;
+  int m_part = 0;  // index into m_tally->parts
 };
 
 }  // namespace sph

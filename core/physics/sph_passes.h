@@ -165,6 +165,16 @@ struct TeamAcc {
 
 // Marks the level-0 cells around every level-1 particle (see SphConsts::level1_near):
 // reach cells each way, the number of level-0 cells that h_L spans (performance.cells_per_h).
+SPH_HD SPH_INLINE void mark_level1_near(const GridGeom& g0, uint8_t* near, int reach, Vec3 x) {
+  Int3 c = g0.cell_of(x);
+  for (int dz = -reach; dz <= reach; ++dz)
+    for (int dy = -reach; dy <= reach; ++dy)
+      for (int dx = -reach; dx <= reach; ++dx) {
+        int cx = c.x + dx, cy = c.y + dy, cz = c.z + dz;
+        if (cx < 0 || cy < 0 || cz < 0 || cx >= g0.nx || cy >= g0.ny || cz >= g0.nz) continue;
+        near[g0.linear(cx, cy, cz)] = 1;  // benign race: every writer stores 1
+      }
+}
 struct MarkLevel1Pass {
   const Vec3* pos;
   const int8_t* level;
@@ -172,15 +182,7 @@ struct MarkLevel1Pass {
   uint8_t* near;
   int reach = 1;
   SPH_HD void operator()(int i) const {
-    if (level[i] != 1) return;
-    Int3 c = g0.cell_of(pos[i]);
-    for (int dz = -reach; dz <= reach; ++dz)
-      for (int dy = -reach; dy <= reach; ++dy)
-        for (int dx = -reach; dx <= reach; ++dx) {
-          int x = c.x + dx, y = c.y + dy, z = c.z + dz;
-          if (x < 0 || y < 0 || z < 0 || x >= g0.nx || y >= g0.ny || z >= g0.nz) continue;
-          near[g0.linear(x, y, z)] = 1;  // benign race: every writer stores 1
-        }
+    if (level[i] == 1) mark_level1_near(g0, near, reach, pos[i]);
   }
 };
 
@@ -199,6 +201,11 @@ struct KeysPass {
   const int* total;     // particles in the buffer (live + appended this step)
   uint32_t invalid_key;  // sorts after every cell key
   int* count = nullptr;  // per key, zeroed before the pass (optional)
+  // Optional: the level-1 occupancy of the level-0 cells (MarkLevel1Pass), zeroed before
+  // the pass, marked from the live level-1 particles here instead of in a pass of its own
+  // (the cells depend on positions only, not on the order the sort gives them).
+  uint8_t* level1_near = nullptr;
+  int near_reach = 1;
   SPH_HD void operator()(int i) const {
     uint32_t k = invalid_key;
     if (i < *total) {
@@ -207,7 +214,17 @@ struct KeysPass {
     keys[i] = k;
     vals[i] = uint32_t(i);
     if (count && k != invalid_key) atomic_add_i(count + k, 1);
+    if (level1_near && k != invalid_key && level[i] == 1) mark_level1_near(geom[0], level1_near, near_reach, pos[i]);
   }
+};
+
+// After the scan of the cell counts: the live count is the last offset, and after the
+// reorder (which compacts removed particles) it is also the total.
+struct LiveCountsPass {
+  const int* last_offset;
+  int* live;
+  int* total;
+  SPH_HD void operator()(int) const { *live = *total = *last_offset; }
 };
 
 // Green 2008 cell ranges from sorted keys; also counts the live particles. The core's

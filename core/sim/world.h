@@ -61,6 +61,9 @@ class World {
   virtual int64_t steps() const = 0;
   virtual size_t capacity() const = 0;
   virtual size_t device_bytes() const = 0;
+  // device_bytes() by buffer name (particle fields by their field names), the order of
+  // first allocation; the parts sum to device_bytes().
+  virtual std::vector<std::pair<std::string, size_t>> device_bytes_by_buffer() const { return {}; }
 
   virtual FrameSnapshot snapshot() = 0;    // host copy of the live fluid particles
   // Only the arrays named by `fields` (SnapshotField bits; ids always): a probe that

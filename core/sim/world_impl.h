@@ -68,6 +68,7 @@ class WorldImpl final : public World {
   int64_t steps() const override { return m_steps; }
   size_t capacity() const override { return m_capacity; }
   size_t device_bytes() const override { return m_tally.bytes; }
+  std::vector<std::pair<std::string, size_t>> device_bytes_by_buffer() const override { return m_tally.parts; }
   void set_timing(bool on) override {
     m_timing = on;
     m_times = PhaseTimes{};
@@ -360,10 +361,11 @@ class WorldImpl final : public World {
     auto t0 = now();
     // 1. cell keys (removed particles get the invalid key) and particles per cell, sort.
     Exec::fill_bytes(m_cell_off.data(), 0, sizeof(int) * (m_num_keys + 1));
+    if (m_adaptive) Exec::fill_bytes(m_level1_near.data(), 0, m_geom[0].ncells());
     KeysPass keys{m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL),
                   m_store.template get<int8_t>(F_STATE), m_store.template get<float>(F_BLEND),
                   m_keys_in.data(), m_vals_in.data(), {m_geom[0], m_geom[1]}, d_total(), m_invalid_key,
-                  m_cell_off.data()};
+                  m_cell_off.data(), m_adaptive ? m_level1_near.data() : nullptr, m_scene.cells_per_h};
     const int nb = int(m_bound);  // >= the total count on the device
     Exec::for_each("cell keys", nb, keys);
     m_sorter.sort_pairs(m_keys_in.data(), m_vals_in.data(), m_keys.data(), m_vals.data(), nb, m_key_bits);
@@ -371,17 +373,12 @@ class WorldImpl final : public World {
     // 2. dense offsets of both grids by an exclusive scan of the counts (cell k holds
     // [off[k], off[k + 1]) of the sorted order); the total is the live count.
     m_cell_scanner.exclusive_sum_in_place(m_cell_off.data(), int(m_num_keys) + 1);
-    Exec::copy(d_live(), m_cell_off.data() + m_num_keys, sizeof(int));
+    // The live count (and, once the reorder has compacted, the total). The reorder reads
+    // neither: it moves the host bound's entries.
+    Exec::for_each("live counts", 1, LiveCountsPass{m_cell_off.data() + m_num_keys, d_live(), d_total()});
     auto t2 = lap(t1, m_times.cells);
     // 3. reorder every registered field into cell order (compacts removed particles).
     m_store.permute(m_vals.data(), nb);
-    Exec::copy(d_total(), d_live(), sizeof(int));
-    if (m_adaptive) {
-      Exec::fill_bytes(m_level1_near.data(), 0, m_geom[0].ncells());
-      MarkLevel1Pass mark{m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL), m_geom[0],
-                          m_level1_near.data(), m_scene.cells_per_h};
-      Exec::for_each_dev("mark level 1", d_live(), m_bound, mark);
-    }
     return lap(t2, m_times.reorder);
   }
 
@@ -874,7 +871,7 @@ class WorldImpl final : public World {
       Exec::fill_bytes(m_store.raw(int(f)), 0, field_type_bytes(m_store.desc(int(f)).type) * m_capacity);
     int counts[kNumCounters] = {n0, n0, 0, 0, 0, 0, 0, 0};
     Exec::from_host(m_counters.data(), counts, sizeof(counts));
-    m_next_id.upload(std::vector<int64_t>{int64_t(n0)});
+    m_next_id.upload(std::vector<int64_t>{int64_t(n0)}, "next id");
     // Strategies are built (and their parameters validated) whenever [strategies] is
     // present, also with adaptivity off, so that a typo there is never silently ignored.
     if (m_detector) init_adaptivity();
@@ -951,7 +948,11 @@ class WorldImpl final : public World {
       BoundarySet& B = m_bnd[l];
       const int n = int(st.bpos[l].size() / 3);
       B.count = n;
-      B.geom = make_geom(m_scene, m_consts.level_h[l] / float(l == 0 ? m_scene.cells_per_h : 1), m_margin, 0);
+      // Cells of h_l whatever performance.cells_per_h is: the boundary particles fill a thin
+      // shell, so most searches find none, and a particle away from the walls then walks 9
+      // rows of empty cells instead of about 21 (cells of h_L / 2); the offsets cover the
+      // whole domain, 8 times fewer of them (high_res: 29 bytes per fluid particle less).
+      B.geom = make_geom(m_scene, m_consts.level_h[l], m_margin, 0);
       const GridGeom& g = B.geom;
       std::vector<Vec3> bp(n);
       for (int i = 0; i < n; ++i) bp[i] = Vec3{st.bpos[l][3 * i], st.bpos[l][3 * i + 1], st.bpos[l][3 * i + 2]};
@@ -970,9 +971,9 @@ class WorldImpl final : public World {
         ++off[key[order[i]] + 1];
       }
       for (uint32_t k = 0; k < g.ncells(); ++k) off[k + 1] += off[k];
-      B.pos.upload(sp);
-      B.obj.upload(so);
-      B.off.upload(off);
+      B.pos.upload(sp, "boundary positions");
+      B.obj.upload(so, "boundary objects");
+      B.off.upload(off, "boundary grid offsets");
       B.force.reserve(std::max(n, 1), "boundary forces");
       BoundaryLevel& V = m_bview.level[l];
       V.pos = B.pos.data();
