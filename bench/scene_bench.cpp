@@ -78,8 +78,9 @@ int main(int argc, char** argv) {
     std::printf("levels: low %lld  high %lld  (after %d warm-up steps)\n", (long long)st.per_level[0],
                 (long long)st.per_level[1], warmup);
     std::printf("phases ms/step: keys+sort %.4f  cells %.4f  reorder %.4f  density %.4f  forces %.4f  integrate %.4f"
-                "  adapt %.4f\n",
-                p.keys_sort / n, p.cells / n, p.reorder / n, p.density / n, p.forces / n, p.integrate / n, p.adapt / n);
+                "  adapt %.4f%s\n",
+                p.keys_sort / n, p.cells / n, p.reorder / n, p.density / n, p.forces / n, p.integrate / n, p.adapt / n,
+                sc.fuse_integrate ? "  (integration inside forces where fused, performance.fuse_integrate)" : "");
     std::printf("RESULT,%s,%s,%lld,%.5f,%.4e,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f\n", sc.name.c_str(), dev.c_str(),
                 (long long)st.count, ms, st.count / (ms * 1e-3), p.keys_sort / n, p.cells / n, p.reorder / n,
                 p.density / n, p.forces / n, p.integrate / n);
