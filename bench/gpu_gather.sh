@@ -24,7 +24,7 @@ build)
   cmake --build $B -j 16 -- -k 0 > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
   stamp "built"
   # The row-prefetch variants (core/base/macros.h, SPH_ROW_PREFETCH 1 and 2), scene_bench
-  # only, built while the GPU tests run.
+  # only, built while the GPU tests run (the timings wait for them).
   for p in 1 2; do
     (cmake -S . -B $B-p$p $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_ROW_PREFETCH=$p" \
        > "$OUTD/cmake_p$p.log" 2>&1 && cmake --build $B-p$p -j 6 --target scene_bench > "$OUTD/build_p$p.log" 2>&1 ||
@@ -33,6 +33,8 @@ build)
   timeout 240 ctest --test-dir $B -L gpu -j 4 --timeout 200 > "$OUTD/ctest_gpu.log" 2>&1
   grep -E "tests passed|Failed|\*\*\*|Not Run" "$OUTD/ctest_gpu.log" | head -30
   stamp "ctest -L gpu done"
+  wait  # the row-prefetch builds: every timing below runs on a quiet host
+  stamp "variants built"
   SB=$B/bench/scene_bench
   run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|device bytes"; }
   YG="--set performance.cuda_graphs=true"  # graphs on (the default is off)
@@ -45,7 +47,6 @@ build)
   NF="--set performance.fuse_integrate=false"
   run scenes/paper/high_res.toml --backend cuda --steps 1000 $NF
   run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $NF
-  wait  # the row-prefetch builds
   for p in 1 2; do
     [ -x $B-p$p/bench/scene_bench ] || continue
     echo "== row prefetch $p (SPH_ROW_PREFETCH=$p), without and with graphs"

@@ -321,7 +321,9 @@ TEST(DeviceMemory, CountsTheBuffersTheWorldHolds) {
   EXPECT_GT(fused->device_bytes(), (12 + 12 + 5 * 4 + 8 + 2) * fused->capacity());
   const size_t before = fused->device_bytes();
   for (int k = 0; k < 5; ++k) fused->step();
-  EXPECT_EQ(fused->device_bytes(), before);  // steps allocate nothing
+  fused->stats();
+  fused->check_guards(GuardLimits{});
+  EXPECT_EQ(fused->device_bytes(), before);  // steps, statistics and guards allocate nothing
 }
 
 // World::stats() is reduced on the device (core/sim/stats_pass.h); it must agree with

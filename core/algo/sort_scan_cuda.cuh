@@ -59,7 +59,6 @@ class Scanner<CudaExec> {
     m_temp.reserve(bytes, "scan temp storage");
     m_bytes = bytes;
     m_cap = capacity;
-    m_last.reserve(1, "scan last");
   }
   void exclusive_sum(const int* in, int* out, int n, int* total) {
     if (detail::replaying()) return;
@@ -84,7 +83,6 @@ class Scanner<CudaExec> {
 
  private:
   Buffer<unsigned char, CudaExec> m_temp;
-  Buffer<int, CudaExec> m_last;
   size_t m_bytes = 0, m_cap = 0;
 };
 

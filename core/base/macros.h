@@ -23,6 +23,9 @@
 #ifndef SPH_ROW_PREFETCH
 #define SPH_ROW_PREFETCH 0
 #endif
+#if SPH_ROW_PREFETCH != 0 && SPH_ROW_PREFETCH != 1 && SPH_ROW_PREFETCH != 2
+#error "SPH_ROW_PREFETCH must be 0, 1 or 2"
+#endif
 #define SPH_STR2(x) #x
 #define SPH_STR(x) SPH_STR2(x)
 #if defined(__CUDA_ARCH__)

@@ -110,12 +110,6 @@ class ParticleStore {
   size_t capacity() const { return m_capacity; }
   size_t num_fields() const { return m_desc.size(); }
   const FieldDesc& desc(int f) const { return m_desc[f]; }
-  size_t bytes_per_particle() const {
-    size_t b = 0;
-    for (const auto& d : m_desc) b += field_type_bytes(d.type);
-    return b;
-  }
-
   template <class T>
   T* get(int f) { return reinterpret_cast<T*>(m_data[f].data()); }
   template <class T>
@@ -155,13 +149,6 @@ class ParticleStore {
     for (int c = 0; c < 4; ++c)
       for (const auto& b : m_scratch[c]) out.push_back(b.data());
   }
-  // Bytes of scratch per particle of capacity (World::device_bytes()).
-  size_t scratch_bytes_per_particle() const {
-    size_t b = 0;
-    for (int c = 0; c < 4; ++c) b += m_scratch[c].size() * kSlotBytes[c];
-    return b;
-  }
-
  private:
   static constexpr size_t kSlotBytes[4] = {1, 4, 8, 12};
   static constexpr int kScratch[4] = {2, 2, 1, 1};  // arrays per size: 1, 4, 8, 12 bytes

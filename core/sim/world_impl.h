@@ -455,10 +455,6 @@ class WorldImpl final : public World {
 
   // Queues reset, guard pass and capture of the first offender into the device record.
   void launch_guards(const GuardLimits& g) {
-    if (m_guard_record.capacity() == 0) {
-      ScopedAllocTally scope(m_tally);
-      m_guard_record.reserve(kGuardRecordInts, "guard record");
-    }
     int* rec = m_guard_record.data();
     Exec::for_each("guard reset", 1, GuardResetPass{rec});
     GuardPass pass{m_store.template get<Vec3>(F_POS), m_store.template get<Vec3>(F_VEL),
@@ -525,7 +521,7 @@ class WorldImpl final : public World {
     Exec::to_host(a.bytes.data(), dev, a.bytes.size());
     return a;
   }
-  Buffer<int, Exec> m_guard_record;  // GuardPass record (kGuardRecordInts), sized on first use
+  Buffer<int, Exec> m_guard_record;  // GuardPass record (kGuardRecordInts)
   // --- end of checkpoint state (issue 9) ---
 
   void sync() override { Exec::sync(); }
@@ -583,10 +579,6 @@ class WorldImpl final : public World {
     // particle arrays. Particles appended this step (split children, merged particles)
     // have no density yet and are only counted; removed ones (delete state, Lambda 0)
     // leave at the next sort and are skipped.
-    if (m_stats_acc.capacity() == 0) {
-      ScopedAllocTally scope(m_tally);
-      m_stats_acc.reserve(kNumStatsSlots, "statistics");
-    }
     Exec::fill_bytes(m_stats_acc.data(), 0, sizeof(unsigned long long) * kNumStatsSlots);
     auto& S = m_store;
     StatsView V{S.template get<float>(F_DENSITY), S.template get<int8_t>(F_LEVEL), S.template get<int8_t>(F_STATE),
@@ -843,6 +835,8 @@ class WorldImpl final : public World {
     m_cell_off.reserve(m_num_keys + 1, "cell offsets");
     m_cell_scanner.reserve(m_num_keys);
     m_counters.reserve(kNumCounters, "counters");
+    m_guard_record.reserve(kGuardRecordInts, "guard record");
+    m_stats_acc.reserve(kNumStatsSlots, "statistics");
     m_sorter.reserve(std::max<size_t>(m_capacity, 1));
 
     std::vector<Vec3> pos(m_capacity), vel(m_capacity);
@@ -963,7 +957,8 @@ class WorldImpl final : public World {
       std::vector<Vec3> sp(n);
       std::vector<int> so(n);
       // Dense offsets only (GridView::off; 4 bytes per cell, not 12 with start/end ranges:
-      // the boundary grid covers the whole domain at the fluid's level-0 cells).
+      // the boundary grid covers the whole domain). StrategyContext::bnd grids therefore
+      // have no start/end arrays; GridView::for_each_candidate reads the offsets.
       std::vector<uint32_t> off(g.ncells() + 1, 0);
       for (int i = 0; i < n; ++i) {
         sp[i] = bp[order[i]];
@@ -1009,7 +1004,7 @@ class WorldImpl final : public World {
   Buffer<float, Exec> m_gnorm;
   Buffer<Vec4, Exec> m_posh, m_velw, m_aux;  // NeighborPack, rebuilt every step
   Buffer<int, Exec> m_counters;
-  Buffer<unsigned long long, Exec> m_stats_acc;  // StatsSlot, sized on first use
+  Buffer<unsigned long long, Exec> m_stats_acc;  // StatsSlot
   RadixSorter<Exec> m_sorter;
   Scanner<Exec> m_scanner;
   Scanner<Exec> m_cell_scanner;                // dense cell offsets (GridView::off)

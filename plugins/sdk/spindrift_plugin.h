@@ -35,7 +35,10 @@
 
 // Bumped whenever a type a plugin sees changes incompatibly (strategy interfaces,
 // StrategyContext, the views, PluginRegistrar, the entry-point structs).
-#define SPINDRIFT_PLUGIN_ABI_VERSION 3u  // 2: BlendingScheme::graph_safe(); 3: has_step_hook()
+// 2: BlendingScheme::graph_safe(). 3: BlendingScheme::has_step_hook(), and changes the
+// layout fingerprint cannot see: SceneConfig::fuse_integrate (in padding), Buffer's
+// allocation tally, boundary grids without start/end arrays (StrategyContext::bnd).
+#define SPINDRIFT_PLUGIN_ABI_VERSION 3u
 // The entry point's name, looked up with dlsym.
 #define SPINDRIFT_PLUGIN_ENTRY_NAME "spindrift_plugin_entry"
 
