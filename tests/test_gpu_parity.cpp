@@ -246,3 +246,37 @@ TEST(GpuParity, CudaGraphStepsMatchDirectLaunches) {
     }
   }
 }
+
+// performance.fuse_integrate on the GPU: the fused forces-and-integration pass does the
+// arithmetic of the two passes (the CPU test FusedIntegration.SameStateBitForBitAsTheTwoPasses
+// shows it bit for bit there); on the GPU the compiler may contract differently inside
+// one kernel, so after 100 steps positions must agree within a thousandth of a spacing,
+// with and without CUDA graphs.
+TEST(GpuParity, FusedIntegrationMatchesTwoPasses) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* scene : {"/scenes/tests/dam_break_small.toml", "/scenes/paper/split_merge.toml"}) {
+    for (const char* graphs : {"false", "true"}) {
+      SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs);
+      auto run = [&](bool fused, double* spacing) {
+        std::vector<std::string> sets = {std::string("performance.fuse_integrate=") + (fused ? "true" : "false"),
+                                         std::string("performance.cuda_graphs=") + graphs};
+        if (std::string(scene).find("split") != std::string::npos) sets.push_back("resolution.target_count=4000");
+        SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + scene, sets);
+        *spacing = s.spacing;
+        auto w = World::create(s, Backend::Cuda);
+        for (int k = 0; k < 100; ++k) w->step();
+        return w->snapshot();
+      };
+      double spacing = 0;
+      FrameSnapshot two = run(false, &spacing), fused = run(true, &spacing);
+      if (two.count() != fused.count()) {  // a split decision flipped on rounding
+        EXPECT_NEAR(double(fused.count()), double(two.count()), 0.01 * double(two.count()) + 8);
+        continue;
+      }
+      const double diff = max_position_difference(two, fused);
+      std::printf("fused vs two passes (cuda_graphs %s): max |dx| %.3g m (spacing %.3g m)\n", graphs, diff, spacing);
+      EXPECT_LT(diff, 1e-3 * spacing);
+    }
+  }
+}
