@@ -3,6 +3,7 @@
 # in stages so that a short device window still brings something back:
 #   source .device/prelude.sh && bash bench/gpu_gather.sh build   # build, ctest -L gpu, timings
 #                                                                  # (graphs, row prefetch 1 and 2, gather)
+#   source .device/prelude.sh && bash bench/gpu_gather.sh quick   # parity tests + timings only
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
 #   source .device/prelude.sh && bash bench/gpu_gather.sh all     # build, then bench/configs/gather_gpu.txt
 #                                                                  # in what is left of ALL_S (default 560) s
@@ -19,6 +20,28 @@ git rev-parse --short HEAD 2> /dev/null | tee "$OUTD/commit.txt"
 MODE=${1:-build}
 [ "$MODE" = all ] && MODE=build && ALL=1
 case "$MODE" in
+quick)
+  # A short device window: the parity tests and the scene timings only (graphs on and
+  # off, the integration fused and not, device bytes at 3.9M), default build.
+  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+  cmake --build $B -j 16 --target test_gpu_parity scene_bench -- -k 0 > "$OUTD/build.log" 2>&1 ||
+    { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
+  stamp "built"
+  SB=$B/bench/scene_bench
+  run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|per particle"; }
+  YG="--set performance.cuda_graphs=true"
+  NF="--set performance.fuse_integrate=false"
+  for ng in "" "$YG" "$NF"; do
+    run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
+    run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
+    run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
+  done
+  run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 --memory
+  stamp "timings done"
+  timeout 200 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
+  grep -E "OK \]|FAILED|PASSED|max \|dx\||graphs:|fused" "$OUTD/parity.log" | head -40
+  stamp "parity done"
+  ;;
 build)
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
   cmake --build $B -j 16 -- -k 0 > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
