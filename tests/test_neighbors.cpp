@@ -74,9 +74,10 @@ Built build(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, floa
     b.level_sorted.push_back(level[vs[i]]);
   }
   b.near.assign(b.geom[0].ncells(), 0);
-  MarkLevel1Pass mark{b.sorted.data(), b.level_sorted.data(), b.geom[0], b.near.data(), c};
-  CpuExec::for_each("mark", n, mark);
-  EXPECT_EQ(near_keys, b.near);  // the keys pass marks what the pass of its own marks
+  // Reference: every level-1 particle marks its cells, in sorted order, one at a time.
+  for (int i = 0; i < n; ++i)
+    if (b.level_sorted[i] == 1) mark_level1_near(b.geom[0], b.near.data(), c, b.sorted[i]);
+  EXPECT_EQ(near_keys, b.near);  // the keys pass marks what the reference marks
   return b;
 }
 
@@ -258,44 +259,4 @@ TEST(Reorder, MovesEveryFieldAndItsArraysRepeatEveryTwoCalls) {
     for (int k = 0; k < 4; ++k) want[k] = static_cast<unsigned char>(src * 7 + ea * 13 + k);
     ASSERT_EQ(std::memcmp(a + i, want, 4), 0) << "extra_a at " << i;
   }
-}
-
-// The allocation tally behind World::device_bytes() (core/memory/buffer.h): a buffer
-// joins the tally in scope when it first allocates and keeps it; growth, swaps, moves
-// and destruction follow the allocation, and the named parts add up to the total.
-TEST(AllocTally, FollowsGrowthSwapsMovesAndDestruction) {
-  AllocTally t;
-  Buffer<float, CpuExec> outside;
-  outside.reserve(7, "outside");  // no tally in scope: not counted
-  auto parts_sum = [&] {
-    size_t s = 0;
-    for (const auto& p : t.parts) s += p.second;
-    return s;
-  };
-  {
-    Buffer<float, CpuExec> a, b;
-    {
-      ScopedAllocTally scope(t);
-      a.reserve(10, "a");
-      b.reserve(3, "b");
-      a.reserve(5, "a");  // no shrink, no change
-    }
-    EXPECT_EQ(t.bytes, 52u);
-    a.reserve(20, "a");  // out of scope, but a belongs to t
-    EXPECT_EQ(t.bytes, 92u);
-    a.swap(outside);  // the allocations keep their tallies
-    EXPECT_EQ(t.bytes, 92u);
-    outside.reserve(30, "a");  // now holds a's counted allocation
-    EXPECT_EQ(t.bytes, 132u);
-    Buffer<float, CpuExec> moved(std::move(b));
-    EXPECT_EQ(t.bytes, 132u);
-    EXPECT_EQ(parts_sum(), t.bytes);
-    ASSERT_EQ(t.parts.size(), 2u);
-    EXPECT_EQ(t.parts[0].first, "a");
-    EXPECT_EQ(t.parts[0].second, 120u);
-    EXPECT_EQ(t.parts[1].second, 12u);
-  }
-  // a (now the uncounted 7 floats) and moved (b's 12 bytes) are gone
-  EXPECT_EQ(t.bytes, 120u);
-  EXPECT_EQ(parts_sum(), t.bytes);
 }

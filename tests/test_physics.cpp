@@ -11,6 +11,8 @@
 #include <vector>
 
 #include "core/config/scene.h"
+#include "core/exec/cpu_exec.h"
+#include "core/memory/buffer.h"
 #include "core/sim/probes.h"
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
@@ -324,6 +326,46 @@ TEST(DeviceMemory, CountsTheBuffersTheWorldHolds) {
   fused->stats();
   fused->check_guards(GuardLimits{});
   EXPECT_EQ(fused->device_bytes(), before);  // steps, statistics and guards allocate nothing
+}
+
+// The allocation tally behind World::device_bytes() (core/memory/buffer.h): a buffer
+// joins the tally in scope when it first allocates and keeps it; growth, swaps, moves
+// and destruction follow the allocation, and the named parts add up to the total.
+TEST(AllocTally, FollowsGrowthSwapsMovesAndDestruction) {
+  AllocTally t;
+  Buffer<float, CpuExec> outside;
+  outside.reserve(7, "outside");  // no tally in scope: not counted
+  auto parts_sum = [&] {
+    size_t s = 0;
+    for (const auto& p : t.parts) s += p.second;
+    return s;
+  };
+  {
+    Buffer<float, CpuExec> a, b;
+    {
+      ScopedAllocTally scope(t);
+      a.reserve(10, "a");
+      b.reserve(3, "b");
+      a.reserve(5, "a");  // no shrink, no change
+    }
+    EXPECT_EQ(t.bytes, 52u);
+    a.reserve(20, "a");  // out of scope, but a belongs to t
+    EXPECT_EQ(t.bytes, 92u);
+    a.swap(outside);  // the allocations keep their tallies
+    EXPECT_EQ(t.bytes, 92u);
+    outside.reserve(30, "a");  // now holds a's counted allocation
+    EXPECT_EQ(t.bytes, 132u);
+    Buffer<float, CpuExec> moved(std::move(b));
+    EXPECT_EQ(t.bytes, 132u);
+    EXPECT_EQ(parts_sum(), t.bytes);
+    ASSERT_EQ(t.parts.size(), 2u);
+    EXPECT_EQ(t.parts[0].first, "a");
+    EXPECT_EQ(t.parts[0].second, 120u);
+    EXPECT_EQ(t.parts[1].second, 12u);
+  }
+  // a (now the uncounted 7 floats) and moved (b's 12 bytes) are gone
+  EXPECT_EQ(t.bytes, 120u);
+  EXPECT_EQ(parts_sum(), t.bytes);
 }
 
 // World::stats() is reduced on the device (core/sim/stats_pass.h); it must agree with

@@ -33,14 +33,14 @@ class RadixSorter<CudaExec> {
     cub::DoubleBuffer<uint32_t> k(keys_in, keys_out), v(vals_in, vals_out);
     detail::cuda_check(cub::DeviceRadixSort::SortPairs(m_temp.data(), bytes, k, v, n, 0, end_bit, detail::stream()),
                        "radix sort", std::to_string(n) + " keys, " + std::to_string(end_bit) + " bits");
-    if (k.Current() != keys_out)
-      detail::cuda_check(cudaMemcpyAsync(keys_out, k.Current(), sizeof(uint32_t) * size_t(n), cudaMemcpyDeviceToDevice,
-                                         detail::stream()),
-                         "radix sort result copy");
-    if (v.Current() != vals_out)
-      detail::cuda_check(cudaMemcpyAsync(vals_out, v.Current(), sizeof(uint32_t) * size_t(n), cudaMemcpyDeviceToDevice,
-                                         detail::stream()),
-                         "radix sort result copy");
+    auto land = [&](uint32_t* out, const uint32_t* cur) {
+      if (cur != out)
+        detail::cuda_check(cudaMemcpyAsync(out, cur, sizeof(uint32_t) * size_t(n), cudaMemcpyDeviceToDevice,
+                                           detail::stream()),
+                           "radix sort result copy");
+    };
+    land(keys_out, k.Current());
+    land(vals_out, v.Current());
   }
 
  private:

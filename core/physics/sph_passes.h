@@ -124,7 +124,7 @@ struct SphConsts {
   // find each other for the pair forces to stay antisymmetric.
   float gather_reach = 0.f;
   int grad_correction; // scalar kernel-gradient normalisation of pressure forces
-  // Per level-0 cell: 1 if a level-1 particle lies within h_L of it (MarkLevel1Pass).
+  // Per level-0 cell: 1 if a level-1 particle lies within h_L of it (KeysPass marks it).
   // A level-0 particle skips the level-1 grid (125 cells of h_H) where this is 0.
   const uint8_t* level1_near;
   GridGeom level0_geom;
@@ -175,16 +175,6 @@ SPH_HD SPH_INLINE void mark_level1_near(const GridGeom& g0, uint8_t* near, int r
         near[g0.linear(cx, cy, cz)] = 1;  // benign race: every writer stores 1
       }
 }
-struct MarkLevel1Pass {
-  const Vec3* pos;
-  const int8_t* level;
-  GridGeom g0;
-  uint8_t* near;
-  int reach = 1;
-  SPH_HD void operator()(int i) const {
-    if (level[i] == 1) mark_level1_near(g0, near, reach, pos[i]);
-  }
-};
 
 // Cell keys of every particle (removed particles get the invalid key) and, when count
 // is set, the particles per cell by integer atomics (exact whatever the order): an
@@ -201,9 +191,9 @@ struct KeysPass {
   const int* total;     // particles in the buffer (live + appended this step)
   uint32_t invalid_key;  // sorts after every cell key
   int* count = nullptr;  // per key, zeroed before the pass (optional)
-  // Optional: the level-1 occupancy of the level-0 cells (MarkLevel1Pass), zeroed before
-  // the pass, marked from the live level-1 particles here instead of in a pass of its own
-  // (the cells depend on positions only, not on the order the sort gives them).
+  // Optional: the level-1 occupancy of the level-0 cells (SphConsts::level1_near), zeroed
+  // before the pass, marked from the live level-1 particles here rather than in a pass of
+  // its own after the reorder (the cells depend on positions only, not on their order).
   uint8_t* level1_near = nullptr;
   int near_reach = 1;
   SPH_HD void operator()(int i) const {
