@@ -31,15 +31,17 @@ quick)
   run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|per particle"; }
   YG="--set performance.cuda_graphs=true"
   NF="--set performance.fuse_integrate=false"
-  for ng in "" "$YG" "$NF"; do
-    run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
-    run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
-    run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
+  CS="--set performance.sort=\"counting\""
+  for ng in "" "$YG" "$NF" "$CS" "$CS $YG"; do
+    eval run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
+    eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
+    eval run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
   done
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 --memory
+  eval run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $CS
   stamp "timings done"
   timeout 200 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
-  grep -E "OK \]|FAILED|PASSED|max \|dx\||graphs:|fused" "$OUTD/parity.log" | head -40
+  grep -E "OK \]|FAILED|PASSED|max \|dx\||graphs:|fused|counting" "$OUTD/parity.log" | head -40
   stamp "parity done"
   ;;
 build)
@@ -70,6 +72,13 @@ build)
   NF="--set performance.fuse_integrate=false"
   run scenes/paper/high_res.toml --backend cuda --steps 1000 $NF
   run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $NF
+  echo "== the counting sort (performance.sort=counting), without and with graphs"
+  CS="--set performance.sort=\"counting\""
+  for ng in "$CS" "$CS $YG"; do
+    eval run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
+    eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
+    eval run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
+  done
   for p in 1 2; do
     [ -x $B-p$p/bench/scene_bench ] || continue
     echo "== row prefetch $p (SPH_ROW_PREFETCH=$p), without and with graphs"

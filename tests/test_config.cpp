@@ -392,6 +392,12 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.fuse_integrate=false"}).fuse_integrate);
   msg = load_error(kBase, {"performance.fuse_integrate=\"yes\""});
   EXPECT_NE(msg.find("performance.fuse_integrate"), npos) << msg;
+  EXPECT_FALSE(load_scene_from_string(kBase, kFile).counting_sort);  // radix until measured on a GPU
+  EXPECT_TRUE(load_scene_from_string(kBase, kFile, {"performance.sort=\"counting\""}).counting_sort);
+  EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.sort=\"radix\""}).counting_sort);
+  msg = load_error(kBase, {"performance.sort=\"bitonic\""});
+  EXPECT_NE(msg.find("performance.sort"), npos) << msg;
+  EXPECT_NE(msg.find("counting"), npos) << msg;
   EXPECT_FALSE(load_scene_from_string(kBase, kFile).cuda_graphs);  // off until measured on a GPU
   EXPECT_TRUE(load_scene_from_string(kBase, kFile, {"performance.cuda_graphs=true"}).cuda_graphs);
   msg = load_error(kBase, {"performance.cuda_graphs=2"});

@@ -280,3 +280,44 @@ TEST(GpuParity, FusedIntegrationMatchesTwoPasses) {
     }
   }
 }
+
+// performance.sort = "counting" on the GPU: the atomic ranks arrive in any order, and
+// CountingStablePass orders each cell by index, so the particle order is the radix
+// sort's and a single-scale run is the same bit for bit (no float atomics feed back).
+// The split-and-merge scene elects merge owners and allocates new particles by atomics,
+// so it is held to the tolerance of the other GPU tuning tests. With and without graphs.
+TEST(GpuParity, CountingSortMatchesRadixSort) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* scene : {"/scenes/tests/dam_break_small.toml", "/scenes/paper/split_merge.toml"}) {
+    for (const char* graphs : {"false", "true"}) {
+      SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs);
+      const bool adaptive = std::string(scene).find("split") != std::string::npos;
+      auto run = [&](bool counting, double* spacing) {
+        std::vector<std::string> sets = {std::string("performance.sort=") + (counting ? "\"counting\"" : "\"radix\""),
+                                         std::string("performance.cuda_graphs=") + graphs};
+        if (adaptive) sets.push_back("resolution.target_count=4000");
+        SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + scene, sets);
+        *spacing = s.spacing;
+        auto w = World::create(s, Backend::Cuda);
+        for (int k = 0; k < 100; ++k) w->step();
+        return w->snapshot();
+      };
+      double spacing = 0;
+      FrameSnapshot radix = run(false, &spacing), counting = run(true, &spacing);
+      if (adaptive && radix.count() != counting.count()) {
+        EXPECT_NEAR(double(counting.count()), double(radix.count()), 0.01 * double(radix.count()) + 8);
+        continue;
+      }
+      ASSERT_EQ(radix.count(), counting.count());
+      const double diff = max_position_difference(radix, counting);
+      std::printf("counting vs radix sort (cuda_graphs %s): max |dx| %.3g m (spacing %.3g m)\n", graphs, diff, spacing);
+      if (adaptive) {
+        EXPECT_LT(diff, 1e-3 * spacing);
+      } else {
+        EXPECT_EQ(radix.id, counting.id);
+        EXPECT_EQ(diff, 0.0);
+      }
+    }
+  }
+}

@@ -3,6 +3,7 @@
 // conservation, monotone front behind the Ritter bound, comparison with Martin & Moyce).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -13,6 +14,7 @@
 #include "core/config/scene.h"
 #include "core/exec/cpu_exec.h"
 #include "core/memory/buffer.h"
+#include "core/physics/sph_passes.h"
 #include "core/sim/probes.h"
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
@@ -304,6 +306,101 @@ TEST(FusedIntegration, SameStateBitForBitAsTheTwoPasses) {
     EXPECT_EQ(f[0].density, f[1].density);
     EXPECT_EQ(f[0].blend, f[1].blend);
     EXPECT_EQ(f[0].state, f[1].state);
+  }
+}
+
+// performance.sort = "counting" puts the particles in the same order as the stable radix
+// sort (CountingStablePass orders each cell by index), so whole runs are the same bit for
+// bit: a single-scale dam break, and a split-and-merge scene whose removed parents leave
+// at the sort (Lambda reaches 0 about 50 steps after the first splits). The counting
+// world holds no radix sort storage.
+TEST(CountingSort, SameStateBitForBitAsTheRadixSort) {
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* rel : kSingleAndAdaptive) {
+    SCOPED_TRACE(rel);
+    const bool adaptive = std::string(rel).find("split") != std::string::npos;
+    SceneConfig base = load_small(rel);
+    FrameSnapshot f[2];
+    WorldStats st[2];
+    int64_t n0 = 0;
+    for (int counting = 0; counting < 2; ++counting) {
+      SceneConfig s = base;
+      s.counting_sort = counting == 1;
+      auto w = World::create(s, Backend::Cpu);
+      n0 = w->stats().count;
+      for (int k = 0; k < (adaptive ? 80 : 60); ++k) w->step();
+      f[counting] = w->snapshot();
+      st[counting] = w->stats();
+    }
+    if (adaptive) {
+      EXPECT_GT(st[0].per_level[1], 0);
+      // Every split adds 8 and every merge 1 until their sources leave: fewer live
+      // particles than that means removed particles went through the sort.
+      EXPECT_LT(st[0].count, n0 + 8 * st[0].splits + st[0].merges);
+    }
+    EXPECT_EQ(st[0].splits, st[1].splits);
+    EXPECT_EQ(st[0].merges, st[1].merges);
+    EXPECT_EQ(st[0].per_level[1], st[1].per_level[1]);
+    ASSERT_EQ(f[0].count(), f[1].count());
+    EXPECT_EQ(f[0].id, f[1].id);  // the same order
+    EXPECT_EQ(f[0].position, f[1].position);
+    EXPECT_EQ(f[0].velocity, f[1].velocity);
+    EXPECT_EQ(f[0].density, f[1].density);
+    EXPECT_EQ(f[0].blend, f[1].blend);
+    EXPECT_EQ(f[0].state, f[1].state);
+  }
+}
+
+// The counting sort's passes alone, against std::stable_sort of (key, index): random
+// keys over few cells (crowded ones among them), removed entries (the invalid key) and
+// entries past the total. The live region, its keys and the offsets are the stable
+// sort's; the whole output is a permutation; the removed entries follow the live ones.
+TEST(CountingSort, PassesGiveTheStableSortOrder) {
+  for (int trial = 0; trial < 4; ++trial) {
+    SCOPED_TRACE("trial " + std::to_string(trial));
+    const uint32_t nkeys = trial == 0 ? 3u : 50u + 400u * uint32_t(trial);
+    const uint32_t invalid = nkeys;
+    const int nb = 5000 + 1000 * trial, total = nb - 300 * trial;
+    uint64_t rng = 0x9e3779b97f4a7c15ull * uint64_t(trial + 1);
+    auto next = [&] { rng ^= rng << 13; rng ^= rng >> 7; rng ^= rng << 17; return rng; };
+    std::vector<uint32_t> key(nb), rank(nb), placed(nb), keys_out(nb), perm(nb);
+    std::vector<int> off(nkeys + 1, 0);
+    int live = 0;
+    for (int i = 0; i < nb; ++i) {
+      const bool removed = i >= total || next() % 10 == 0;
+      key[i] = removed ? invalid : uint32_t(next() % uint64_t(nkeys));
+      live += removed ? 0 : 1;
+    }
+    // The keys pass's counting, in a shuffled thread order (the GPU's atomics are unordered).
+    std::vector<int> order(total);
+    for (int i = 0; i < total; ++i) order[i] = i;
+    for (int i = total - 1; i > 0; --i) std::swap(order[i], order[next() % uint64_t(i + 1)]);
+    for (int i : order) rank[i] = uint32_t(off[key[i]]++);
+    int acc = 0;
+    for (uint32_t k = 0; k <= nkeys; ++k) {
+      const int c = off[k];
+      off[k] = acc;
+      acc += c;
+    }
+    ASSERT_EQ(off[nkeys], live);
+    const CountingPlacePass place{key.data(), rank.data(), off.data(), &total, placed.data()};
+    for (int i = nb - 1; i >= 0; --i) place(i);
+    const CountingStablePass stable{key.data(), placed.data(), off.data(), &total, invalid, keys_out.data(), perm.data()};
+    for (int q = 0; q < nb; ++q) stable(q);
+    std::vector<uint32_t> ref(nb);
+    for (int i = 0; i < nb; ++i) ref[i] = uint32_t(i);
+    std::stable_sort(ref.begin(), ref.end(), [&](uint32_t a, uint32_t b) { return key[a] < key[b]; });
+    for (int q = 0; q < live; ++q) {
+      ASSERT_EQ(perm[q], ref[q]) << "slot " << q;
+      ASSERT_EQ(keys_out[q], key[ref[q]]) << "slot " << q;
+    }
+    for (int q = live; q < nb; ++q) {
+      ASSERT_EQ(keys_out[q], invalid) << "slot " << q;
+      ASSERT_EQ(key[perm[q]], invalid) << "slot " << q;
+    }
+    std::vector<uint32_t> sorted = perm;
+    std::sort(sorted.begin(), sorted.end());
+    for (int i = 0; i < nb; ++i) ASSERT_EQ(sorted[i], uint32_t(i));
   }
 }
 

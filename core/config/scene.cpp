@@ -166,6 +166,12 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // integrate each particle at the end of its forces pass (the same arithmetic, one pass
   // fewer). false keeps the two passes (for timing them apart).
   sc.fuse_integrate = p.get_bool("fuse_integrate", sc.fuse_integrate);
+  // sort: how the particles are put in cell order each step. "radix" sorts the cell keys
+  // with CUB's radix sort; "counting" places each particle at its cell's offset plus the
+  // rank its atomic count returned, then orders each cell by index (CountingPlacePass,
+  // core/physics/sph_passes.h). Both give the same order, so the same results bit for bit.
+  if (p.has("sort"))
+    sc.counting_sort = p.get_enum("sort", {"radix", "counting"}) == "counting";
 }
 
 void read_physics(const Params& ph, SceneConfig& sc) {

@@ -117,6 +117,10 @@ struct SceneConfig {
   int lanes_per_particle = 0;
   int cells_per_h = 1;  // level-0 search cells of h_L / cells_per_h ([performance])
   bool fuse_integrate = true;  // integrate in the forces pass where nothing runs between ([performance])
+  // [performance] sort: "radix" (CUB's radix sort of the cell keys, the default) or
+  // "counting" (each particle to its cell's offset plus its atomic rank, then ordered by
+  // index within the cell: the same order, two launches instead of the radix passes).
+  bool counting_sort = false;
   bool cuda_graphs = false;  // replay steps from CUDA graphs on the CUDA backend ([performance]);
                             // off until measured on a GPU (docs/ARCHITECTURE.md)
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)

@@ -196,15 +196,74 @@ struct KeysPass {
   // its own after the reorder (the cells depend on positions only, not on their order).
   uint8_t* level1_near = nullptr;
   int near_reach = 1;
+  // Counting sort (performance.sort = "counting"; CountingPlacePass): vals gets each
+  // particle's rank in its cell, the count before its own atomic increment, instead of
+  // its index. Removed particles count in the extra slot count[invalid_key] (the exclusive
+  // scan ignores the last input, so the live count is unchanged); entries past the total
+  // get no rank (they keep their own slot).
+  bool ranks = false;
   SPH_HD void operator()(int i) const {
     uint32_t k = invalid_key;
-    if (i < *total) {
+    const int tot = *total;
+    if (i < tot) {
       if (!is_removed(state[i], blend[i])) k = geom[level[i]].key_of(pos[i]);
     }
     keys[i] = k;
-    vals[i] = uint32_t(i);
-    if (count && k != invalid_key) atomic_add_i(count + k, 1);
+    if (ranks) {
+      vals[i] = i < tot ? uint32_t(atomic_add_i(count + k, 1)) : 0u;
+    } else {
+      vals[i] = uint32_t(i);
+      if (count && k != invalid_key) atomic_add_i(count + k, 1);
+    }
     if (level1_near && k != invalid_key && level[i] == 1) mark_level1_near(geom[0], level1_near, near_reach, pos[i]);
+  }
+};
+
+// Counting sort by cell (after Hoetzlein 2014, "Fast Fixed-Radius Nearest Neighbors:
+// Interactive Million-Particle Fluids", GTC): the keys pass has counted the particles per
+// cell with atomics and given each its rank, the exclusive scan of the counts gives the
+// cell offsets, and each particle lands at offset + rank. No radix sort runs: two
+// launches that move 4-byte indices replace CUB's histogram and digit passes. The atomic
+// ranks follow the order in which threads arrive, so CountingStablePass then orders each
+// cell by original index: the result is exactly the stable radix sort's.
+struct CountingPlacePass {
+  const uint32_t* keys;   // the keys pass's cell keys (invalid_key for removed particles)
+  const uint32_t* ranks;  // the keys pass's ranks within the cell
+  const int* off;         // scanned counts; off[invalid_key] is the live count
+  const int* total;       // particles in the buffer before the sort
+  uint32_t* slot_of;      // out: slot_of[offset + rank] = original index
+  SPH_HD void operator()(int i) const {
+    const uint32_t s = i < *total ? uint32_t(off[keys[i]]) + ranks[i] : uint32_t(i);
+    slot_of[s] = uint32_t(i);
+  }
+};
+
+// Orders each cell's entries of CountingPlacePass by original index (their rank among the
+// cell's entries, a loop over the cell: about 8 entries with cells of h, 1 with cells of
+// h/2), writing the permutation and the sorted keys. Removed particles, and the entries
+// past the total, keep the atomic order: the reorder drops them (the new total is the live
+// count) and nothing reads past it.
+struct CountingStablePass {
+  const uint32_t* keys;    // cell keys by original index
+  const uint32_t* placed;  // CountingPlacePass's output
+  const int* off;
+  const int* total;
+  uint32_t invalid_key;
+  uint32_t* keys_out;  // sorted keys
+  uint32_t* perm;      // sorted position -> original index (the reorder's gather)
+  SPH_HD void operator()(int q) const {
+    const uint32_t p = placed[q];
+    const uint32_t k = keys[p];
+    if (int(p) >= *total || k == invalid_key) {
+      perm[q] = p;
+      keys_out[q] = invalid_key;
+      return;
+    }
+    const int s = off[k], e = off[k + 1];
+    int r = 0;
+    for (int j = s; j < e; ++j) r += placed[j] < p ? 1 : 0;
+    perm[s + r] = p;
+    keys_out[s + r] = k;
   }
 };
 

@@ -365,9 +365,26 @@ class WorldImpl final : public World {
     KeysPass keys{m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL),
                   m_store.template get<int8_t>(F_STATE), m_store.template get<float>(F_BLEND),
                   m_keys_in.data(), m_vals_in.data(), {m_geom[0], m_geom[1]}, d_total(), m_invalid_key,
-                  m_cell_off.data(), m_adaptive ? m_level1_near.data() : nullptr, m_scene.cells_per_h};
+                  m_cell_off.data(), m_adaptive ? m_level1_near.data() : nullptr, m_scene.cells_per_h,
+                  m_scene.counting_sort};
     const int nb = int(m_bound);  // >= the total count on the device
     Exec::for_each("cell keys", nb, keys);
+    if (m_scene.counting_sort) {
+      // performance.sort = "counting": the offsets first, then each particle to its cell's
+      // offset plus its rank (CountingPlacePass), ordered within the cell by index.
+      auto t1 = lap(t0, m_times.keys_sort);
+      m_cell_scanner.exclusive_sum_in_place(m_cell_off.data(), int(m_num_keys) + 1);
+      auto t2 = lap(t1, m_times.cells);
+      Exec::for_each("counting place", nb,
+                     CountingPlacePass{m_keys_in.data(), m_vals_in.data(), m_cell_off.data(), d_total(), m_vals.data()});
+      Exec::for_each("counting order", nb,
+                     CountingStablePass{m_keys_in.data(), m_vals.data(), m_cell_off.data(), d_total(), m_invalid_key,
+                                        m_keys.data(), m_vals_in.data()});
+      Exec::for_each("live counts", 1, LiveCountsPass{m_cell_off.data() + m_num_keys, d_live(), d_total()});
+      auto t3 = lap(t2, m_times.keys_sort);
+      m_store.permute(m_vals_in.data(), nb);
+      return lap(t3, m_times.reorder);
+    }
     m_sorter.sort_pairs(m_keys_in.data(), m_vals_in.data(), m_keys.data(), m_vals.data(), nb, m_key_bits);
     auto t1 = lap(t0, m_times.keys_sort);
     // 2. dense offsets of both grids by an exclusive scan of the counts (cell k holds
@@ -837,7 +854,7 @@ class WorldImpl final : public World {
     m_counters.reserve(kNumCounters, "counters");
     m_guard_record.reserve(kGuardRecordInts, "guard record");
     m_stats_acc.reserve(kNumStatsSlots, "statistics");
-    m_sorter.reserve(std::max<size_t>(m_capacity, 1));
+    if (!s.counting_sort) m_sorter.reserve(std::max<size_t>(m_capacity, 1));  // no CUB storage otherwise
 
     std::vector<Vec3> pos(m_capacity), vel(m_capacity);
     for (int i = 0; i < n0; ++i) {
