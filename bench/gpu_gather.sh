@@ -37,11 +37,18 @@ quick)
     eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
     eval run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
   done
+  echo "== heavy lanes: the coarse particles next to fine ones in launches of their own (performance.heavy_lanes)"
+  for hl in 8 16 32; do
+    run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set performance.heavy_lanes=$hl
+    run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set performance.heavy_lanes=$hl $YG
+    eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set performance.heavy_lanes=$hl $G
+  done
+  eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $G
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 --memory
   eval run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $CS
   stamp "timings done"
   timeout 200 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
-  grep -E "OK \]|FAILED|PASSED|max \|dx\||graphs:|fused|counting" "$OUTD/parity.log" | head -40
+  grep -E "OK \]|FAILED|PASSED|max \|dx\||graphs:|fused|counting|heavy" "$OUTD/parity.log" | head -40
   stamp "parity done"
   ;;
 build)
@@ -90,6 +97,11 @@ build)
     done
   done
   SB=$B/bench/scene_bench
+  echo "== heavy lanes (performance.heavy_lanes), symmetric and gather densities"
+  for hl in 8 16 32; do
+    run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set performance.heavy_lanes=$hl
+    eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set performance.heavy_lanes=$hl $G
+  done
   eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $G
   run scenes/paper/high_res.toml --backend cuda --steps 1000 --set physics.density_kernel=\"cubic_spline\"
   echo "== per-step floor: the same scenes at 2,000 particles (launch and gap overhead)"

@@ -392,6 +392,13 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.fuse_integrate=false"}).fuse_integrate);
   msg = load_error(kBase, {"performance.fuse_integrate=\"yes\""});
   EXPECT_NE(msg.find("performance.fuse_integrate"), npos) << msg;
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).heavy_lanes, 0);  // off until timed on a GPU
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.heavy_lanes=16"}).heavy_lanes, 16);
+  msg = load_error(kBase, {"performance.heavy_lanes=12"});
+  EXPECT_NE(msg.find("performance.heavy_lanes"), npos) << msg;
+  EXPECT_NE(msg.find("one of"), npos) << msg;
+  msg = load_error(kBase, {"performance.heavy_lanes=64"});
+  EXPECT_NE(msg.find("performance.heavy_lanes"), npos) << msg;
   EXPECT_FALSE(load_scene_from_string(kBase, kFile).counting_sort);  // radix until measured on a GPU
   EXPECT_TRUE(load_scene_from_string(kBase, kFile, {"performance.sort=\"counting\""}).counting_sort);
   EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.sort=\"radix\""}).counting_sort);

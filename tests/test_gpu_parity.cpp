@@ -321,3 +321,34 @@ TEST(GpuParity, CountingSortMatchesRadixSort) {
     }
   }
 }
+
+// performance.heavy_lanes on the GPU: the coarse particles next to fine ones in launches
+// of their own with 16 lanes change only the order of their sums (the CPU test
+// HeavyLanes.SameStateWithOneLaneAndRoundingWithTwo shows the partition exact), so after
+// 100 steps of the split-and-merge scene positions agree within a thousandth of a
+// spacing, with and without graphs (or the counts, if a decision flipped on rounding).
+TEST(GpuParity, HeavyLanesChangeOnlyRounding) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* graphs : {"false", "true"}) {
+    SCOPED_TRACE(std::string("cuda_graphs ") + graphs);
+    auto run = [&](int heavy, double* spacing) {
+      SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml",
+                                 {"resolution.target_count=4000", "performance.heavy_lanes=" + std::to_string(heavy),
+                                  std::string("performance.cuda_graphs=") + graphs});
+      *spacing = s.spacing;
+      auto w = World::create(s, Backend::Cuda);
+      for (int k = 0; k < 100; ++k) w->step();
+      return w->snapshot();
+    };
+    double spacing = 0;
+    FrameSnapshot off = run(0, &spacing), heavy = run(16, &spacing);
+    if (off.count() != heavy.count()) {
+      EXPECT_NEAR(double(heavy.count()), double(off.count()), 0.01 * double(off.count()) + 8);
+      continue;
+    }
+    const double diff = max_position_difference(off, heavy);
+    std::printf("heavy lanes 16 vs off (cuda_graphs %s): max |dx| %.3g m (spacing %.3g m)\n", graphs, diff, spacing);
+    EXPECT_LT(diff, 1e-3 * spacing);
+  }
+}

@@ -404,6 +404,52 @@ TEST(CountingSort, PassesGiveTheStableSortOrder) {
   }
 }
 
+// performance.heavy_lanes: the coarse particles next to fine ones go to a launch of their
+// own. With one lane there too, every particle is summed exactly as in one launch, so the
+// run is the same bit for bit (no particle skipped or computed twice); with two lanes only
+// the order of those particles' sums changes: the state differs (the listed particles
+// exist), the densities after the first step agree to rounding, and the counts per level
+// stay close after 60 steps. Also with the "gather" densities, where fine particles next
+// to coarse ones are listed too.
+TEST(HeavyLanes, SameStateWithOneLaneAndRoundingWithTwo) {
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const bool gather : {false, true}) {
+    SCOPED_TRACE(gather ? "gather" : "symmetric");
+    SceneConfig base = load_small(kSingleAndAdaptive[1]);
+    if (gather) base = load_scene(scene_path(kSingleAndAdaptive[1]),
+                                  {"resolution.target_count=4000", "adaptivity.decide_interval=1",
+                                   "strategies.split.type=surface_only", "physics.density_kernel=\"cubic_spline\"",
+                                   "physics.mixed_kernel=\"gather\""});
+    base.lanes_per_particle = 1;
+    base.adaptivity.decide_interval = 5;  // fused forces and integration between decisions
+    auto run = [&](int heavy, int steps, WorldStats* st) {
+      SceneConfig s = base;
+      s.heavy_lanes = heavy;
+      auto w = World::create(s, Backend::Cpu);
+      for (int k = 0; k < steps; ++k) w->step();
+      if (st) *st = w->stats();
+      return w->snapshot();
+    };
+    WorldStats s0, s1, s2;
+    FrameSnapshot a = run(0, 60, &s0), b = run(1, 60, &s1);
+    EXPECT_GT(s0.per_level[1], 0);
+    ASSERT_EQ(a.count(), b.count());
+    EXPECT_EQ(a.id, b.id);
+    EXPECT_EQ(a.position, b.position);
+    EXPECT_EQ(a.velocity, b.velocity);
+    EXPECT_EQ(a.density, b.density);
+    // Two lanes for the listed particles: a step after the first splits.
+    FrameSnapshot c0 = run(0, 3, nullptr), c2 = run(2, 3, nullptr);
+    ASSERT_EQ(c0.count(), c2.count());
+    ASSERT_EQ(c0.id, c2.id);
+    EXPECT_NE(c0.density, c2.density);  // the listed particles were summed by two lanes
+    for (size_t i = 0; i < c0.count(); ++i)
+      ASSERT_NEAR(c0.density[i], c2.density[i], 1e-4 * base.rho0) << "particle id " << c0.id[i];
+    run(2, 60, &s2);
+    EXPECT_NEAR(double(s2.per_level[1]), double(s0.per_level[1]), 0.05 * s0.per_level[1] + 16);
+  }
+}
+
 // World::device_bytes() counts the buffers the world holds (core/memory/buffer.h,
 // AllocTally), not a formula: the separate acceleration array of the unfused passes is
 // exactly 12 bytes per particle of capacity, and a world holds at least its particle

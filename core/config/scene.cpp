@@ -159,6 +159,15 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // Level-0 search cells of h_L / cells_per_h: 1 is the classic 27-cell search, 2 and 3
   // visit fewer candidates per neighbour in more rows (docs/benchmarks.md has the timings).
   sc.cells_per_h = int(p.get_int_in("cells_per_h", sc.cells_per_h, 1, 3));
+  // heavy_lanes: adaptive worlds only; the coarse particles next to fine ones (about ten
+  // times the candidates of the others) get this many lanes in launches of their own.
+  // 0 keeps one launch for every particle.
+  {
+    const int64_t hl = p.get_int_in("heavy_lanes", int64_t(sc.heavy_lanes), 0, 32);
+    if (hl & (hl - 1))
+      p.fail("heavy_lanes", "must be 0 (off) or one of 1, 2, 4, 8, 16, 32, not " + std::to_string(hl));
+    sc.heavy_lanes = int(hl);
+  }
   // cuda_graphs: on the CUDA backend, record a step once as a CUDA graph and replay it on
   // the steps that make no split/merge decision (World::step). No effect on the CPU.
   sc.cuda_graphs = p.get_bool("cuda_graphs", sc.cuda_graphs);

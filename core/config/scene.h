@@ -116,6 +116,10 @@ struct SceneConfig {
   // (WorldImpl::lanes(); bench/RESULTS.md has the timings). The CPU backend emulates it.
   int lanes_per_particle = 0;
   int cells_per_h = 1;  // level-0 search cells of h_L / cells_per_h ([performance])
+  // [performance] heavy_lanes: in adaptive worlds, threads per particle (1-32, a power of
+  // two) for the particles whose search widens next to fine ones (CrossingTest), in
+  // launches of their own; 0 (the default until timed on a GPU): one launch for all.
+  int heavy_lanes = 0;
   bool fuse_integrate = true;  // integrate in the forces pass where nothing runs between ([performance])
   // [performance] sort: "radix" (CUB's radix sort of the cell keys, the default) or
   // "counting" (each particle to its cell's offset plus its atomic rank, then ordered by

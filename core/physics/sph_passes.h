@@ -547,6 +547,63 @@ struct IntegratePass {
 // own position and velocity only in its own gather, before its finish. Used on steps
 // without a split/merge decision and without a blending on_step() hook, which run
 // between the two; the arithmetic is that of ForcesPass then IntegratePass.
+// performance.heavy_lanes: the particles whose level-1 search widens beyond h_H next to
+// level-1 particles (for_each_fluid_candidate): coarse particles in a level-0 cell that
+// SphConsts::level1_near marks, and with "gather" the fine ones there too. A coarse
+// particle next to the fine region visits about 1,000 level-1 candidates (270 neighbours
+// within h_L) against about 100 elsewhere, so in one launch the few teams that hold
+// such particles set the kernel's time. With heavy_lanes they get a launch of their own
+// with more lanes per particle (HeavyListPass, OverList) and the first launch skips them
+// (SkipListed). Each particle is still summed by one team in a fixed lane order: the
+// results depend on the lanes, never on the list's order.
+struct CrossingTest {
+  const uint8_t* near = nullptr;  // SphConsts::level1_near (nullptr: single scale)
+  GridGeom g0;
+  float h1 = 0.f;     // level_h[1]
+  float reach = 0.f;  // SphConsts::gather_reach
+  SPH_HD SPH_INLINE bool operator()(Vec4 posh) const {
+    if (!near) return false;
+    const float r = posh.w > reach ? posh.w : reach;
+    if (!(r > h1)) return false;
+    const Int3 c = g0.cell_of(xyz(posh));
+    return near[g0.linear(c.x, c.y, c.z)] != 0;
+  }
+};
+// Appends the particles that CrossingTest picks to a list (zeroed count first; the list's
+// order follows the atomics and does not matter).
+struct HeavyListPass {
+  const Vec4* posh;
+  CrossingTest test;
+  int* list;
+  int* count;
+  SPH_HD void operator()(int i) const {
+    if (test(load4(posh, i))) list[atomic_add_i(count, 1)] = i;
+  }
+};
+// A team pass over every particle but those CrossingTest picks.
+template <class F>
+struct SkipListed {
+  F f;
+  const Vec4* posh;
+  CrossingTest test;
+  using Acc = typename F::Acc;
+  SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
+    if (!test(load4(posh, i))) f.gather(i, rows, acc);
+  }
+  SPH_HD void finish(int i, const Acc& a) const {
+    if (!test(load4(posh, i))) f.finish(i, a);
+  }
+};
+// A team pass over the particles of a list.
+template <class F>
+struct OverList {
+  F f;
+  const int* list;
+  using Acc = typename F::Acc;
+  SPH_HD void gather(int t, RowSplit& rows, Acc& acc) const { f.gather(list[t], rows, acc); }
+  SPH_HD void finish(int t, const Acc& a) const { f.finish(list[t], a); }
+};
+
 struct ForcesIntegratePass {
   ForcesPass forces;
   IntegratePass integ;

@@ -110,12 +110,12 @@ class WorldImpl final : public World {
     // Nothing runs between the forces and the integration on this step: one fused pass
     // (its time counts as forces; performance.fuse_integrate).
     if (m_scene.fuse_integrate && !decide && !(m_adaptive && m_blending->has_step_hook())) {
-      Exec::for_each_team_dev("forces and integrate", d_live(), m_bound, lanes(), ForcesIntegratePass{forces, integ});
+      team_pass("forces and integrate", ForcesIntegratePass{forces, integ});
       lap(t4, m_times.forces);
       finish_step();
       return;
     }
-    Exec::for_each_team_dev("forces", d_live(), m_bound, lanes(), forces);
+    team_pass("forces", forces);
     auto t5 = lap(t4, m_times.forces);
     if (decide) {
       StrategyContext ctx = context();
@@ -260,8 +260,31 @@ class WorldImpl final : public World {
     if ((m_consts.density_kernel & kMixedGather) && m_consts.num_levels > 1)
       Exec::for_each_dev("gather support", d_live(), m_bound,
                          GatherSupportPass{P.level, pack(), grid_view(0), m_consts.level_h[0], m_consts.level_h[1]});
+    if (heavy_lanes() > 0) {  // the particles next to the other scale, for their own launches
+      Exec::fill_bytes(m_heavy_count.data(), 0, sizeof(int));
+      Exec::for_each_dev("heavy list", d_live(), m_bound,
+                         HeavyListPass{m_posh.data(), crossing_test(), m_heavy.data(), m_heavy_count.data()});
+    }
     DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()};
-    Exec::for_each_team_dev("density", d_live(), m_bound, lanes(), dens);
+    team_pass("density", dens);
+  }
+  // performance.heavy_lanes (adaptive worlds): threads per particle for the particles
+  // whose level-1 search widens next to fine ones (CrossingTest), in a launch of their
+  // own; 0 = one launch for all with lanes().
+  int heavy_lanes() const { return m_adaptive ? m_scene.heavy_lanes : 0; }
+  CrossingTest crossing_test() const {
+    return CrossingTest{m_consts.level1_near, m_consts.level0_geom, m_consts.level_h[1], m_consts.gather_reach};
+  }
+  // A density or force pass (a team functor) over the live particles: one launch with
+  // lanes(), or with heavy_lanes the listed particles apart with more lanes.
+  template <class F>
+  void team_pass(const char* name, const F& f) {
+    if (heavy_lanes() <= 0) {
+      Exec::for_each_team_dev(name, d_live(), m_bound, lanes(), f);
+      return;
+    }
+    Exec::for_each_team_dev(name, d_live(), m_bound, lanes(), SkipListed<F>{f, m_posh.data(), crossing_test()});
+    Exec::for_each_team_dev(name, m_heavy_count.data(), m_bound, heavy_lanes(), OverList<F>{f, m_heavy.data()});
   }
 
   StrategyContext context() {
@@ -949,6 +972,10 @@ class WorldImpl final : public World {
     m_new_low_id.reserve(nc, "merge newLowID");
     m_scanner.reserve(cap);
     m_level1_near.reserve(m_geom[0].ncells(), "level-1 occupancy");
+    if (m_scene.heavy_lanes > 0) {
+      m_heavy.reserve(m_capacity, "heavy particle list");
+      m_heavy_count.reserve(1, "heavy particle count");
+    }
     m_consts.level1_near = m_level1_near.data();
   }
 
@@ -1041,6 +1068,7 @@ class WorldImpl final : public World {
   Buffer<int, Exec> m_flags, m_offsets, m_eligible, m_num_particles, m_cell_owner, m_octants, m_new_low_id;
   Buffer<int64_t, Exec> m_next_id;
   Buffer<uint8_t, Exec> m_level1_near;
+  Buffer<int, Exec> m_heavy, m_heavy_count;  // performance.heavy_lanes (HeavyListPass)
   std::vector<void*> m_field_ptrs;  // for StrategyContext::fields
   // boundary
   struct BoundarySet {
