@@ -159,8 +159,8 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // Level-0 search cells of h_L / cells_per_h: 1 is the classic 27-cell search, 2 and 3
   // visit fewer candidates per neighbour in more rows (docs/benchmarks.md has the timings).
   sc.cells_per_h = int(p.get_int_in("cells_per_h", sc.cells_per_h, 1, 3));
-  // heavy_lanes: adaptive worlds only; the coarse particles next to fine ones (about ten
-  // times the candidates of the others) get this many lanes in launches of their own.
+  // heavy_lanes: adaptive worlds only; the coarse particles next to fine ones (two to
+  // three times the work of the others) get this many lanes in launches of their own.
   // 0 keeps one launch for every particle.
   {
     const int64_t hl = p.get_int_in("heavy_lanes", int64_t(sc.heavy_lanes), 0, 32);

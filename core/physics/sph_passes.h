@@ -549,9 +549,11 @@ struct IntegratePass {
 // between the two; the arithmetic is that of ForcesPass then IntegratePass.
 // performance.heavy_lanes: the particles whose level-1 search widens beyond h_H next to
 // level-1 particles (for_each_fluid_candidate): coarse particles in a level-0 cell that
-// SphConsts::level1_near marks, and with "gather" the fine ones there too. A coarse
-// particle next to the fine region visits about 1,000 level-1 candidates (270 neighbours
-// within h_L) against about 100 elsewhere, so in one launch the few teams that hold
+// SphConsts::level1_near marks, and with "gather" the fine ones there too. In the paper's
+// split_merge at t = 0.6 s (CPU run) 4,083 of 31,868 coarse particles have fine
+// neighbours (25 on average, up to 161, on top of about 29 coarse ones) and visit the
+// level-1 grid's 125 cells besides their own 27: two to three times the work of the
+// others. When a small scene's particles fit in one wave of the GPU, the warps that hold
 // such particles set the kernel's time. With heavy_lanes they get a launch of their own
 // with more lanes per particle (HeavyListPass, OverList) and the first launch skips them
 // (SkipListed). Each particle is still summed by one team in a fixed lane order: the
