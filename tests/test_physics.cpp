@@ -312,8 +312,9 @@ TEST(FusedIntegration, SameStateBitForBitAsTheTwoPasses) {
 // performance.sort = "counting" puts the particles in the same order as the stable radix
 // sort (CountingStablePass orders each cell by index), so whole runs are the same bit for
 // bit: a single-scale dam break, and a split-and-merge scene whose removed parents leave
-// at the sort (Lambda reaches 0 about 50 steps after the first splits). The counting
-// world holds no radix sort storage.
+// at the sort (Lambda reaches 0 about 50 steps after the first splits). On this backend
+// the atomic ranks mostly arrive in index order (static OpenMP chunks); the shuffled
+// order is CountingSort.PassesGiveTheStableSortOrder's and KeysRanksFeedThePlacement's.
 TEST(CountingSort, SameStateBitForBitAsTheRadixSort) {
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* rel : kSingleAndAdaptive) {
@@ -402,6 +403,79 @@ TEST(CountingSort, PassesGiveTheStableSortOrder) {
     std::sort(sorted.begin(), sorted.end());
     for (int i = 0; i < nb; ++i) ASSERT_EQ(sorted[i], uint32_t(i));
   }
+}
+
+// The keys pass's ranks (performance.sort = "counting") feeding the placement, with the
+// threads arriving in a shuffled order as on the GPU: two grids in one key space, removed
+// particles (delete state, Lambda 0) counted in the extra slot, entries past the total
+// without a rank. The result is the stable sort of the keys the grids give, the live
+// count is the scan's last offset, and every removed particle lands past it.
+TEST(CountingSort, KeysRanksFeedThePlacement) {
+  GridGeom g0, g1;
+  g0.origin = Vec3{0.f, 0.f, 0.f};
+  g0.cell = 1.f;
+  g0.inv_cell = 1.f;
+  g0.nx = g0.ny = g0.nz = 4;
+  g1 = g0;
+  g1.cell = 0.5f;
+  g1.inv_cell = 2.f;
+  g1.nx = g1.ny = g1.nz = 8;
+  g1.key_offset = g0.ncells();
+  const uint32_t nkeys = g0.ncells() + g1.ncells(), invalid = nkeys;
+  const int nb = 3000, total = 2600;
+  uint64_t rng = 12345;
+  auto next = [&] { rng ^= rng << 13; rng ^= rng >> 7; rng ^= rng << 17; return rng; };
+  auto unit = [&] { return float(next() % 100000) / 100000.f; };
+  std::vector<Vec3> pos(nb);
+  std::vector<int8_t> level(nb), state(nb, kStateDefault);
+  std::vector<float> blend(nb, 1.f);
+  int removed = 0;
+  for (int i = 0; i < nb; ++i) {
+    pos[i] = Vec3{4.f * unit(), 4.f * unit(), 4.f * unit()};
+    level[i] = int8_t(next() % 3 == 0 ? 1 : 0);
+    if (next() % 8 == 0) {
+      state[i] = kStateDelete;
+      blend[i] = next() % 2 ? 0.f : 0.5f;  // removed only at Lambda 0
+      if (blend[i] == 0.f && i < total) ++removed;
+    }
+  }
+  std::vector<uint32_t> keys(nb), ranks(nb), placed(nb), keys_out(nb), perm(nb);
+  std::vector<int> off(nkeys + 1, 0);
+  const KeysPass kp{pos.data(), level.data(), state.data(), blend.data(), keys.data(), ranks.data(), {g0, g1},
+                    &total, invalid, off.data(), nullptr, 1, true};
+  std::vector<int> order(nb);
+  for (int i = 0; i < nb; ++i) order[i] = i;
+  for (int i = nb - 1; i > 0; --i) std::swap(order[i], order[next() % uint64_t(i + 1)]);
+  for (int i : order) kp(i);
+  EXPECT_EQ(off[invalid], removed);  // the removed particles' own slot
+  for (int i = total; i < nb; ++i) ASSERT_EQ(ranks[i], 0u);
+  int acc = 0;
+  for (uint32_t k = 0; k <= nkeys; ++k) {
+    const int c = off[k];
+    off[k] = acc;
+    acc += c;
+  }
+  const int live = off[invalid];
+  EXPECT_EQ(live, total - removed);
+  const CountingPlacePass place{keys.data(), ranks.data(), off.data(), &total, placed.data()};
+  for (int i : order) place(i);
+  const CountingStablePass stable{keys.data(), placed.data(), off.data(), &total, invalid, keys_out.data(), perm.data()};
+  for (int q : order) stable(q);
+  // The reference: keys straight from the grids, stably sorted.
+  std::vector<uint32_t> ref_key(nb, invalid), ref(nb);
+  for (int i = 0; i < total; ++i)
+    if (!is_removed(state[i], blend[i])) ref_key[i] = (level[i] ? g1 : g0).key_of(pos[i]);
+  for (int i = 0; i < nb; ++i) ref[i] = uint32_t(i);
+  std::stable_sort(ref.begin(), ref.end(), [&](uint32_t a, uint32_t b) { return ref_key[a] < ref_key[b]; });
+  for (int q = 0; q < live; ++q) {
+    ASSERT_EQ(perm[q], ref[q]) << "slot " << q;
+    ASSERT_EQ(keys_out[q], ref_key[ref[q]]) << "slot " << q;
+  }
+  for (int q = live; q < nb; ++q) {
+    ASSERT_EQ(keys_out[q], invalid) << "slot " << q;
+    ASSERT_EQ(ref_key[perm[q]], invalid) << "slot " << q;
+  }
+  for (int q = total; q < nb; ++q) ASSERT_EQ(perm[q], uint32_t(q));  // past the total: in place
 }
 
 // performance.heavy_lanes: the coarse particles next to fine ones go to a launch of their

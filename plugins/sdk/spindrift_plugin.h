@@ -38,7 +38,9 @@
 // 2: BlendingScheme::graph_safe(). 3: BlendingScheme::has_step_hook(), and changes the
 // layout fingerprint cannot see: SceneConfig::fuse_integrate (in padding), Buffer's
 // allocation tally, boundary grids without start/end arrays (StrategyContext::bnd).
-#define SPINDRIFT_PLUGIN_ABI_VERSION 3u
+// 4: SceneConfig::heavy_lanes and counting_sort, which fill padding and move the fields
+// after them (fuse_integrate, cuda_graphs) without changing the size.
+#define SPINDRIFT_PLUGIN_ABI_VERSION 4u
 // The entry point's name, looked up with dlsym.
 #define SPINDRIFT_PLUGIN_ENTRY_NAME "spindrift_plugin_entry"
 
