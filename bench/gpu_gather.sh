@@ -27,6 +27,10 @@ quick)
   cmake --build $B -j 16 --target test_gpu_parity scene_bench -- -k 0 > "$OUTD/build.log" 2>&1 ||
     { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
   stamp "built"
+  # Parity first: if the window closes during the timings, correctness is already known.
+  timeout 170 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
+  grep -E "OK \]|FAILED|PASSED|max \|dx\||graphs:|fused|counting|heavy" "$OUTD/parity.log" | head -40
+  stamp "parity done"
   SB=$B/bench/scene_bench
   run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|per particle"; }
   YG="--set performance.cuda_graphs=true"
@@ -47,9 +51,6 @@ quick)
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 --memory
   eval run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $CS
   stamp "timings done"
-  timeout 200 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
-  grep -E "OK \]|FAILED|PASSED|max \|dx\||graphs:|fused|counting|heavy" "$OUTD/parity.log" | head -40
-  stamp "parity done"
   ;;
 build)
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
