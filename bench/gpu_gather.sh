@@ -13,6 +13,7 @@ OUTD=${OUT:-/tmp/out}
 mkdir -p "$OUTD"
 B=build-gpu
 G='--set physics.density_kernel="cubic_spline" --set physics.mixed_kernel="gather"'
+CS="--set performance.sort=counting"  # the counting sort (--set takes a bare word as a string)
 t0=$(date +%s)
 stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUTD/card.txt"
@@ -35,11 +36,10 @@ quick)
   run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|per particle"; }
   YG="--set performance.cuda_graphs=true"
   NF="--set performance.fuse_integrate=false"
-  CS="--set performance.sort=\"counting\""
   for ng in "" "$YG" "$NF" "$CS" "$CS $YG"; do
-    eval run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
-    eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
-    eval run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
+    run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
+    run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
+    run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
   done
   echo "== heavy lanes: the coarse particles next to fine ones in launches of their own (performance.heavy_lanes)"
   for hl in 8 16 32; do
@@ -49,7 +49,7 @@ quick)
   done
   eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $G
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 --memory
-  eval run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $CS
+  run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $CS
   stamp "timings done"
   ;;
 build)
@@ -81,11 +81,10 @@ build)
   run scenes/paper/high_res.toml --backend cuda --steps 1000 $NF
   run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $NF
   echo "== the counting sort (performance.sort=counting), without and with graphs"
-  CS="--set performance.sort=\"counting\""
   for ng in "$CS" "$CS $YG"; do
-    eval run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
-    eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
-    eval run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
+    run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
+    run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
+    run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
   done
   for p in 1 2; do
     [ -x $B-p$p/bench/scene_bench ] || continue

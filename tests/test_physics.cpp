@@ -269,6 +269,18 @@ TEST(SearchTuning, CellsPerHAndLanesChangeOnlyRounding) {
   }
 }
 
+// Two runs that must agree bit for bit: the same particles in the same order, with the
+// same positions, velocities, densities, blend weights and states.
+static void expect_same_state(const FrameSnapshot& a, const FrameSnapshot& b) {
+  ASSERT_EQ(a.count(), b.count());
+  EXPECT_EQ(a.id, b.id);
+  EXPECT_EQ(a.position, b.position);
+  EXPECT_EQ(a.velocity, b.velocity);
+  EXPECT_EQ(a.density, b.density);
+  EXPECT_EQ(a.blend, b.blend);
+  EXPECT_EQ(a.state, b.state);
+}
+
 // performance.fuse_integrate: where nothing runs between the forces and the integration,
 // the fused pass does the same arithmetic as the two passes, so the state is the same bit
 // for bit, on a single-scale dam break and on a split-and-merge scene whose decisions
@@ -299,13 +311,7 @@ TEST(FusedIntegration, SameStateBitForBitAsTheTwoPasses) {
       EXPECT_EQ(t[1].integrate, 0.0);
       EXPECT_GT(t[0].integrate, 0.0);
     }
-    ASSERT_EQ(f[0].count(), f[1].count());
-    EXPECT_EQ(f[0].id, f[1].id);
-    EXPECT_EQ(f[0].position, f[1].position);
-    EXPECT_EQ(f[0].velocity, f[1].velocity);
-    EXPECT_EQ(f[0].density, f[1].density);
-    EXPECT_EQ(f[0].blend, f[1].blend);
-    EXPECT_EQ(f[0].state, f[1].state);
+    ASSERT_NO_FATAL_FAILURE(expect_same_state(f[0], f[1]));
   }
 }
 
@@ -342,13 +348,7 @@ TEST(CountingSort, SameStateBitForBitAsTheRadixSort) {
     EXPECT_EQ(st[0].splits, st[1].splits);
     EXPECT_EQ(st[0].merges, st[1].merges);
     EXPECT_EQ(st[0].per_level[1], st[1].per_level[1]);
-    ASSERT_EQ(f[0].count(), f[1].count());
-    EXPECT_EQ(f[0].id, f[1].id);  // the same order
-    EXPECT_EQ(f[0].position, f[1].position);
-    EXPECT_EQ(f[0].velocity, f[1].velocity);
-    EXPECT_EQ(f[0].density, f[1].density);
-    EXPECT_EQ(f[0].blend, f[1].blend);
-    EXPECT_EQ(f[0].state, f[1].state);
+    ASSERT_NO_FATAL_FAILURE(expect_same_state(f[0], f[1]));  // the same order too
   }
 }
 

@@ -138,6 +138,16 @@ void read_domain(const Params& root, SceneConfig& sc) {
   sc.open_top = d.get_bool("open_top", true);
 }
 
+// A lane count: a power of two up to 32, at least min (0 or 1); `other` names the value
+// besides them ("\"auto\"", "0 (off)") for the message.
+int lanes_in(const Params& p, const std::string& key, std::optional<int64_t> def, int64_t min,
+             const std::string& other) {
+  const int64_t lanes = p.get_int_in(key, def, min, 32);
+  if (lanes & (lanes - 1))
+    p.fail(key, "must be " + other + " or one of 1, 2, 4, 8, 16, 32, not " + std::to_string(lanes));
+  return int(lanes);
+}
+
 // Tuning that changes speed, not results beyond rounding (docs/ARCHITECTURE.md).
 void read_performance(const Params& root, SceneConfig& sc) {
   Params p = section(root, "performance");
@@ -151,23 +161,15 @@ void read_performance(const Params& root, SceneConfig& sc) {
       p.fail("lanes_per_particle", "must be \"auto\" or one of 1, 2, 4, 8, 16, 32, not \"" + v + "\"");
     sc.lanes_per_particle = 0;
   } else {
-    int64_t lanes = p.get_int_in("lanes_per_particle", std::nullopt, 1, 32);
-    if (lanes & (lanes - 1))
-      p.fail("lanes_per_particle", "must be \"auto\" or one of 1, 2, 4, 8, 16, 32, not " + std::to_string(lanes));
-    sc.lanes_per_particle = int(lanes);
+    sc.lanes_per_particle = lanes_in(p, "lanes_per_particle", std::nullopt, 1, "\"auto\"");
   }
   // Level-0 search cells of h_L / cells_per_h: 1 is the classic 27-cell search, 2 and 3
   // visit fewer candidates per neighbour in more rows (docs/benchmarks.md has the timings).
   sc.cells_per_h = int(p.get_int_in("cells_per_h", sc.cells_per_h, 1, 3));
-  // heavy_lanes: adaptive worlds only; the coarse particles next to fine ones (two to
-  // three times the work of the others) get this many lanes in launches of their own.
+  // heavy_lanes: adaptive worlds only; the coarse particles next to fine ones (about twice
+  // the neighbours of the others) get this many lanes in launches of their own.
   // 0 keeps one launch for every particle.
-  {
-    const int64_t hl = p.get_int_in("heavy_lanes", int64_t(sc.heavy_lanes), 0, 32);
-    if (hl & (hl - 1))
-      p.fail("heavy_lanes", "must be 0 (off) or one of 1, 2, 4, 8, 16, 32, not " + std::to_string(hl));
-    sc.heavy_lanes = int(hl);
-  }
+  sc.heavy_lanes = lanes_in(p, "heavy_lanes", sc.heavy_lanes, 0, "0 (off)");
   // cuda_graphs: on the CUDA backend, record a step once as a CUDA graph and replay it on
   // the steps that make no split/merge decision (World::step). No effect on the CPU.
   sc.cuda_graphs = p.get_bool("cuda_graphs", sc.cuda_graphs);

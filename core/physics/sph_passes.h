@@ -552,9 +552,9 @@ struct IntegratePass {
 // SphConsts::level1_near marks, and with "gather" the fine ones there too. In the paper's
 // split_merge at t = 0.6 s (CPU run) 4,083 of 31,868 coarse particles have fine
 // neighbours (25 on average, up to 161, on top of about 29 coarse ones) and visit the
-// level-1 grid's 125 cells besides their own 27: two to three times the work of the
-// others. When a small scene's particles fit in one wave of the GPU, the warps that hold
-// such particles set the kernel's time. With heavy_lanes they get a launch of their own
+// level-1 grid's 125 cells besides their own 27: about twice the neighbours of the
+// others, and more candidates. When a small scene is about one wave of the GPU, the warps
+// that hold such particles set the kernel's time. With heavy_lanes they get a launch of their own
 // with more lanes per particle (HeavyListPass, OverList) and the first launch skips them
 // (SkipListed). Each particle is still summed by one team in a fixed lane order: the
 // results depend on the lanes, never on the list's order.

@@ -392,33 +392,32 @@ class WorldImpl final : public World {
                   m_scene.counting_sort};
     const int nb = int(m_bound);  // >= the total count on the device
     Exec::for_each("cell keys", nb, keys);
+    // The radix sort orders the keys here; the counting sort (performance.sort) places the
+    // particles after the scan below, whose offsets it needs.
+    if (!m_scene.counting_sort)
+      m_sorter.sort_pairs(m_keys_in.data(), m_vals_in.data(), m_keys.data(), m_vals.data(), nb, m_key_bits);
+    auto t1 = lap(t0, m_times.keys_sort);
+    // 2. dense offsets of both grids by an exclusive scan of the counts (cell k holds
+    // [off[k], off[k + 1]) of the sorted order); the total is the live count.
+    m_cell_scanner.exclusive_sum_in_place(m_cell_off.data(), int(m_num_keys) + 1);
+    const uint32_t* perm = m_vals.data();
     if (m_scene.counting_sort) {
-      // performance.sort = "counting": the offsets first, then each particle to its cell's
-      // offset plus its rank (CountingPlacePass), ordered within the cell by index.
-      auto t1 = lap(t0, m_times.keys_sort);
-      m_cell_scanner.exclusive_sum_in_place(m_cell_off.data(), int(m_num_keys) + 1);
-      auto t2 = lap(t1, m_times.cells);
+      // Each particle to its cell's offset plus its rank (CountingPlacePass), then ordered
+      // within the cell by index; its time counts as the sort's.
+      t1 = lap(t1, m_times.cells);
       Exec::for_each("counting place", nb,
                      CountingPlacePass{m_keys_in.data(), m_vals_in.data(), m_cell_off.data(), d_total(), m_vals.data()});
       Exec::for_each("counting order", nb,
                      CountingStablePass{m_keys_in.data(), m_vals.data(), m_cell_off.data(), d_total(), m_invalid_key,
                                         m_keys.data(), m_vals_in.data()});
-      Exec::for_each("live counts", 1, LiveCountsPass{m_cell_off.data() + m_num_keys, d_live(), d_total()});
-      auto t3 = lap(t2, m_times.keys_sort);
-      m_store.permute(m_vals_in.data(), nb);
-      return lap(t3, m_times.reorder);
+      perm = m_vals_in.data();
     }
-    m_sorter.sort_pairs(m_keys_in.data(), m_vals_in.data(), m_keys.data(), m_vals.data(), nb, m_key_bits);
-    auto t1 = lap(t0, m_times.keys_sort);
-    // 2. dense offsets of both grids by an exclusive scan of the counts (cell k holds
-    // [off[k], off[k + 1]) of the sorted order); the total is the live count.
-    m_cell_scanner.exclusive_sum_in_place(m_cell_off.data(), int(m_num_keys) + 1);
-    // The live count (and, once the reorder has compacted, the total). The reorder reads
-    // neither: it moves the host bound's entries.
+    // The live count (and, once the reorder has compacted, the total), after the placement,
+    // which reads the old total. The reorder reads neither: it moves the host bound's entries.
     Exec::for_each("live counts", 1, LiveCountsPass{m_cell_off.data() + m_num_keys, d_live(), d_total()});
-    auto t2 = lap(t1, m_times.cells);
+    auto t2 = lap(t1, m_scene.counting_sort ? m_times.keys_sort : m_times.cells);
     // 3. reorder every registered field into cell order (compacts removed particles).
-    m_store.permute(m_vals.data(), nb);
+    m_store.permute(perm, nb);
     return lap(t2, m_times.reorder);
   }
 
