@@ -143,6 +143,7 @@ SPH_HD SPH_INLINE void for_each_fluid_candidate(const GridView* grids, const Sph
   for (int l = 0; l < C.num_levels; ++l) {
     float r = hi > C.level_h[l] ? hi : C.level_h[l];
     if (C.gather_reach > r) r = C.gather_reach;
+    // (CrossingTest, performance.heavy_lanes, restates when this search widens: keep both.)
     if (l == 1 && C.level1_near && hi > C.level_h[1]) {
       Int3 c = C.level0_geom.cell_of(x);
       if (!C.level1_near[C.level0_geom.linear(c.x, c.y, c.z)]) continue;
