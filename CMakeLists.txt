@@ -46,6 +46,7 @@ endif()
 message(STATUS "Spindrift CUDA backend: ${SPINDRIFT_HAVE_CUDA}")
 
 find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(Threads REQUIRED)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)

@@ -3,6 +3,7 @@ add_library(spindrift_core
   config/params.cpp
   config/scene.cpp
   io/output.cpp
+  io/background_writer.cpp
   sim/initial_state.cpp
   sim/world.cpp
   sim/world_cpu.cpp
@@ -13,7 +14,7 @@ add_library(spindrift_core
 )
 target_include_directories(spindrift_core PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 target_link_libraries(spindrift_core
-  PUBLIC OpenMP::OpenMP_CXX
+  PUBLIC OpenMP::OpenMP_CXX Threads::Threads
   PRIVATE tomlplusplus::tomlplusplus fmt::fmt ${HDF5_C_LIBRARIES})
 target_include_directories(spindrift_core PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
 target_compile_options(spindrift_core PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)

@@ -113,6 +113,7 @@ TEST(SceneConfig, MinimalSceneLoadsWithDefaultsAndDerivedValues) {
   EXPECT_DOUBLE_EQ(sc.fluid_height(), 0.6);
   EXPECT_FALSE(sc.adaptivity.enabled);
   EXPECT_EQ(sc.frame_every, 1);
+  EXPECT_TRUE(sc.background_writes);
   EXPECT_EQ(sc.camera.width, 1280);
   EXPECT_DOUBLE_EQ(sc.camera.up[1], 1.0);
 }

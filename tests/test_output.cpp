@@ -1,12 +1,15 @@
 // Tests of core/io/output: HDF5 frames and static file round trips, XDMF index, CSV logs,
 // atomic writes and error reporting.
 #include "core/io/output.h"
+#include "core/io/background_writer.h"
 
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -16,6 +19,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -433,6 +437,137 @@ TEST_F(OutputTest, KilledWriterLeavesOnlyCompleteFiles) {
       while (std::getline(lines, line)) EXPECT_EQ(count_of(line, ","), 2u) << line;
     }
   }
+}
+
+// --- BackgroundWriter: frame and checkpoint files on a thread of their own -------------
+
+// Jobs run one at a time in submission order, on another thread, all of them by wait();
+// no more than max_pending wait at once (submit blocks), so queued snapshots stay bounded.
+TEST(BackgroundWriter, RunsEveryJobInOrderOnAnotherThreadWithABoundedQueue) {
+  for (size_t max_pending : {size_t(1), size_t(3)}) {
+    sph::BackgroundWriter w(true, max_pending);
+    std::vector<int> order;  // written by the worker only
+    std::atomic<int> running{0}, most_running{0};
+    std::atomic<bool> other_thread{true};
+    const auto caller = std::this_thread::get_id();
+    for (int k = 0; k < 12; ++k)
+      w.submit([&, k] {
+        const int r = ++running;
+        if (r > most_running) most_running = r;
+        if (std::this_thread::get_id() == caller) other_thread = false;
+        std::this_thread::sleep_for(std::chrono::milliseconds(3));
+        order.push_back(k);
+        --running;
+      });
+    w.wait();
+    ASSERT_EQ(order.size(), 12u);
+    for (int k = 0; k < 12; ++k) EXPECT_EQ(order[k], k);
+    EXPECT_EQ(w.completed(), 12u);
+    EXPECT_EQ(most_running.load(), 1) << "jobs must not overlap";
+    EXPECT_TRUE(other_thread.load());
+    EXPECT_LE(w.peak_pending(), max_pending);
+    EXPECT_GE(w.peak_pending(), 1u);
+  }
+}
+
+// A failing job: its message comes back from the next submit() or wait() on the caller's
+// thread, and the jobs queued after it are dropped (they would fail the same way).
+TEST(BackgroundWriter, AFailureResurfacesOnTheCallersThreadAndStopsTheQueue) {
+  sph::BackgroundWriter w(true, 4);
+  std::atomic<int> ran{0};
+  std::atomic<bool> release{false};
+  w.submit([&] {
+    while (!release) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    throw std::runtime_error("cannot write 'frames/000007.h5.tmp': No space left on device");
+  });
+  w.submit([&] { ++ran; });
+  w.submit([&] { ++ran; });
+  release = true;
+  std::string msg;
+  try {
+    w.wait();
+  } catch (const std::exception& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find("frames/000007.h5.tmp"), std::string::npos) << msg;
+  EXPECT_EQ(ran.load(), 0) << "jobs after a failure are dropped";
+  // Later submits report the same failure instead of queueing.
+  std::string again;
+  try {
+    w.submit([&] { ++ran; });
+  } catch (const std::exception& e) {
+    again = e.what();
+  }
+  EXPECT_EQ(again, msg);
+  EXPECT_EQ(w.wait_quietly(), msg);
+  EXPECT_EQ(ran.load(), 0);
+}
+
+// The destructor finishes every queued job: a run that stops (an exception unwinding
+// past the writer) loses no frame it had already handed over.
+TEST(BackgroundWriter, DestructorFinishesQueuedJobs) {
+  std::atomic<int> ran{0};
+  {
+    sph::BackgroundWriter w(true, 8);
+    for (int k = 0; k < 6; ++k)
+      w.submit([&] {
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        ++ran;
+      });
+  }
+  EXPECT_EQ(ran.load(), 6);
+  // A failure that nobody asked for is printed when the writer goes.
+  testing::internal::CaptureStderr();
+  {
+    sph::BackgroundWriter w(true, 2);
+    w.submit([] { throw std::runtime_error("disk gone"); });
+  }
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find("output not written: disk gone"), std::string::npos) << err;
+}
+
+// threaded = false: every job runs inside submit() on the caller's thread, and its
+// exception comes straight out of submit().
+TEST(BackgroundWriter, UnthreadedRunsJobsInsideSubmit) {
+  sph::BackgroundWriter w(false);
+  const auto caller = std::this_thread::get_id();
+  bool same_thread = false;
+  w.submit([&] { same_thread = std::this_thread::get_id() == caller; });
+  EXPECT_TRUE(same_thread);
+  EXPECT_EQ(w.completed(), 1u);
+  EXPECT_THROW(w.submit([] { throw std::runtime_error("x"); }), std::runtime_error);
+}
+
+// Frames written through the writer's thread are the frames write_frame writes directly.
+TEST_F(OutputTest, FramesWrittenInTheBackgroundReadBackTheSame) {
+  std::vector<FrameSnapshot> frames;
+  for (int k = 0; k < 5; ++k) frames.push_back(random_frame(k, 0.1 * k, 10 * k, 300 + 7 * k, true, true, 17 + k));
+  {
+    OutputWriter out(m_out.string(), "");
+    sph::BackgroundWriter w(true, 2);
+    for (const auto& f : frames) {
+      auto copy = std::make_shared<const FrameSnapshot>(f);
+      w.submit([&out, copy] { out.write_frame(*copy); });
+    }
+    w.wait();
+  }
+  for (const auto& f : frames) {
+    char name[32];
+    std::snprintf(name, sizeof name, "%06lld.h5", (long long)f.frame);
+    const FrameSnapshot g = sph::read_frame((m_out / "frames" / name).string());
+    // Bit for bit (random_frame puts NaN and infinities in, which == would reject).
+    auto same = [](const auto& x, const auto& y) {
+      return x.size() == y.size() && std::memcmp(x.data(), y.data(), x.size() * sizeof(x[0])) == 0;
+    };
+    EXPECT_TRUE(same(g.position, f.position)) << name;
+    EXPECT_TRUE(same(g.velocity, f.velocity)) << name;
+    EXPECT_TRUE(same(g.density, f.density)) << name;
+    EXPECT_TRUE(same(g.id, f.id)) << name;
+    EXPECT_TRUE(same(g.state, f.state)) << name;
+    EXPECT_TRUE(same(g.blend, f.blend)) << name;
+  }
+  EXPECT_EQ(count_of(slurp(m_out / "fluid.xdmf"), "<Grid Name=\"frame_"), frames.size());
+  EXPECT_TRUE(tmp_files_under(m_out).empty());
 }
 
 }  // namespace

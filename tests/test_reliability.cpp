@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -379,6 +380,46 @@ TEST(CrashSafety, SigkillAtRandomMomentsLeavesEveryFrameReadable) {
       EXPECT_TRUE(r.code == 0) << r.out;
       check_output_intact(out);
     }
+  }
+}
+
+// --- background writes (output.background_writes) --------------------------------------
+
+// Frames and checkpoints written on the writer's thread are the files a run writes when
+// it writes each one before the next step.
+TEST(BackgroundWrites, SameOutputAsWritingBeforeTheNextStep) {
+  const std::string a = tmp("bg_on"), b = tmp("bg_off");
+  const std::string common = " --backend cpu --progress none --end 0.15 --set checkpoint.every_frames=2 "
+                             "--set checkpoint.keep=10";
+  Result r = run("run " + kDam + " --out " + a + common);
+  ASSERT_EQ(r.code, 0) << r.out;
+  r = run("run " + kDam + " --out " + b + common + " --set output.background_writes=false");
+  ASSERT_EQ(r.code, 0) << r.out;
+  expect_frames_identical(a, b, "background writes");
+  check_output_intact(a);
+  auto names = [](const std::string& dir) {
+    std::vector<std::string> v;
+    for (const auto& e : fs::directory_iterator(dir + "/checkpoints")) v.push_back(e.path().filename().string());
+    std::sort(v.begin(), v.end());
+    return v;
+  };
+  EXPECT_EQ(names(a), names(b));
+  EXPECT_GE(names(a).size(), 2u);
+}
+
+// A frame file that cannot be written stops the run (exit 3) with a message naming it,
+// in both modes; the frames before it are intact.
+TEST(BackgroundWrites, AFileThatCannotBeWrittenStopsTheRunNamingIt) {
+  for (const char* mode : {"true", "false"}) {
+    SCOPED_TRACE(std::string("background_writes = ") + mode);
+    const std::string out = tmp(std::string("bg_fail_") + mode);
+    fs::create_directories(out + "/frames/000003.h5.tmp");  // a directory where the file must go
+    Result r = run("run " + kDam + " --backend cpu --progress none --end 0.3 --out " + out +
+                   " --set output.background_writes=" + mode);
+    EXPECT_EQ(r.code, 3) << r.out;
+    EXPECT_NE(r.out.find("frames/000003.h5.tmp"), std::string::npos) << r.out;
+    EXPECT_EQ(check_output_intact(out, true), 3u);
+    for (int f = 0; f < 3; ++f) EXPECT_TRUE(fs::exists(out + "/frames/00000" + std::to_string(f) + ".h5"));
   }
 }
 

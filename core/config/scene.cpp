@@ -503,6 +503,7 @@ void read_probes(const Params& root, SceneConfig& sc) {
 void read_output(const Params& root, SceneConfig& sc) {
   Params o = section(root, "output");
   sc.write_frames = o.get_bool("write_frames", true);
+  sc.background_writes = o.get_bool("background_writes", true);
   sc.frame_every = o.get_int_in("frame_every", 1, 1, std::numeric_limits<int64_t>::max());
 }
 

@@ -147,6 +147,7 @@ struct SceneConfig {
 
   // Output options.
   bool write_frames = true;
+  bool background_writes = true;  // frame and checkpoint files written on a thread of their own
   int64_t frame_every = 1;  // write every k-th output frame to HDF5 (probes/stats every frame)
 
   GuardConfig guards;

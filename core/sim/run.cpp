@@ -10,6 +10,7 @@
 #include <memory>
 
 #include "core/base/error.h"
+#include "core/io/background_writer.h"
 #include "core/io/output.h"
 #include "core/sim/checkpoint.h"
 #include "core/sim/probes.h"
@@ -200,6 +201,10 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
       out->set_stats_columns(stats_cols);
     }
   }
+  // Frame and checkpoint files are written on a thread of their own (output.background_writes)
+  // while the next steps run; declared after `out`, so that it finishes every queued file
+  // before the writer closes, also when the run stops on an error.
+  BackgroundWriter files(scene.background_writes);
 
   RunSummary sum;
   sum.device = opt.backend == Backend::Cuda ? cuda_device_name() : "cpu";
@@ -249,11 +254,12 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
       FrameSnapshot snap;
       if (write || probe_needs) snap = world->snapshot(write ? unsigned(kSnapAll) : probe_needs);
       snap.frame = frame;
-      if (write) {
-        check_finite(snap);
-        out->write_frame(snap);
-      }
+      if (write) check_finite(snap);
       if (!probe_cols.empty()) out->append_probes(world->time(), evaluate_probes(scene, snap, world->object_forces()));
+      if (write) {
+        auto frame_data = std::make_shared<const FrameSnapshot>(std::move(snap));
+        files.submit([o = out.get(), frame_data] { o->write_frame(*frame_data); });
+      }
       out->append_stats({world->time(), double(world->steps()), double(st.count), double(st.per_level[0]),
                          double(st.per_level[1]), double(st.per_state[1]), double(st.per_state[2]),
                          double(st.splits), double(st.merges), double(st.splits - prev_splits),
@@ -282,8 +288,14 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
     m.backend = backend_name(opt.backend);
     m.prev_splits = prev_splits;
     m.prev_merges = prev_merges;
-    write_checkpoint(checkpoint_path(opt.out_dir, f), m, world->save_state());
-    prune_checkpoints(opt.out_dir, scene.checkpoint.keep);
+    auto state = std::make_shared<const WorldState>(world->save_state());
+    // After the frames queued before it (one queue, in order): a checkpoint on disk
+    // always has its frame on disk, which --resume relies on.
+    files.submit([path = checkpoint_path(opt.out_dir, f), dir = opt.out_dir, keep = scene.checkpoint.keep,
+                  m = std::move(m), state] {
+      write_checkpoint(path, m, *state);
+      prune_checkpoints(dir, keep);
+    });
     last_checkpoint = f;
     ckpt_wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();
   };
@@ -304,6 +316,10 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
         f.guard, double(t.step) * scene.dt, t.step, t.id, t.level, t.pos[0], t.pos[1], t.pos[2], t.vel[0], t.vel[1],
         t.vel[2], f.quantity, f.value, f.detail, t.offenders, t.offenders == 1 ? "" : "s");
     if (out) {
+      // The queued files first (HDF5 is used by one thread at a time); a file that could
+      // not be written is named in the message too.
+      const std::string unwritten = files.wait_quietly();
+      if (!unwritten.empty()) msg += "; an output file was not written either: " + unwritten;
       FailureDump d;
       d.quantity = f.quantity;
       d.value = f.value;
@@ -356,6 +372,12 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
       }
       if (every > 0 && f > 0 && f % every == 0 && s + 1 < total_steps) checkpoint(f);
     }
+  }
+  {
+    // The last files: their writing is part of the run's wall time (and of the output time).
+    const auto tw = std::chrono::steady_clock::now();
+    files.wait();  // rethrows a file that could not be written, with its path
+    io_wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - tw).count();
   }
   WorldStats st = world->stats();  // synchronises: all device work is included in the wall time
   progress.update(world->time(), world->steps(), st.count, true);
