@@ -36,6 +36,12 @@ quick)
   run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|per particle"; }
   YG="--set performance.cuda_graphs=true"
   NF="--set performance.fuse_integrate=false"
+  NL="--set performance.neighbor_list=64"
+  echo "== neighbour list (performance.neighbor_list; one lane per particle)"
+  run scenes/paper/high_res.toml --backend cuda --steps 1000 $NL
+  run scenes/paper/high_res.toml --backend cuda --steps 1000 $NL $CS $YG
+  run scenes/dam_break_pillar.toml --backend cuda --steps 500 --set performance.lanes_per_particle=1
+  run scenes/dam_break_pillar.toml --backend cuda --steps 500 --set performance.lanes_per_particle=1 $NL
   for ng in "" "$YG" "$NF" "$CS" "$CS $YG"; do
     run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
@@ -50,6 +56,7 @@ quick)
   eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $G
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 --memory
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $CS
+  run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $NL
   stamp "timings done"
   ;;
 build)

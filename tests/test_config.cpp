@@ -114,6 +114,7 @@ TEST(SceneConfig, MinimalSceneLoadsWithDefaultsAndDerivedValues) {
   EXPECT_FALSE(sc.adaptivity.enabled);
   EXPECT_EQ(sc.frame_every, 1);
   EXPECT_TRUE(sc.background_writes);
+  EXPECT_EQ(sc.neighbor_list, 0);
   EXPECT_EQ(sc.camera.width, 1280);
   EXPECT_DOUBLE_EQ(sc.camera.up[1], 1.0);
 }
@@ -410,6 +411,17 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_TRUE(load_scene_from_string(kBase, kFile, {"performance.cuda_graphs=true"}).cuda_graphs);
   msg = load_error(kBase, {"performance.cuda_graphs=2"});
   EXPECT_NE(msg.find("performance.cuda_graphs"), npos) << msg;
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.neighbor_list=48"}).neighbor_list, 48);
+  msg = load_error(kBase, {"performance.neighbor_list=4"});
+  EXPECT_NE(msg.find("key 'performance.neighbor_list'"), npos) << msg;
+  EXPECT_NE(msg.find("at least 8 slots"), npos) << msg;
+  msg = load_error(kBase, {"performance.neighbor_list=5000"});
+  EXPECT_NE(msg.find("performance.neighbor_list"), npos) << msg;
+  msg = load_error(kBase, {"performance.neighbor_list=true"});
+  EXPECT_NE(msg.find("performance.neighbor_list"), npos) << msg;
+  msg = load_error(kBase + "\n[output]\nbackground_writes = 1\n");
+  EXPECT_NE(msg.find("output.background_writes"), npos) << msg;
+  EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"output.background_writes=false"}).background_writes);
 }
 
 TEST(SceneConfig, KernelKeys) {

@@ -326,6 +326,55 @@ TEST(GpuParity, CountingSortMatchesRadixSort) {
   }
 }
 
+// performance.neighbor_list on the GPU (one lane per particle, where the list is used):
+// the force pass reads the neighbours the density pass listed, in the order it found
+// them, so a single-scale run is the same bit for bit as with the search; the
+// split-and-merge scene (atomics in the merge) is held to the tolerance above. With and
+// without graphs; 24 slots leave part of the particles searching again.
+TEST(GpuParity, NeighborListMatchesTheSearch) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* scene : {"/scenes/tests/dam_break_small.toml", "/scenes/paper/split_merge.toml"}) {
+    for (const char* graphs : {"false", "true"}) {
+      for (int slots : {24, 96}) {
+        SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs + ", slots " + std::to_string(slots));
+        const bool adaptive = std::string(scene).find("split") != std::string::npos;
+        auto run = [&](int list, double* spacing) {
+          std::vector<std::string> sets = {"performance.neighbor_list=" + std::to_string(list),
+                                           "performance.lanes_per_particle=1",
+                                           std::string("performance.cuda_graphs=") + graphs};
+          if (adaptive) sets.push_back("resolution.target_count=4000");
+          SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + scene, sets);
+          *spacing = s.spacing;
+          auto w = World::create(s, Backend::Cuda);
+          for (int k = 0; k < 100; ++k) w->step();
+          return w->snapshot();
+        };
+        double spacing = 0;
+        FrameSnapshot search = run(0, &spacing), listed = run(slots, &spacing);
+        if (adaptive && search.count() != listed.count()) {
+          EXPECT_NEAR(double(listed.count()), double(search.count()), 0.01 * double(search.count()) + 8);
+          continue;
+        }
+        ASSERT_EQ(search.count(), listed.count());
+        const double diff = max_position_difference(search, listed);
+        if (adaptive && !std::isfinite(diff)) {
+          std::printf("neighbour list %d vs search (cuda_graphs %s): the same count, other ids\n", slots, graphs);
+          continue;
+        }
+        std::printf("neighbour list %d vs search (cuda_graphs %s): max |dx| %.3g m (spacing %.3g m)\n", slots, graphs,
+                    diff, spacing);
+        if (adaptive) {
+          EXPECT_LT(diff, 1e-3 * spacing);
+        } else {
+          EXPECT_EQ(search.id, listed.id);
+          EXPECT_EQ(diff, 0.0);
+        }
+      }
+    }
+  }
+}
+
 // performance.heavy_lanes on the GPU: the coarse particles next to fine ones in launches
 // of their own with 16 lanes change only the order of their sums (the CPU test
 // HeavyLanes.SameStateWithOneLaneAndRoundingWithTwo shows the partition exact), so after

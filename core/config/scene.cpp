@@ -183,6 +183,13 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // core/physics/sph_passes.h). Both give the same order, so the same results bit for bit.
   if (p.has("sort"))
     sc.counting_sort = p.get_enum("sort", {"radix", "counting"}) == "counting";
+  // neighbor_list: the density pass keeps up to this many neighbours per particle for the
+  // force pass (0 = off). Same neighbours in the same order, so the same results bit for
+  // bit; 4 bytes per slot and particle of capacity.
+  sc.neighbor_list = int(p.get_int_in("neighbor_list", sc.neighbor_list, 0, 1024));
+  if (sc.neighbor_list > 0 && sc.neighbor_list < 8)
+    p.fail("neighbor_list", "must be 0 (off) or at least 8 slots (a settled particle has about 30 neighbours), not " +
+                                std::to_string(sc.neighbor_list));
 }
 
 void read_physics(const Params& ph, SceneConfig& sc) {

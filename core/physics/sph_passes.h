@@ -310,6 +310,13 @@ struct NeighborPack {
   Vec4* posh = nullptr;
   Vec4* velw = nullptr;
   Vec4* aux = nullptr;
+  // performance.neighbor_list: DensityPassT<true> writes particle i's k-th neighbour (the
+  // k-th j within max(h_i, h_j) in search order, i itself included) to
+  // list[k * stride + i] for k < slots, and its count to ParticleView::nbrs as always;
+  // ForcesPassT<true> reads them back instead of searching, where the count fits.
+  uint32_t* list = nullptr;
+  int slots = 0;
+  int64_t stride = 0;  // the particle capacity: slot k of every particle is one coalesced row
 };
 struct PackPass {
   ParticleView P;
@@ -367,7 +374,10 @@ SPH_HD SPH_INLINE float clamp_norm(float f) { return f < 0.25f ? 0.25f : (f > 4.
 
 // Team pass (Exec::for_each_team_dev): gather() sums over the rows of neighbour cells
 // that this lane owns, finish() runs once per particle on the team's total.
-struct DensityPass {
+// kList (performance.neighbor_list, one lane per particle only): also writes each
+// neighbour into the NeighborPack list for the force pass.
+template <bool kList>
+struct DensityPassT {
   ParticleView P;
   GridView grids[2];
   BoundaryView bnd;
@@ -391,6 +401,9 @@ struct DensityPass {
         rho += mj * w_density_sum(r2, hi, hj, C.density_kernel);  // Eq. 4, 6, 8 (gather: own support)
         if (C.grad_correction && r2 > 0.f)
           tr -= mj * dot(d, grad_pressure_avg(d, sqrtf(r2), hi, hj, C.density_kernel));
+        if constexpr (kList) {
+          if (nb < K.slots) K.list[int64_t(nb) * K.stride + i] = j;
+        }
         ++nb;
       }
     });
@@ -431,7 +444,13 @@ struct DensityPass {
   }
 };
 
-struct ForcesPass {
+using DensityPass = DensityPassT<false>;
+
+// kList (performance.neighbor_list): the fluid neighbours come from the list the density
+// pass wrote (the same j in the same order, so the same sums bit for bit) where the
+// particle's count fits in the slots; otherwise, and for the boundary, the search.
+template <bool kList>
+struct ForcesPassT {
   ParticleView P;
   GridView grids[2];
   BoundaryView bnd;
@@ -449,7 +468,7 @@ struct ForcesPass {
     // bound by latency at the occupancy its registers allow, bench/RESULTS.md).
     const float visc_i = C.mu / rhoi;
     Vec3 a{};
-    for_each_fluid_candidate(grids, C, xi, hi, rows, [&](uint32_t j) {
+    auto pair = [&](uint32_t j) {
       const Vec4 pj = load4(K.posh, j);
       Vec3 d = xi - xyz(pj);
       float r2 = length2(d);
@@ -477,7 +496,16 @@ struct ForcesPass {
         float kij = 2.f * C.rho0 / (rhoi + rhoj);  // Akinci 2013 correction
         a -= d * (C.cohesion * wj * kij * c_cohesion_avg(r, hi, hj) / r);
       }
-    });
+    };
+    bool searched = false;
+    if constexpr (kList) {
+      const int n = P.nbrs[i] + 1;  // with the particle itself, as the density pass counted
+      if (n <= K.slots) {
+        for (int k = 0; k < n; ++k) pair(K.list[int64_t(k) * K.stride + i]);
+        searched = true;
+      }
+    }
+    if (!searched) for_each_fluid_candidate(grids, C, xi, hi, rows, pair);
     // Gravity once per particle, by lane 0.
     if (rows.lane == 0) a += C.g;
     // Akinci et al. 2012, Eq. 10: boundary pressure force; wall friction as Eq. 3
@@ -509,6 +537,8 @@ struct ForcesPass {
     finish(i, a);
   }
 };
+
+using ForcesPass = ForcesPassT<false>;
 
 // Symplectic Euler (velocity first), the Eq. 10 velocity limit, and the Eq. 7 blend update.
 struct IntegratePass {
@@ -607,10 +637,11 @@ struct OverList {
   SPH_HD void finish(int t, const Acc& a) const { f.finish(list[t], a); }
 };
 
-struct ForcesIntegratePass {
-  ForcesPass forces;
+template <class Forces>
+struct ForcesIntegratePassT {
+  Forces forces;
   IntegratePass integ;
-  using Acc = ForcesPass::Acc;
+  using Acc = typename Forces::Acc;
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const { forces.gather(i, rows, acc); }
   SPH_HD void finish(int i, const Acc& a) const { integ.apply(i, Vec3{a.v[0], a.v[1], a.v[2]}); }
   SPH_HD void operator()(int i) const {
@@ -620,5 +651,7 @@ struct ForcesIntegratePass {
     finish(i, a);
   }
 };
+
+using ForcesIntegratePass = ForcesIntegratePassT<ForcesPass>;
 
 }  // namespace sph

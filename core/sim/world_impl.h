@@ -109,13 +109,23 @@ class WorldImpl final : public World {
     const bool decide = m_adaptive && m_steps % m_scene.adaptivity.decide_interval == 0;
     // Nothing runs between the forces and the integration on this step: one fused pass
     // (its time counts as forces; performance.fuse_integrate).
+    // With the neighbour list the same pass reads the listed neighbours (ForcesPassT<true>).
+    const bool listed = use_list();
+    const ForcesPassT<true> forces_listed{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
     if (m_scene.fuse_integrate && !decide && !(m_adaptive && m_blending->has_step_hook())) {
-      team_pass("forces and integrate", ForcesIntegratePass{forces, integ});
+      if (listed)
+        Exec::for_each_team_dev("forces and integrate", d_live(), m_bound, 1,
+                                ForcesIntegratePassT<ForcesPassT<true>>{forces_listed, integ});
+      else
+        team_pass("forces and integrate", ForcesIntegratePass{forces, integ});
       lap(t4, m_times.forces);
       finish_step();
       return;
     }
-    team_pass("forces", forces);
+    if (listed)
+      Exec::for_each_team_dev("forces", d_live(), m_bound, 1, forces_listed);
+    else
+      team_pass("forces", forces);
     auto t5 = lap(t4, m_times.forces);
     if (decide) {
       StrategyContext ctx = context();
@@ -237,7 +247,19 @@ class WorldImpl final : public World {
     return b;
   }
 
-  NeighborPack pack() { return NeighborPack{m_posh.data(), m_velw.data(), m_aux.data()}; }
+  NeighborPack pack() {
+    NeighborPack k{m_posh.data(), m_velw.data(), m_aux.data()};
+    if (use_list()) {
+      k.list = m_nlist.data();
+      k.slots = m_scene.neighbor_list;
+      k.stride = int64_t(m_capacity);
+    }
+    return k;
+  }
+  // performance.neighbor_list: the force pass reads the neighbours the density pass
+  // listed, on steps with one lane per particle (a team's lanes would each list a part)
+  // and without heavy lanes (their launches split the particles).
+  bool use_list() const { return m_scene.neighbor_list > 0 && lanes() == 1 && heavy_lanes() <= 0; }
   // Threads per particle of the density and force passes: the scene's lanes_per_particle,
   // or for "auto" the most (up to 8) that keep the particles times lanes within 3/4 of
   // the threads the GPU holds at once, so that a small scene still fills the card. On the
@@ -264,6 +286,11 @@ class WorldImpl final : public World {
       Exec::fill_bytes(m_heavy_count.data(), 0, sizeof(int));
       Exec::for_each_dev("heavy list", d_live(), m_bound,
                          HeavyListPass{m_posh.data(), crossing_test(), m_heavy.data(), m_heavy_count.data()});
+    }
+    if (use_list()) {  // one lane (use_list), so one launch without the heavy-lane wrappers
+      Exec::for_each_team_dev("density", d_live(), m_bound, 1,
+                              DensityPassT<true>{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()});
+      return;
     }
     DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()};
     team_pass("density", dens);
@@ -869,6 +896,7 @@ class WorldImpl final : public World {
     if (m_adaptive || !s.fuse_integrate) m_acc.reserve(m_capacity, "acceleration");
     m_gnorm.reserve(m_capacity, "gradient normalisation");
     m_posh.reserve(m_capacity, "packed neighbour positions");
+    if (s.neighbor_list > 0) m_nlist.reserve(m_capacity * size_t(s.neighbor_list), "neighbour list");
     m_velw.reserve(m_capacity, "packed neighbour velocities");
     m_aux.reserve(m_capacity, "packed neighbour densities");
     m_cell_off.reserve(m_num_keys + 1, "cell offsets");
@@ -1046,6 +1074,7 @@ class WorldImpl final : public World {
   Buffer<Vec3, Exec> m_acc;
   Buffer<float, Exec> m_gnorm;
   Buffer<Vec4, Exec> m_posh, m_velw, m_aux;  // NeighborPack, rebuilt every step
+  Buffer<uint32_t, Exec> m_nlist;            // NeighborPack::list (performance.neighbor_list)
   Buffer<int, Exec> m_counters;
   Buffer<unsigned long long, Exec> m_stats_acc;  // StatsSlot
   RadixSorter<Exec> m_sorter;

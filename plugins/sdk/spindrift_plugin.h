@@ -40,7 +40,9 @@
 // allocation tally, boundary grids without start/end arrays (StrategyContext::bnd).
 // 4: SceneConfig::heavy_lanes and counting_sort, which fill padding and move the fields
 // after them (fuse_integrate, cuda_graphs) without changing the size.
-#define SPINDRIFT_PLUGIN_ABI_VERSION 4u
+// 5: SceneConfig::neighbor_list (SceneConfig grows) and NeighborPack's list fields; also
+// SceneConfig::background_writes, in padding after write_frames.
+#define SPINDRIFT_PLUGIN_ABI_VERSION 5u
 // The entry point's name, looked up with dlsym.
 #define SPINDRIFT_PLUGIN_ENTRY_NAME "spindrift_plugin_entry"
 
