@@ -326,22 +326,25 @@ TEST(GpuParity, CountingSortMatchesRadixSort) {
   }
 }
 
-// performance.neighbor_list on the GPU (one lane per particle, where the list is used):
-// the force pass reads the neighbours the density pass listed, in the order it found
-// them, so a single-scale run is the same bit for bit as with the search; the
-// split-and-merge scene (atomics in the merge) is held to the tolerance above. With and
-// without graphs; 24 slots leave part of the particles searching again.
+// performance.neighbor_list on the GPU: each lane of the force pass reads the neighbours
+// its lane of the density pass listed, in the order it found them, so a single-scale
+// run is the same bit for bit as with the search at the same lanes; the split-and-merge
+// scene (atomics in the merge) is held to the tolerance above. One lane and "auto" (4 on
+// an H100 at these sizes), with and without graphs; 24 slots leave part of the lanes
+// searching again.
 TEST(GpuParity, NeighborListMatchesTheSearch) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* scene : {"/scenes/tests/dam_break_small.toml", "/scenes/paper/split_merge.toml"}) {
     for (const char* graphs : {"false", "true"}) {
+      for (const char* lanes : {"1", "\"auto\""})
       for (int slots : {24, 96}) {
-        SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs + ", slots " + std::to_string(slots));
+        SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs + ", lanes " + lanes + ", slots " +
+                     std::to_string(slots));
         const bool adaptive = std::string(scene).find("split") != std::string::npos;
         auto run = [&](int list, double* spacing) {
           std::vector<std::string> sets = {"performance.neighbor_list=" + std::to_string(list),
-                                           "performance.lanes_per_particle=1",
+                                           std::string("performance.lanes_per_particle=") + lanes,
                                            std::string("performance.cuda_graphs=") + graphs};
           if (adaptive) sets.push_back("resolution.target_count=4000");
           SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + scene, sets);
@@ -359,11 +362,12 @@ TEST(GpuParity, NeighborListMatchesTheSearch) {
         ASSERT_EQ(search.count(), listed.count());
         const double diff = max_position_difference(search, listed);
         if (adaptive && !std::isfinite(diff)) {
-          std::printf("neighbour list %d vs search (cuda_graphs %s): the same count, other ids\n", slots, graphs);
+          std::printf("neighbour list %d vs search (cuda_graphs %s, lanes %s): the same count, other ids\n", slots,
+                      graphs, lanes);
           continue;
         }
-        std::printf("neighbour list %d vs search (cuda_graphs %s): max |dx| %.3g m (spacing %.3g m)\n", slots, graphs,
-                    diff, spacing);
+        std::printf("neighbour list %d vs search (cuda_graphs %s, lanes %s): max |dx| %.3g m (spacing %.3g m)\n",
+                    slots, graphs, lanes, diff, spacing);
         if (adaptive) {
           EXPECT_LT(diff, 1e-3 * spacing);
         } else {

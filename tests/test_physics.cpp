@@ -353,49 +353,59 @@ TEST(CountingSort, SameStateBitForBitAsTheRadixSort) {
 }
 
 // performance.neighbor_list: the force pass reads the neighbours the density pass listed,
-// the same j in the same order, so the state is the same bit for bit as with the search.
-// With as many slots as the median count, about half the particles have more neighbours
-// than fit and search again (both kinds are checked to occur); with 256 every particle
-// reads its list.
+// each lane of a team its own, the same j in the same order, so the state is the same
+// bit for bit as with the search at the same lanes. With as many slots per lane as the
+// median count, about half the lanes have more neighbours than fit and search again
+// (both kinds are checked to occur); with 256 slots nearly every lane reads its list.
+// One lane, four lanes, and two lanes with the heavy particles apart on eight.
 TEST(NeighborList, SameStateBitForBitAsTheSearch) {
   register_builtin_strategies(StrategyRegistry::global());
+  struct Lanes {
+    int lanes, heavy;
+  };
   for (const char* rel : kSingleAndAdaptive) {
-    SCOPED_TRACE(rel);
     const bool adaptive = std::string(rel).find("split") != std::string::npos;
-    SceneConfig base = load_small(rel);
-    int slots[3] = {0, 0, 256};
-    FrameSnapshot f[3];
-    WorldStats st[3];
-    size_t bytes[3];
-    for (int v = 0; v < 3; ++v) {
-      SceneConfig s = base;
-      s.neighbor_list = slots[v];
-      auto w = World::create(s, Backend::Cpu);
-      for (int k = 0; k < (adaptive ? 80 : 60); ++k) w->step();
-      f[v] = w->snapshot();
-      st[v] = w->stats();
-      bytes[v] = w->device_bytes();
-      if (v == 0) {  // the median count (with the particle itself) for the second run
-        std::vector<int32_t> n = f[0].neighbors;
-        ASSERT_FALSE(n.empty());
-        std::nth_element(n.begin(), n.begin() + n.size() / 2, n.end());
-        slots[1] = std::max(8, n[n.size() / 2] + 1);
+    for (Lanes L : {Lanes{1, 0}, Lanes{4, 0}, Lanes{2, 8}}) {
+      if (L.heavy > 0 && !adaptive) continue;
+      SCOPED_TRACE(std::string(rel) + ", lanes " + std::to_string(L.lanes) + ", heavy lanes " +
+                   std::to_string(L.heavy));
+      SceneConfig base = load_small(rel);
+      base.lanes_per_particle = L.lanes;
+      base.heavy_lanes = L.heavy;
+      int slots[3] = {0, 0, 256};
+      FrameSnapshot f[3];
+      WorldStats st[3];
+      size_t bytes[3];
+      for (int v = 0; v < 3; ++v) {
+        SceneConfig s = base;
+        s.neighbor_list = slots[v];
+        auto w = World::create(s, Backend::Cpu);
+        for (int k = 0; k < (adaptive ? 80 : 60); ++k) w->step();
+        f[v] = w->snapshot();
+        st[v] = w->stats();
+        bytes[v] = w->device_bytes();
+        if (v == 0) {  // slots for the median count (with the particle itself) per lane
+          std::vector<int32_t> n = f[0].neighbors;
+          ASSERT_FALSE(n.empty());
+          std::nth_element(n.begin(), n.begin() + n.size() / 2, n.end());
+          slots[1] = std::max(8, L.lanes * ((n[n.size() / 2] + 1) / L.lanes));
+        }
       }
+      int fits = 0, over = 0;  // whole particles as a proxy for lanes: some of each
+      for (int32_t n : f[0].neighbors) (n + 1 <= slots[1] ? fits : over) += 1;
+      EXPECT_GT(fits, 0);
+      EXPECT_GT(over, 0);
+      if (adaptive) EXPECT_GT(st[0].per_level[1], 0);
+      for (int v = 1; v < 3; ++v) {
+        SCOPED_TRACE("slots " + std::to_string(slots[v]));
+        EXPECT_EQ(st[0].splits, st[v].splits);
+        EXPECT_EQ(st[0].merges, st[v].merges);
+        EXPECT_EQ(f[0].neighbors, f[v].neighbors);
+        ASSERT_NO_FATAL_FAILURE(expect_same_state(f[0], f[v]));
+      }
+      // The list is allocated only when asked for: 4 bytes per slot and particle of capacity.
+      EXPECT_GE(bytes[2] - bytes[0], size_t(256) * 4 * f[0].count());
     }
-    int fits = 0, over = 0;
-    for (int32_t n : f[0].neighbors) (n + 1 <= slots[1] ? fits : over) += 1;
-    EXPECT_GT(fits, 0);
-    EXPECT_GT(over, 0);
-    if (adaptive) EXPECT_GT(st[0].per_level[1], 0);
-    for (int v = 1; v < 3; ++v) {
-      SCOPED_TRACE("slots " + std::to_string(slots[v]));
-      EXPECT_EQ(st[0].splits, st[v].splits);
-      EXPECT_EQ(st[0].merges, st[v].merges);
-      EXPECT_EQ(f[0].neighbors, f[v].neighbors);
-      ASSERT_NO_FATAL_FAILURE(expect_same_state(f[0], f[v]));
-    }
-    // The list is allocated only when asked for: 4 bytes per slot and particle of capacity.
-    EXPECT_GE(bytes[2] - bytes[0], size_t(256) * 4 * f[0].count());
   }
 }
 

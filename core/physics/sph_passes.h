@@ -310,14 +310,22 @@ struct NeighborPack {
   Vec4* posh = nullptr;
   Vec4* velw = nullptr;
   Vec4* aux = nullptr;
-  // performance.neighbor_list: DensityPassT<true> writes particle i's k-th neighbour (the
-  // k-th j within max(h_i, h_j) in search order, i itself included) to
-  // list[k * stride + i] for k < slots, and its count to ParticleView::nbrs as always;
-  // ForcesPassT<true> reads them back instead of searching, where the count fits.
+  // performance.neighbor_list: with T lanes per particle, lane l of DensityPassT<true>
+  // writes its k-th accepted neighbour (within max(h_i, h_j), in its search order, i
+  // itself included) to slot k T + l, list[(k T + l) * stride + i], for k < slots / T;
+  // then kListEnd after the last one if there is room, or kListOverflow in its first slot
+  // if it accepted more than fit. ForcesPassT<true>'s lane l reads its slots back
+  // instead of searching its share of the cells, or searches where it finds the mark.
   uint32_t* list = nullptr;
   int slots = 0;
   int64_t stride = 0;  // the particle capacity: slot k of every particle is one coalesced row
 };
+constexpr uint32_t kListEnd = 0xffffffffu;       // no further neighbour for this lane
+constexpr uint32_t kListOverflow = 0xfffffffeu;  // this lane's neighbours did not fit: search
+// Slot k of lane `lane` of particle i.
+SPH_HD SPH_INLINE int64_t list_slot(const NeighborPack& K, int k, const RowSplit& rows, int i) {
+  return (int64_t(k) * (rows.mask + 1) + rows.lane) * K.stride + i;
+}
 struct PackPass {
   ParticleView P;
   NeighborPack K;
@@ -374,8 +382,8 @@ SPH_HD SPH_INLINE float clamp_norm(float f) { return f < 0.25f ? 0.25f : (f > 4.
 
 // Team pass (Exec::for_each_team_dev): gather() sums over the rows of neighbour cells
 // that this lane owns, finish() runs once per particle on the team's total.
-// kList (performance.neighbor_list, one lane per particle only): also writes each
-// neighbour into the NeighborPack list for the force pass.
+// kList (performance.neighbor_list): also writes each lane's neighbours into the
+// NeighborPack list for the force pass.
 template <bool kList>
 struct DensityPassT {
   ParticleView P;
@@ -402,11 +410,16 @@ struct DensityPassT {
         if (C.grad_correction && r2 > 0.f)
           tr -= mj * dot(d, grad_pressure_avg(d, sqrtf(r2), hi, hj, C.density_kernel));
         if constexpr (kList) {
-          if (nb < K.slots) K.list[int64_t(nb) * K.stride + i] = j;
+          if (nb < K.slots / (rows.mask + 1)) K.list[list_slot(K, nb, rows, i)] = j;
         }
         ++nb;
       }
     });
+    if constexpr (kList) {
+      const int per_lane = K.slots / (rows.mask + 1);
+      if (nb < per_lane) K.list[list_slot(K, nb, rows, i)] = kListEnd;
+      else if (nb > per_lane && per_lane > 0) K.list[list_slot(K, 0, rows, i)] = kListOverflow;
+    }
     // Akinci et al. 2012, Eq. 6: boundary particles add rho0 * psi_b * W (a fine particle
     // with a larger "gather" support keeps the fine wall sampling, which resolves it).
     const BoundaryLevel& B = bnd.level[P.level[i]];
@@ -446,9 +459,9 @@ struct DensityPassT {
 
 using DensityPass = DensityPassT<false>;
 
-// kList (performance.neighbor_list): the fluid neighbours come from the list the density
-// pass wrote (the same j in the same order, so the same sums bit for bit) where the
-// particle's count fits in the slots; otherwise, and for the boundary, the search.
+// kList (performance.neighbor_list): each lane's fluid neighbours come from the list the
+// density pass's lane wrote (the same j in the same order, so the same sums bit for bit)
+// where they fitted in its slots; otherwise, and for the boundary, the search.
 template <bool kList>
 struct ForcesPassT {
   ParticleView P;
@@ -497,15 +510,19 @@ struct ForcesPassT {
         a -= d * (C.cohesion * wj * kij * c_cohesion_avg(r, hi, hj) / r);
       }
     };
-    bool searched = false;
+    bool listed = false;
     if constexpr (kList) {
-      const int n = P.nbrs[i] + 1;  // with the particle itself, as the density pass counted
-      if (n <= K.slots) {
-        for (int k = 0; k < n; ++k) pair(K.list[int64_t(k) * K.stride + i]);
-        searched = true;
+      const int per_lane = K.slots / (rows.mask + 1);
+      if (per_lane > 0 && K.list[list_slot(K, 0, rows, i)] != kListOverflow) {
+        for (int k = 0; k < per_lane; ++k) {
+          const uint32_t j = K.list[list_slot(K, k, rows, i)];
+          if (j == kListEnd) break;
+          pair(j);
+        }
+        listed = true;
       }
     }
-    if (!searched) for_each_fluid_candidate(grids, C, xi, hi, rows, pair);
+    if (!listed) for_each_fluid_candidate(grids, C, xi, hi, rows, pair);
     // Gravity once per particle, by lane 0.
     if (rows.lane == 0) a += C.g;
     // Akinci et al. 2012, Eq. 10: boundary pressure force; wall friction as Eq. 3

@@ -114,8 +114,7 @@ class WorldImpl final : public World {
     const ForcesPassT<true> forces_listed{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
     if (m_scene.fuse_integrate && !decide && !(m_adaptive && m_blending->has_step_hook())) {
       if (listed)
-        Exec::for_each_team_dev("forces and integrate", d_live(), m_bound, 1,
-                                ForcesIntegratePassT<ForcesPassT<true>>{forces_listed, integ});
+        team_pass("forces and integrate", ForcesIntegratePassT<ForcesPassT<true>>{forces_listed, integ});
       else
         team_pass("forces and integrate", ForcesIntegratePass{forces, integ});
       lap(t4, m_times.forces);
@@ -123,7 +122,7 @@ class WorldImpl final : public World {
       return;
     }
     if (listed)
-      Exec::for_each_team_dev("forces", d_live(), m_bound, 1, forces_listed);
+      team_pass("forces", forces_listed);
     else
       team_pass("forces", forces);
     auto t5 = lap(t4, m_times.forces);
@@ -257,9 +256,8 @@ class WorldImpl final : public World {
     return k;
   }
   // performance.neighbor_list: the force pass reads the neighbours the density pass
-  // listed, on steps with one lane per particle (a team's lanes would each list a part)
-  // and without heavy lanes (their launches split the particles).
-  bool use_list() const { return m_scene.neighbor_list > 0 && lanes() == 1 && heavy_lanes() <= 0; }
+  // listed (each lane its own, NeighborPack).
+  bool use_list() const { return m_scene.neighbor_list > 0; }
   // Threads per particle of the density and force passes: the scene's lanes_per_particle,
   // or for "auto" the most (up to 8) that keep the particles times lanes within 3/4 of
   // the threads the GPU holds at once, so that a small scene still fills the card. On the
@@ -287,9 +285,8 @@ class WorldImpl final : public World {
       Exec::for_each_dev("heavy list", d_live(), m_bound,
                          HeavyListPass{m_posh.data(), crossing_test(), m_heavy.data(), m_heavy_count.data()});
     }
-    if (use_list()) {  // one lane (use_list), so one launch without the heavy-lane wrappers
-      Exec::for_each_team_dev("density", d_live(), m_bound, 1,
-                              DensityPassT<true>{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()});
+    if (use_list()) {
+      team_pass("density", DensityPassT<true>{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()});
       return;
     }
     DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()};
