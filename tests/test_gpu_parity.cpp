@@ -281,98 +281,78 @@ TEST(GpuParity, FusedIntegrationMatchesTwoPasses) {
   }
 }
 
+// Two runs of a scene that differ only in speed options (sets_a against sets_b), 100
+// steps on the GPU each: a single-scale run must be the same bit for bit (no float
+// atomics feed back); the split-and-merge scene, whose merge elects owners and allocates
+// particles by atomics, is held to a thousandth of a spacing, or to 1% of the count when
+// a decision flipped on rounding. `what` names the comparison in the printed line.
+static void expect_same_run(const std::string& what, const std::string& scene, std::vector<std::string> sets_a,
+                     std::vector<std::string> sets_b) {
+  const bool adaptive = scene.find("split") != std::string::npos;
+  double spacing = 0;
+  auto run = [&](std::vector<std::string> sets) {
+    if (adaptive) sets.push_back("resolution.target_count=4000");
+    SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + scene, sets);
+    spacing = s.spacing;
+    auto w = World::create(s, Backend::Cuda);
+    for (int k = 0; k < 100; ++k) w->step();
+    return w->snapshot();
+  };
+  FrameSnapshot a = run(std::move(sets_a)), b = run(std::move(sets_b));
+  if (adaptive && a.count() != b.count()) {
+    EXPECT_NEAR(double(b.count()), double(a.count()), 0.01 * double(a.count()) + 8);
+    return;
+  }
+  ASSERT_EQ(a.count(), b.count());
+  const double diff = max_position_difference(a, b);
+  if (adaptive && !std::isfinite(diff)) {  // the same count, but another particle split or merged
+    std::printf("%s: the same count, other ids\n", what.c_str());
+    return;
+  }
+  std::printf("%s: max |dx| %.3g m (spacing %.3g m)\n", what.c_str(), diff, spacing);
+  if (adaptive) {
+    EXPECT_LT(diff, 1e-3 * spacing);
+  } else {
+    EXPECT_EQ(a.id, b.id);
+    EXPECT_EQ(diff, 0.0);
+  }
+}
+
 // performance.sort = "counting" on the GPU: the atomic ranks arrive in any order, and
 // CountingStablePass orders each cell by index, so the particle order is the radix
-// sort's and a single-scale run is the same bit for bit (no float atomics feed back).
-// The split-and-merge scene elects merge owners and allocates new particles by atomics,
-// so it is held to the tolerance of the other GPU tuning tests. With and without graphs.
+// sort's and a single-scale run is the same bit for bit. With and without graphs.
 TEST(GpuParity, CountingSortMatchesRadixSort) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* scene : {"/scenes/tests/dam_break_small.toml", "/scenes/paper/split_merge.toml"}) {
     for (const char* graphs : {"false", "true"}) {
       SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs);
-      const bool adaptive = std::string(scene).find("split") != std::string::npos;
-      auto run = [&](bool counting, double* spacing) {
-        std::vector<std::string> sets = {std::string("performance.sort=") + (counting ? "\"counting\"" : "\"radix\""),
-                                         std::string("performance.cuda_graphs=") + graphs};
-        if (adaptive) sets.push_back("resolution.target_count=4000");
-        SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + scene, sets);
-        *spacing = s.spacing;
-        auto w = World::create(s, Backend::Cuda);
-        for (int k = 0; k < 100; ++k) w->step();
-        return w->snapshot();
-      };
-      double spacing = 0;
-      FrameSnapshot radix = run(false, &spacing), counting = run(true, &spacing);
-      if (adaptive && radix.count() != counting.count()) {
-        EXPECT_NEAR(double(counting.count()), double(radix.count()), 0.01 * double(radix.count()) + 8);
-        continue;
-      }
-      ASSERT_EQ(radix.count(), counting.count());
-      const double diff = max_position_difference(radix, counting);
-      if (adaptive && !std::isfinite(diff)) {  // the same count, but another particle split or merged
-        std::printf("counting vs radix sort (cuda_graphs %s): the same count, other ids\n", graphs);
-        continue;
-      }
-      std::printf("counting vs radix sort (cuda_graphs %s): max |dx| %.3g m (spacing %.3g m)\n", graphs, diff, spacing);
-      if (adaptive) {
-        EXPECT_LT(diff, 1e-3 * spacing);
-      } else {
-        EXPECT_EQ(radix.id, counting.id);
-        EXPECT_EQ(diff, 0.0);
-      }
+      const std::string g = std::string("performance.cuda_graphs=") + graphs;
+      expect_same_run(std::string("counting vs radix sort (cuda_graphs ") + graphs + ")", scene,
+                      {"performance.sort=\"radix\"", g}, {"performance.sort=\"counting\"", g});
     }
   }
 }
 
 // performance.neighbor_list on the GPU: each lane of the force pass reads the neighbours
 // its lane of the density pass listed, in the order it found them, so a single-scale
-// run is the same bit for bit as with the search at the same lanes; the split-and-merge
-// scene (atomics in the merge) is held to the tolerance above. One lane and "auto" (4 on
-// an H100 at these sizes), with and without graphs; 24 slots leave part of the lanes
-// searching again.
+// run is the same bit for bit as with the search at the same lanes. One lane and "auto"
+// (4 on an H100 at these sizes), with and without graphs; 24 slots leave part of the
+// lanes searching again.
 TEST(GpuParity, NeighborListMatchesTheSearch) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* scene : {"/scenes/tests/dam_break_small.toml", "/scenes/paper/split_merge.toml"}) {
     for (const char* graphs : {"false", "true"}) {
-      for (const char* lanes : {"1", "\"auto\""})
-      for (int slots : {24, 96}) {
-        SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs + ", lanes " + lanes + ", slots " +
-                     std::to_string(slots));
-        const bool adaptive = std::string(scene).find("split") != std::string::npos;
-        auto run = [&](int list, double* spacing) {
-          std::vector<std::string> sets = {"performance.neighbor_list=" + std::to_string(list),
-                                           std::string("performance.lanes_per_particle=") + lanes,
-                                           std::string("performance.cuda_graphs=") + graphs};
-          if (adaptive) sets.push_back("resolution.target_count=4000");
-          SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + scene, sets);
-          *spacing = s.spacing;
-          auto w = World::create(s, Backend::Cuda);
-          for (int k = 0; k < 100; ++k) w->step();
-          return w->snapshot();
-        };
-        double spacing = 0;
-        FrameSnapshot search = run(0, &spacing), listed = run(slots, &spacing);
-        if (adaptive && search.count() != listed.count()) {
-          EXPECT_NEAR(double(listed.count()), double(search.count()), 0.01 * double(search.count()) + 8);
-          continue;
-        }
-        ASSERT_EQ(search.count(), listed.count());
-        const double diff = max_position_difference(search, listed);
-        if (adaptive && !std::isfinite(diff)) {
-          std::printf("neighbour list %d vs search (cuda_graphs %s, lanes %s): the same count, other ids\n", slots,
-                      graphs, lanes);
-          continue;
-        }
-        std::printf("neighbour list %d vs search (cuda_graphs %s, lanes %s): max |dx| %.3g m (spacing %.3g m)\n",
-                    slots, graphs, lanes, diff, spacing);
-        if (adaptive) {
-          EXPECT_LT(diff, 1e-3 * spacing);
-        } else {
-          EXPECT_EQ(search.id, listed.id);
-          EXPECT_EQ(diff, 0.0);
+      for (const char* lanes : {"1", "\"auto\""}) {
+        for (int slots : {24, 96}) {
+          const std::string what = "neighbour list " + std::to_string(slots) + " vs search (cuda_graphs " + graphs +
+                                   ", lanes " + lanes + ")";
+          SCOPED_TRACE(std::string(scene) + ": " + what);
+          const std::string g = std::string("performance.cuda_graphs=") + graphs;
+          const std::string l = std::string("performance.lanes_per_particle=") + lanes;
+          expect_same_run(what, scene, {"performance.neighbor_list=0", g, l},
+                          {"performance.neighbor_list=" + std::to_string(slots), g, l});
         }
       }
     }
