@@ -42,6 +42,8 @@ quick)
   run scenes/paper/high_res.toml --backend cuda --steps 1000 $NL $CS $YG
   run scenes/dam_break_pillar.toml --backend cuda --steps 500 --set performance.lanes_per_particle=1
   run scenes/dam_break_pillar.toml --backend cuda --steps 500 --set performance.lanes_per_particle=1 $NL
+  run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $NL
+  run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $NL --set performance.heavy_lanes=16
   for ng in "" "$YG" "$NF" "$CS" "$CS $YG"; do
     run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
