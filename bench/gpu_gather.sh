@@ -30,14 +30,15 @@ quick)
   stamp "built"
   # Parity first: if the window closes during the timings, correctness is already known.
   timeout 170 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
-  grep -E "OK \]|FAILED|PASSED|max \|dx\||graphs:|fused|counting|heavy" "$OUTD/parity.log" | head -40
+  grep -E "OK \]|max \|dx\||graphs:|fused|counting|heavy|neighbour list" "$OUTD/parity.log" | head -60
+  grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity.log" | head -20  # never cut off by the lines above
   stamp "parity done"
   SB=$B/bench/scene_bench
   run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|per particle"; }
   YG="--set performance.cuda_graphs=true"
   NF="--set performance.fuse_integrate=false"
   NL="--set performance.neighbor_list=64"
-  echo "== neighbour list (performance.neighbor_list; one lane per particle)"
+  echo "== neighbour list (performance.neighbor_list; lanes as given, else auto)"
   run scenes/paper/high_res.toml --backend cuda --steps 1000 $NL
   run scenes/paper/high_res.toml --backend cuda --steps 1000 $NL $CS $YG
   run scenes/dam_break_pillar.toml --backend cuda --steps 500 --set performance.lanes_per_particle=1

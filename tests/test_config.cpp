@@ -419,6 +419,15 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("performance.neighbor_list"), npos) << msg;
   msg = load_error(kBase, {"performance.neighbor_list=true"});
   EXPECT_NE(msg.find("performance.neighbor_list"), npos) << msg;
+  // A particle's lanes share its slots: fewer slots than lanes would never be read.
+  msg = load_error(kBase, {"performance.lanes_per_particle=16", "performance.neighbor_list=8"});
+  EXPECT_NE(msg.find("key 'performance.neighbor_list'"), npos) << msg;
+  EXPECT_NE(msg.find("at least 16 slots"), npos) << msg;
+  msg = load_error(kBase, {"performance.heavy_lanes=32", "performance.neighbor_list=16"});
+  EXPECT_NE(msg.find("at least 32 slots"), npos) << msg;
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.lanes_per_particle=16", "performance.neighbor_list=16"})
+                .neighbor_list,
+            16);
   msg = load_error(kBase + "\n[output]\nbackground_writes = 1\n");
   EXPECT_NE(msg.find("output.background_writes"), npos) << msg;
   EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"output.background_writes=false"}).background_writes);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -12,6 +13,7 @@
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
 #include "strategies/builtin.h"
+#include "tests/neighbor_list_exact.h"
 
 using namespace sph;
 
@@ -357,6 +359,13 @@ TEST(GpuParity, NeighborListMatchesTheSearch) {
       }
     }
   }
+}
+
+// The neighbour list on a mixed-scale state, exactly, on the GPU
+// (tests/neighbor_list_exact.h; the CPU runs the same check in test_physics).
+TEST(GpuParity, NeighborListExactOnAMixedScaleState) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  expect_neighbor_list_exact_on_mixed_scale_state(Backend::Cuda);
 }
 
 // performance.heavy_lanes on the GPU: the coarse particles next to fine ones in launches

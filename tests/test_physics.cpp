@@ -19,6 +19,7 @@
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
 #include "strategies/builtin.h"
+#include "tests/neighbor_list_exact.h"
 
 using namespace sph;
 
@@ -357,6 +358,7 @@ TEST(CountingSort, SameStateBitForBitAsTheRadixSort) {
 // bit for bit as with the search at the same lanes. With as many slots per lane as the
 // median count, about half the lanes have more neighbours than fit and search again
 // (both kinds are checked to occur); with 256 slots nearly every lane reads its list.
+// The adaptive scene decides every 5 steps, so both the two passes and the fused one run.
 // One lane, four lanes, and two lanes with the heavy particles apart on eight.
 TEST(NeighborList, SameStateBitForBitAsTheSearch) {
   register_builtin_strategies(StrategyRegistry::global());
@@ -372,6 +374,7 @@ TEST(NeighborList, SameStateBitForBitAsTheSearch) {
       SceneConfig base = load_small(rel);
       base.lanes_per_particle = L.lanes;
       base.heavy_lanes = L.heavy;
+      if (adaptive) base.adaptivity.decide_interval = 5;  // the fused pass between decisions
       int slots[3] = {0, 0, 256};
       FrameSnapshot f[3];
       WorldStats st[3];
@@ -408,6 +411,10 @@ TEST(NeighborList, SameStateBitForBitAsTheSearch) {
     }
   }
 }
+
+// The same on a restored mixed-scale state without decisions (tests/neighbor_list_exact.h):
+// every step takes the fused forces-and-integration pass, also with heavy lanes.
+TEST(NeighborList, ExactOnARestoredMixedScaleState) { expect_neighbor_list_exact_on_mixed_scale_state(Backend::Cpu); }
 
 // The counting sort's passes alone, against std::stable_sort of (key, index): random
 // keys over few cells (crowded ones among them), removed entries (the invalid key) and

@@ -190,6 +190,12 @@ void read_performance(const Params& root, SceneConfig& sc) {
   if (sc.neighbor_list > 0 && sc.neighbor_list < 8)
     p.fail("neighbor_list", "must be 0 (off) or at least 8 slots (a settled particle has about 30 neighbours), not " +
                                 std::to_string(sc.neighbor_list));
+  // A particle's lanes share its slots ("auto" takes at most 8 lanes, which 8 slots serve).
+  const int most_lanes = std::max(sc.lanes_per_particle, sc.heavy_lanes);
+  if (sc.neighbor_list > 0 && sc.neighbor_list < most_lanes)
+    p.fail("neighbor_list", std::to_string(sc.neighbor_list) + " slots leave some of the " + std::to_string(most_lanes) +
+                                " lanes of a particle (lanes_per_particle, heavy_lanes) without one, so the list would "
+                                "never be read; give at least " + std::to_string(most_lanes) + " slots");
 }
 
 void read_physics(const Params& ph, SceneConfig& sc) {

@@ -129,8 +129,8 @@ struct SceneConfig {
                             // off until measured on a GPU (docs/ARCHITECTURE.md)
   // [performance] neighbor_list: slots per particle for the neighbours the density pass
   // found, which the force pass then reads instead of searching again (0 = off, the
-  // default until timed on a GPU). Used on steps with one lane per particle and no heavy
-  // lanes; a particle with more neighbours than slots searches again.
+  // default until timed on a GPU). A particle's T lanes get slots / T each; a lane with
+  // more neighbours than fit searches again.
   int neighbor_list = 0;
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};

@@ -487,7 +487,9 @@ struct ForcesPassT {
       float r2 = length2(d);
       float hj = pj.w;
       float hm = hi > hj ? hi : hj;
-      if (r2 >= hm * hm || r2 <= 0.f) return;
+      // !(r2 < hm^2), not r2 >= hm^2: the density pass's test, so that a NaN distance is
+      // skipped by both passes and the neighbour list sees the pairs the search sees.
+      if (!(r2 < hm * hm) || r2 <= 0.f) return;
       const Vec4 vj = load4(K.velw, j), aj = load4(K.aux, j);
       float r = sqrtf(r2);
       float rhoj = aj.x;
