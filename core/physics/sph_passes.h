@@ -318,10 +318,12 @@ struct NeighborPack {
   // instead of searching its share of the cells, or searches where it finds the mark.
   uint32_t* list = nullptr;
   int slots = 0;
-  int64_t stride = 0;  // the particle capacity: slot k of every particle is one coalesced row
+  int64_t stride = 0;  // the particle capacity: slot k of every particle is one row
 };
 constexpr uint32_t kListEnd = 0xffffffffu;       // no further neighbour for this lane
 constexpr uint32_t kListOverflow = 0xfffffffeu;  // this lane's neighbours did not fit: search
+// Slots of each of a particle's lanes (0: the lanes outnumber the slots and search).
+SPH_HD SPH_INLINE int list_per_lane(const NeighborPack& K, const RowSplit& rows) { return K.slots / (rows.mask + 1); }
 // Slot k of lane `lane` of particle i.
 SPH_HD SPH_INLINE int64_t list_slot(const NeighborPack& K, int k, const RowSplit& rows, int i) {
   return (int64_t(k) * (rows.mask + 1) + rows.lane) * K.stride + i;
@@ -410,13 +412,13 @@ struct DensityPassT {
         if (C.grad_correction && r2 > 0.f)
           tr -= mj * dot(d, grad_pressure_avg(d, sqrtf(r2), hi, hj, C.density_kernel));
         if constexpr (kList) {
-          if (nb < K.slots / (rows.mask + 1)) K.list[list_slot(K, nb, rows, i)] = j;
+          if (nb < list_per_lane(K, rows)) K.list[list_slot(K, nb, rows, i)] = j;
         }
         ++nb;
       }
     });
     if constexpr (kList) {
-      const int per_lane = K.slots / (rows.mask + 1);
+      const int per_lane = list_per_lane(K, rows);
       if (nb < per_lane) K.list[list_slot(K, nb, rows, i)] = kListEnd;
       else if (nb > per_lane && per_lane > 0) K.list[list_slot(K, 0, rows, i)] = kListOverflow;
     }
@@ -514,7 +516,7 @@ struct ForcesPassT {
     };
     bool listed = false;
     if constexpr (kList) {
-      const int per_lane = K.slots / (rows.mask + 1);
+      const int per_lane = list_per_lane(K, rows);
       if (per_lane > 0 && K.list[list_slot(K, 0, rows, i)] != kListOverflow) {
         for (int k = 0; k < per_lane; ++k) {
           const uint32_t j = K.list[list_slot(K, k, rows, i)];

@@ -104,27 +104,20 @@ class WorldImpl final : public World {
         Exec::for_each_dev("pack aux", d_live(), m_bound, PackAuxPass{P, m_gnorm.data(), pack()});
     }
     auto t4 = lap(t3, m_times.density);
-    ForcesPass forces{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
     IntegratePass integ{P, m_acc.data(), m_consts, m_delta_lambda};
     const bool decide = m_adaptive && m_steps % m_scene.adaptivity.decide_interval == 0;
     // Nothing runs between the forces and the integration on this step: one fused pass
     // (its time counts as forces; performance.fuse_integrate).
-    // With the neighbour list the same pass reads the listed neighbours (ForcesPassT<true>).
-    const bool listed = use_list();
-    const ForcesPassT<true> forces_listed{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
-    if (m_scene.fuse_integrate && !decide && !(m_adaptive && m_blending->has_step_hook())) {
-      if (listed)
-        team_pass("forces and integrate", ForcesIntegratePassT<ForcesPassT<true>>{forces_listed, integ});
-      else
-        team_pass("forces and integrate", ForcesIntegratePass{forces, integ});
+    const bool fused = m_scene.fuse_integrate && !decide && !(m_adaptive && m_blending->has_step_hook());
+    if (use_list())
+      forces_pass<true>(P, integ, fused);
+    else
+      forces_pass<false>(P, integ, fused);
+    if (fused) {
       lap(t4, m_times.forces);
       finish_step();
       return;
     }
-    if (listed)
-      team_pass("forces", forces_listed);
-    else
-      team_pass("forces", forces);
     auto t5 = lap(t4, m_times.forces);
     if (decide) {
       StrategyContext ctx = context();
@@ -285,12 +278,26 @@ class WorldImpl final : public World {
       Exec::for_each_dev("heavy list", d_live(), m_bound,
                          HeavyListPass{m_posh.data(), crossing_test(), m_heavy.data(), m_heavy_count.data()});
     }
-    if (use_list()) {
-      team_pass("density", DensityPassT<true>{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()});
-      return;
-    }
-    DensityPass dens{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()};
-    team_pass("density", dens);
+    if (use_list())
+      density_pass<true>(P);
+    else
+      density_pass<false>(P);
+  }
+  // The density pass, listing each particle's neighbours for the force pass with kList
+  // (performance.neighbor_list).
+  template <bool kList>
+  void density_pass(const ParticleView& P) {
+    team_pass("density", DensityPassT<kList>{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()});
+  }
+  // The force pass (Eqs. 1-3, 6, 8), reading the density pass's neighbour list with kList;
+  // with `fused` each particle is integrated at its end (ForcesIntegratePassT).
+  template <bool kList>
+  void forces_pass(const ParticleView& P, const IntegratePass& integ, bool fused) {
+    const ForcesPassT<kList> f{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
+    if (fused)
+      team_pass("forces and integrate", ForcesIntegratePassT<ForcesPassT<kList>>{f, integ});
+    else
+      team_pass("forces", f);
   }
   // performance.heavy_lanes (adaptive worlds): threads per particle for the particles
   // whose level-1 search widens next to fine ones (CrossingTest), in a launch of their
