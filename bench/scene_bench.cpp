@@ -1,16 +1,19 @@
 // Scene benchmark: ms/step, particle-steps/s and per-phase times for a scene on one
 // backend. Usage: scene_bench SCENE.toml [--backend cpu|cuda] [--steps N] [--set k=v]...
-// [--memory] (the device bytes by buffer).
+// [--memory] (the device bytes by buffer) [--launches] (the launches, copies and fills of a step,
+// by name, counted as core/exec/launch_tally.h does).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <map>
 #include <string>
 #include <vector>
 
 #include "core/base/error.h"
 #include "core/config/scene.h"
 #include "core/exec/backend.h"
+#include "core/exec/launch_tally.h"
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
 #include "strategies/builtin.h"
@@ -20,12 +23,12 @@ using namespace sph;
 int main(int argc, char** argv) {
   register_builtin_strategies(StrategyRegistry::global());
   if (argc < 2) {
-    std::fprintf(stderr, "usage: scene_bench SCENE.toml [--backend cpu|cuda|auto] [--steps N] [--warmup N] [--set k=v]... [--memory]\n");
+    std::fprintf(stderr, "usage: scene_bench SCENE.toml [--backend cpu|cuda|auto] [--steps N] [--warmup N] [--set k=v]... [--memory] [--launches]\n");
     return 2;
   }
   std::string scene_path = argv[1], backend = "auto";
   int steps = 200, warmup = 20;
-  bool memory = false;
+  bool memory = false, launches = false;
   std::vector<std::string> sets;
   for (int a = 2; a < argc; ++a) {
     std::string s = argv[a];
@@ -34,6 +37,7 @@ int main(int argc, char** argv) {
     else if (s == "--warmup" && a + 1 < argc) warmup = std::atoi(argv[++a]);
     else if (s == "--set" && a + 1 < argc) sets.push_back(argv[++a]);
     else if (s == "--memory") memory = true;
+    else if (s == "--launches") launches = true;
     else { std::fprintf(stderr, "unknown argument %s\n", s.c_str()); return 2; }
   }
   try {
@@ -55,6 +59,17 @@ int main(int argc, char** argv) {
     int phase_steps = std::max(10, steps / 4);
     for (int k = 0; k < phase_steps; ++k) w->step();
     PhaseTimes p = w->phase_times();
+    w->set_timing(false);
+    // --launches: what the next steps submit, by name (a CUB sort or scan counts once).
+    static std::map<std::string, long long> tally;
+    int tally_steps = 0;
+    if (launches) {
+      tally_steps = std::max(10, steps / 4);
+      launch_hook() = [](const char* what) { ++tally[what]; };
+      for (int k = 0; k < tally_steps; ++k) w->step();
+      w->sync();
+      launch_hook() = nullptr;
+    }
     double ms = total / steps;
     std::printf("scene %s  backend %s  device %s\n", scene_path.c_str(), backend_name(b), dev.c_str());
     std::printf("particles %lld  avg neighbours %.1f  dt %.3g s\n", (long long)st.count, st.avg_neighbors, sc.dt);
@@ -69,6 +84,15 @@ int main(int argc, char** argv) {
         if (bytes > 0)
           std::printf("  %-32s %10.2f MB  %6.1f B per particle of capacity\n", name.c_str(), double(bytes) / 1048576.0,
                       double(bytes) / double(w->capacity()));
+    }
+    if (launches) {
+      std::vector<std::pair<std::string, long long>> rows(tally.begin(), tally.end());
+      std::stable_sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+      long long all = 0;
+      for (const auto& r : rows) all += r.second;
+      std::printf("launches per step %.2f (kernels, copies, fills, CUB calls; mean of %d steps)\n",
+                  double(all) / tally_steps, tally_steps);
+      for (const auto& [name, c] : rows) std::printf("  %-40s %8.2f\n", name.c_str(), double(c) / tally_steps);
     }
     std::printf("ms/step %.4f  particle-steps/s %.3e  (%d steps)\n", ms, st.count / (ms * 1e-3), steps);
     if (b == Backend::Cuda)

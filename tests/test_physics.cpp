@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/config/scene.h"
+#include "core/exec/launch_tally.h"
 #include "core/exec/cpu_exec.h"
 #include "core/memory/buffer.h"
 #include "core/physics/sph_passes.h"
@@ -607,6 +608,58 @@ TEST(DeviceMemory, CountsTheBuffersTheWorldHolds) {
   fused->stats();
   fused->check_guards(GuardLimits{});
   EXPECT_EQ(fused->device_bytes(), before);  // steps, statistics and guards allocate nothing
+}
+
+// What a step submits (core/exec/launch_tally.h): a step that makes no split/merge
+// decision copies nothing to the host and never synchronises (counts stay on the device,
+// issue 3; CUDA graphs need it), and the default single-scale step is nine kinds of work:
+// keys, sort, scan, live counts, the reorder's three rounds, pack, density and the fused
+// forces and integration. A deciding step reads the new total once.
+TEST(StepLaunches, NoHostRoundTripOnStepsThatDoNotDecide) {
+  register_builtin_strategies(StrategyRegistry::global());
+  static std::map<std::string, int>* seen = nullptr;
+  std::map<std::string, int> step_tally;
+  for (const char* rel : kSingleAndAdaptive) {
+    SCOPED_TRACE(rel);
+    const bool adaptive = std::string(rel).find("split") != std::string::npos;
+    SceneConfig s = load_small(rel);
+    if (adaptive) s.adaptivity.decide_interval = 4;
+    auto w = World::create(s, Backend::Cpu);
+    int decided = 0, fine_steps = 0;
+    for (int k = 0; k < 40; ++k) {
+      const bool decides = adaptive && w->steps() % 4 == 0;
+      step_tally.clear();
+      seen = &step_tally;
+      launch_hook() = [](const char* what) { ++(*seen)[what]; };
+      w->step();
+      launch_hook() = nullptr;
+      const int host = step_tally["copy to the host (synchronous)"] + step_tally["copy to the device (synchronous)"] +
+                       step_tally["device synchronisation"] + step_tally["asynchronous copy to the host"];
+      if (decides) {
+        ++decided;
+        EXPECT_EQ(step_tally["copy to the host (synchronous)"], 1) << "step " << k;
+        EXPECT_EQ(host, 1) << "step " << k;
+        EXPECT_EQ(step_tally["split"], 1);
+        EXPECT_EQ(step_tally["merge count"], 1);
+      } else {
+        EXPECT_EQ(host, 0) << "step " << k << " reads from or waits for the device";
+        EXPECT_EQ(step_tally["split"], 0);
+      }
+      EXPECT_EQ(step_tally["density"], 1);
+      EXPECT_EQ(step_tally["radix sort (CUB)"], 1);
+      if (!decides && step_tally["forces and integrate"] == 1) ++fine_steps;
+      if (!adaptive) {
+        int kinds = 0, all = 0;
+        for (const auto& [name, c] : step_tally)
+          if (c) ++kinds, all += c;
+        EXPECT_EQ(kinds, 9);
+        EXPECT_EQ(all, 11);  // the reorder moves its fields in three launches
+        EXPECT_EQ(step_tally["permute fields"], 3);
+      }
+    }
+    EXPECT_EQ(decided, adaptive ? 10 : 0);
+    EXPECT_EQ(fine_steps, adaptive ? 30 : 40);  // every step that does not decide is fused
+  }
 }
 
 // The allocation tally behind World::device_bytes() (core/memory/buffer.h): a buffer

@@ -25,6 +25,7 @@ class RadixSorter<CpuExec> {
   void reserve(size_t capacity) { m_pairs.reserve(capacity); }
   void sort_pairs(uint32_t* keys_in, uint32_t* vals_in, uint32_t* keys_out, uint32_t* vals_out, int n,
                   int /*end_bit*/) {
+    tally_launch("radix sort (CUB)");  // the name the GPU's sort has
     m_pairs.resize(n);
 #pragma omp parallel for schedule(static)
     for (int i = 0; i < n; ++i) m_pairs[i] = {keys_in[i], vals_in[i]};
@@ -47,6 +48,8 @@ class Scanner<CpuExec> {
   void reserve(size_t) {}
   // out[i] = sum of in[0..i-1]; *total = sum of all (written to "device" memory).
   void exclusive_sum(const int* in, int* out, int n, int* total) {
+    tally_launch(n == 0 ? "memset" : "exclusive scan (CUB)");  // as the GPU's scan
+    if (n) tally_launch("scan total");
     int acc = 0;
     for (int i = 0; i < n; ++i) {
       int v = in[i];
@@ -57,6 +60,7 @@ class Scanner<CpuExec> {
   }
   // data[i] = sum of the old data[0..i-1], in place (n <= the reserved capacity + 1).
   void exclusive_sum_in_place(int* data, int n) {
+    if (n) tally_launch("exclusive scan (CUB)");
     int acc = 0;
     for (int i = 0; i < n; ++i) {
       const int v = data[i];

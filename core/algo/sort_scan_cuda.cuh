@@ -28,12 +28,14 @@ class RadixSorter<CudaExec> {
   // reports on the host which pair of arrays holds the result (it depends on the number
   // of digit passes); when that is the input pair, one device copy moves it.
   void sort_pairs(uint32_t* keys_in, uint32_t* vals_in, uint32_t* keys_out, uint32_t* vals_out, int n, int end_bit) {
+    tally_launch("radix sort (CUB)");
     if (detail::replaying()) return;
     size_t bytes = m_bytes;
     cub::DoubleBuffer<uint32_t> k(keys_in, keys_out), v(vals_in, vals_out);
     detail::cuda_check(cub::DeviceRadixSort::SortPairs(m_temp.data(), bytes, k, v, n, 0, end_bit, detail::stream()),
                        "radix sort", std::to_string(n) + " keys, " + std::to_string(end_bit) + " bits");
     auto land = [&](uint32_t* out, const uint32_t* cur) {
+      if (cur != out) tally_launch("radix sort result copy");
       if (cur != out)
         detail::cuda_check(cudaMemcpyAsync(out, cur, sizeof(uint32_t) * size_t(n), cudaMemcpyDeviceToDevice,
                                            detail::stream()),
@@ -61,10 +63,14 @@ class Scanner<CudaExec> {
     m_cap = capacity;
   }
   void exclusive_sum(const int* in, int* out, int n, int* total) {
-    if (detail::replaying()) return;
+    tally_launch(n == 0 ? "memset" : "exclusive scan (CUB)");
+    if (detail::replaying()) {
+      if (n) tally_launch("scan total");
+      return;
+    }
     size_t bytes = m_bytes;
     if (n == 0) {
-      detail::cuda_check(cudaMemsetAsync(total, 0, sizeof(int), detail::stream()), "scan");
+      detail::cuda_check(cudaMemsetAsync(total, 0, sizeof(int), detail::stream()), "scan");  // tallied above
       return;
     }
     detail::cuda_check(cub::DeviceScan::ExclusiveSum(m_temp.data(), bytes, in, out, n, detail::stream()), "exclusive scan");
@@ -75,6 +81,7 @@ class Scanner<CudaExec> {
   // data[i] = sum of the old data[0..i-1], in place (CUB scans in place when the input and
   // output are the same; n <= the reserved capacity + 1).
   void exclusive_sum_in_place(int* data, int n) {
+    if (n) tally_launch("exclusive scan (CUB)");
     if (detail::replaying() || n == 0) return;
     size_t bytes = m_bytes;
     detail::cuda_check(cub::DeviceScan::ExclusiveSum(m_temp.data(), bytes, data, data, n, detail::stream()),

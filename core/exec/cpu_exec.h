@@ -10,6 +10,7 @@
 
 #include "core/base/error.h"
 #include "core/exec/backend.h"
+#include "core/exec/launch_tally.h"
 #include "core/neighbors/grid.h"
 
 namespace sph {
@@ -20,14 +21,19 @@ struct CpuExec {
   static constexpr bool supports_graphs = false;
 
   template <class F>
-  static void for_each(const char* /*name*/, int64_t n, const F& f) {
+  static void for_each(const char* name, int64_t n, const F& f) {
+    if (n > 0) tally_launch(name);
 #pragma omp parallel for schedule(static)
     for (int64_t i = 0; i < n; ++i) f(static_cast<int>(i));
   }
   // Launch over a count that lives in "device" memory (here: host memory).
   template <class F>
-  static void for_each_dev(const char* name, const int* d_count, int64_t /*capacity*/, const F& f) {
-    for_each(name, *d_count, f);
+  static void for_each_dev(const char* name, const int* d_count, int64_t capacity, const F& f) {
+    if (capacity <= 0) return;
+    tally_launch(name);  // a launch on the GPU even where the count is 0
+    const int64_t n = *d_count;
+#pragma omp parallel for schedule(static)
+    for (int64_t i = 0; i < n; ++i) f(static_cast<int>(i));
   }
 
   // A pass whose neighbour loop a team of lanes can share (see CudaExec). One lane does
@@ -36,8 +42,10 @@ struct CpuExec {
   // the butterfly order of the GPU's xor shuffles, so that the CPU backend computes the
   // same sums in the same order as the GPU for every lanes_per_particle.
   template <class F>
-  static void for_each_team_dev(const char* /*name*/, const int* d_count, int64_t /*capacity*/, int lanes,
+  static void for_each_team_dev(const char* name, const int* d_count, int64_t capacity, int lanes,
                                 const F& f) {
+    if (capacity <= 0) return;
+    tally_launch(name);
     const int64_t n = *d_count;
     if (lanes < 1) lanes = 1;
     if (lanes > 32 || (lanes & (lanes - 1)))
@@ -75,16 +83,41 @@ struct CpuExec {
   // (on the CPU every copy is complete when it returns).
   static void* alloc_pinned(size_t bytes, const char* what) { return alloc(bytes, what); }
   static void free_pinned(void* p) { std::free(p); }
-  static void to_host_async(void* h, const void* d, size_t bytes) { if (bytes) std::memcpy(h, d, bytes); }
+  static void to_host_async(void* h, const void* d, size_t bytes) {
+    if (bytes) {
+      tally_launch("asynchronous copy to the host");
+      std::memcpy(h, d, bytes);
+    }
+  }
   static void* event_create() { return nullptr; }
   static void event_record(void*) {}
   static void event_wait(void*) {}
   static void event_destroy(void*) {}
-  static void copy(void* dst, const void* src, size_t bytes) { if (bytes) std::memcpy(dst, src, bytes); }
-  static void to_host(void* h, const void* d, size_t bytes) { copy(h, d, bytes); }
-  static void from_host(void* d, const void* h, size_t bytes) { copy(d, h, bytes); }
-  static void fill_bytes(void* d, int value, size_t bytes) { if (bytes) std::memset(d, value, bytes); }
-  static void sync() {}
+  static void copy(void* dst, const void* src, size_t bytes) {
+    if (bytes) {
+      tally_launch("device copy");
+      std::memcpy(dst, src, bytes);
+    }
+  }
+  static void to_host(void* h, const void* d, size_t bytes) {
+    if (bytes) {
+      tally_launch("copy to the host (synchronous)");
+      std::memcpy(h, d, bytes);
+    }
+  }
+  static void from_host(void* d, const void* h, size_t bytes) {
+    if (bytes) {
+      tally_launch("copy to the device (synchronous)");
+      std::memcpy(d, h, bytes);
+    }
+  }
+  static void fill_bytes(void* d, int value, size_t bytes) {
+    if (bytes) {
+      tally_launch("memset");
+      std::memset(d, value, bytes);
+    }
+  }
+  static void sync() { tally_launch("device synchronisation"); }
   static void check(const char* /*phase*/) {}
 };
 

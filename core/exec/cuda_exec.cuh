@@ -8,6 +8,7 @@
 
 #include "core/base/error.h"
 #include "core/exec/backend.h"
+#include "core/exec/launch_tally.h"
 #include "core/neighbors/grid.h"
 
 namespace sph {
@@ -85,6 +86,7 @@ struct CudaExec {
 
   template <class F>
   static void for_each(const char* name, int64_t n, const F& f) {
+    if (n > 0) tally_launch(name);
     if (n <= 0 || detail::replaying()) return;
     int grid = static_cast<int>((n + block - 1) / block);
     detail::generic_kernel<<<grid, block, 0, detail::stream()>>>(static_cast<int>(n), f);
@@ -93,6 +95,7 @@ struct CudaExec {
   }
   template <class F>
   static void for_each_dev(const char* name, const int* d_count, int64_t capacity, const F& f) {
+    if (capacity > 0) tally_launch(name);
     if (capacity <= 0 || detail::replaying()) return;
     int64_t want = (capacity + block - 1) / block;
     int64_t cap = int64_t(detail::sm_count()) * 16;
@@ -117,6 +120,7 @@ struct CudaExec {
   }
   template <int T, class F>
   static void team_launch(const char* name, const int* d_count, int64_t capacity, const F& f) {
+    if (capacity > 0) tally_launch(name);
     if (capacity <= 0 || detail::replaying()) return;
     int64_t want = (capacity * T + block - 1) / block;
     int64_t cap = int64_t(detail::sm_count()) * 16;
@@ -162,6 +166,7 @@ struct CudaExec {
   }
   static void to_host_async(void* h, const void* d, size_t bytes) {
     direct_only("an asynchronous copy to the host");
+    if (bytes) tally_launch("asynchronous copy to the host");
     if (bytes) detail::cuda_check(cudaMemcpyAsync(h, d, bytes, cudaMemcpyDeviceToHost), "asynchronous copy to host");
   }
   static void* event_create() {
@@ -178,24 +183,29 @@ struct CudaExec {
   }
   static void event_destroy(void* ev) { if (ev) cudaEventDestroy(static_cast<cudaEvent_t>(ev)); }
   static void copy(void* dst, const void* src, size_t bytes) {
+    if (bytes) tally_launch("device copy");
     if (bytes && !detail::replaying())
       detail::cuda_check(cudaMemcpyAsync(dst, src, bytes, cudaMemcpyDeviceToDevice, detail::stream()), "device copy");
   }
   // Synchronous copies (never inside a recorded or replayed step).
   static void to_host(void* h, const void* d, size_t bytes) {
     direct_only("a copy to the host");
+    if (bytes) tally_launch("copy to the host (synchronous)");
     if (bytes) detail::cuda_check(cudaMemcpy(h, d, bytes, cudaMemcpyDeviceToHost), "copy to host");
   }
   static void from_host(void* d, const void* h, size_t bytes) {
     direct_only("a copy to the device");
+    if (bytes) tally_launch("copy to the device (synchronous)");
     if (bytes) detail::cuda_check(cudaMemcpy(d, h, bytes, cudaMemcpyHostToDevice), "copy to device");
   }
   static void fill_bytes(void* d, int value, size_t bytes) {
+    if (bytes) tally_launch("memset");
     if (bytes && !detail::replaying())
       detail::cuda_check(cudaMemsetAsync(d, value, bytes, detail::stream()), "memset");
   }
   static void sync() {
     direct_only("a device synchronisation");
+    tally_launch("device synchronisation");
     detail::cuda_check(cudaDeviceSynchronize(), "device synchronize");
   }
 

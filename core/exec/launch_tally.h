@@ -1,0 +1,20 @@
+// An optional tally of the work a step submits to a backend: every kernel launch, copy,
+// fill, sort and scan, by name (scene_bench --launches). Off (a null hook) by default;
+// both backends call it whether or not a launch is replayed from a CUDA graph, so that
+// it counts what a step contains. A CUB sort or scan counts once here although CUB runs
+// several kernels for it. Host code only: the backends call it before they launch.
+#pragma once
+
+namespace sph {
+
+using LaunchHook = void (*)(const char* what);
+// The process's hook (nullptr: no tally). Set it while no step runs.
+inline LaunchHook& launch_hook() {
+  static LaunchHook h = nullptr;
+  return h;
+}
+inline void tally_launch(const char* what) {
+  if (LaunchHook h = launch_hook()) h(what);
+}
+
+}  // namespace sph
