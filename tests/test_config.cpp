@@ -114,7 +114,9 @@ TEST(SceneConfig, MinimalSceneLoadsWithDefaultsAndDerivedValues) {
   EXPECT_FALSE(sc.adaptivity.enabled);
   EXPECT_EQ(sc.frame_every, 1);
   EXPECT_TRUE(sc.background_writes);
-  EXPECT_EQ(sc.neighbor_list, 0);
+  EXPECT_EQ(sc.neighbor_list, -1);  // "auto": 64 slots on the CPU backend, off on CUDA
+  EXPECT_EQ(sc.neighbor_list_slots(false), SceneConfig::kAutoNeighborListCpu);
+  EXPECT_EQ(sc.neighbor_list_slots(true), 0);
   EXPECT_EQ(sc.camera.width, 1280);
   EXPECT_DOUBLE_EQ(sc.camera.up[1], 1.0);
 }
@@ -419,6 +421,17 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("performance.neighbor_list"), npos) << msg;
   msg = load_error(kBase, {"performance.neighbor_list=true"});
   EXPECT_NE(msg.find("performance.neighbor_list"), npos) << msg;
+  msg = load_error(kBase, {"performance.neighbor_list=\"many\""});
+  EXPECT_NE(msg.find("key 'performance.neighbor_list'"), npos) << msg;
+  EXPECT_NE(msg.find("\"auto\""), npos) << msg;
+  const SceneConfig off = load_scene_from_string(kBase, kFile, {"performance.neighbor_list=0"});
+  EXPECT_EQ(off.neighbor_list_slots(false), 0);
+  EXPECT_EQ(off.neighbor_list_slots(true), 0);
+  const SceneConfig aut = load_scene_from_string(kBase, kFile, {"performance.neighbor_list=\"auto\""});
+  EXPECT_EQ(aut.neighbor_list, -1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.neighbor_list=48"}).neighbor_list_slots(true), 48);
+  // "auto" serves any lanes (64 slots, at most 32 lanes).
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.lanes_per_particle=32"}).neighbor_list, -1);
   // A particle's lanes share its slots: fewer slots than lanes would never be read.
   msg = load_error(kBase, {"performance.lanes_per_particle=16", "performance.neighbor_list=8"});
   EXPECT_NE(msg.find("key 'performance.neighbor_list'"), npos) << msg;

@@ -186,11 +186,23 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // neighbor_list: the density pass keeps up to this many neighbours per particle for the
   // force pass (0 = off). Same neighbours in the same order, so the same results bit for
   // bit; 4 bytes per slot and particle of capacity.
-  sc.neighbor_list = int(p.get_int_in("neighbor_list", sc.neighbor_list, 0, 1024));
-  if (sc.neighbor_list > 0 && sc.neighbor_list < 8)
-    p.fail("neighbor_list", "must be 0 (off) or at least 8 slots (a settled particle has about 30 neighbours), not " +
-                                std::to_string(sc.neighbor_list));
+  // "auto" (the default, -1 here): 64 slots on the CPU backend, off on the CUDA backend
+  // until a GPU has timed it (SceneConfig::neighbor_list_slots).
+  if (!p.has("neighbor_list")) {
+    // the default (SceneConfig::neighbor_list)
+  } else if (p.is_string("neighbor_list")) {
+    const std::string v = p.get_string("neighbor_list");
+    if (v != "auto")
+      p.fail("neighbor_list", "must be \"auto\", 0 (off) or a number of slots in [8, 1024], not \"" + v + "\"");
+    sc.neighbor_list = -1;
+  } else {
+    sc.neighbor_list = int(p.get_int_in("neighbor_list", 0, 0, 1024));
+    if (sc.neighbor_list > 0 && sc.neighbor_list < 8)
+      p.fail("neighbor_list", "must be \"auto\", 0 (off) or at least 8 slots (a settled particle has about 30 "
+                              "neighbours), not " + std::to_string(sc.neighbor_list));
+  }
   // A particle's lanes share its slots ("auto" takes at most 8 lanes, which 8 slots serve).
+  // "auto" slots (64) serve any lanes (at most 32).
   const int most_lanes = std::max(sc.lanes_per_particle, sc.heavy_lanes);
   if (sc.neighbor_list > 0 && sc.neighbor_list < most_lanes)
     p.fail("neighbor_list", std::to_string(sc.neighbor_list) + " slots leave some of the " + std::to_string(most_lanes) +

@@ -128,10 +128,12 @@ struct SceneConfig {
   bool cuda_graphs = false;  // replay steps from CUDA graphs on the CUDA backend ([performance]);
                             // off until measured on a GPU (docs/ARCHITECTURE.md)
   // [performance] neighbor_list: slots per particle for the neighbours the density pass
-  // found, which the force pass then reads instead of searching again (0 = off, the
-  // default until timed on a GPU). A particle's T lanes get slots / T each; a lane with
-  // more neighbours than fit searches again.
-  int neighbor_list = 0;
+  // found, which the force pass then reads instead of searching again (0 = off). A
+  // particle's T lanes get slots / T each; a lane with more neighbours than fit searches
+  // again. -1 = "auto" (the default): kAutoNeighborListCpu slots on the CPU backend,
+  // where the list is measured faster, off on the CUDA backend until timed there
+  // (World resolves it; neighbor_list_slots()).
+  int neighbor_list = -1;
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};
 
@@ -165,6 +167,13 @@ struct SceneConfig {
   double h() const { return h_ratio * spacing; }  // base (level 0) support radius
   double h_min() const { return adaptivity.enabled ? 0.5 * h() : h(); }
   double fluid_height() const;  // highest fluid top above the tank floor (m)
+  // The neighbour-list slots a world on this backend uses (neighbor_list, "auto" resolved).
+  int neighbor_list_slots(bool cuda_backend) const {
+    return neighbor_list >= 0 ? neighbor_list : (cuda_backend ? 0 : kAutoNeighborListCpu);
+  }
+  // "auto" on the CPU backend: 64 slots (bench/RESULTS.md, ninth session: the force pass
+  // 1.8-2 times faster on the dam break, split_merge and high_res; 256 B per particle).
+  static constexpr int kAutoNeighborListCpu = 64;
 };
 
 // Load and validate. overrides are "--set key.path=value" strings, applied before reading.

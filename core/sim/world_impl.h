@@ -243,14 +243,14 @@ class WorldImpl final : public World {
     NeighborPack k{m_posh.data(), m_velw.data(), m_aux.data()};
     if (use_list()) {
       k.list = m_nlist.data();
-      k.slots = m_scene.neighbor_list;
+      k.slots = m_list_slots;
       k.stride = int64_t(m_capacity);
     }
     return k;
   }
   // performance.neighbor_list: the force pass reads the neighbours the density pass
   // listed (each lane its own, NeighborPack).
-  bool use_list() const { return m_scene.neighbor_list > 0; }
+  bool use_list() const { return m_list_slots > 0; }
   // Threads per particle of the density and force passes: the scene's lanes_per_particle,
   // or for "auto" the most (up to 8) that keep the particles times lanes within 3/4 of
   // the threads the GPU holds at once, so that a small scene still fills the card. On the
@@ -900,7 +900,8 @@ class WorldImpl final : public World {
     if (m_adaptive || !s.fuse_integrate) m_acc.reserve(m_capacity, "acceleration");
     m_gnorm.reserve(m_capacity, "gradient normalisation");
     m_posh.reserve(m_capacity, "packed neighbour positions");
-    if (s.neighbor_list > 0) m_nlist.reserve(m_capacity * size_t(s.neighbor_list), "neighbour list");
+    m_list_slots = s.neighbor_list_slots(Exec::backend == Backend::Cuda);  // "auto" resolved
+    if (m_list_slots > 0) m_nlist.reserve(m_capacity * size_t(m_list_slots), "neighbour list");
     m_velw.reserve(m_capacity, "packed neighbour velocities");
     m_aux.reserve(m_capacity, "packed neighbour densities");
     m_cell_off.reserve(m_num_keys + 1, "cell offsets");
@@ -1079,6 +1080,7 @@ class WorldImpl final : public World {
   Buffer<float, Exec> m_gnorm;
   Buffer<Vec4, Exec> m_posh, m_velw, m_aux;  // NeighborPack, rebuilt every step
   Buffer<uint32_t, Exec> m_nlist;            // NeighborPack::list (performance.neighbor_list)
+  int m_list_slots = 0;                      // its slots per particle ("auto" resolved), 0: off
   Buffer<int, Exec> m_counters;
   Buffer<unsigned long long, Exec> m_stats_acc;  // StatsSlot
   RadixSorter<Exec> m_sorter;
