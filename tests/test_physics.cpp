@@ -612,9 +612,10 @@ TEST(DeviceMemory, CountsTheBuffersTheWorldHolds) {
 
 // What a step submits (core/exec/launch_tally.h): a step that makes no split/merge
 // decision copies nothing to the host and never synchronises (counts stay on the device,
-// issue 3; CUDA graphs need it), and the default single-scale step is nine kinds of work:
-// keys, sort, scan, live counts, the reorder's three rounds, pack, density and the fused
-// forces and integration. A deciding step reads the new total once.
+// issue 3; CUDA graphs need it), and the default single-scale step is nine kinds of work,
+// eleven submissions: the memset of the cell counts, keys, sort, scan, live counts, the
+// reorder (three rounds), pack, density and the fused forces and integration. A deciding
+// step reads the new total once.
 TEST(StepLaunches, NoHostRoundTripOnStepsThatDoNotDecide) {
   register_builtin_strategies(StrategyRegistry::global());
   static std::map<std::string, int>* seen = nullptr;

@@ -172,7 +172,7 @@ struct SceneConfig {
     return neighbor_list >= 0 ? neighbor_list : (cuda_backend ? 0 : kAutoNeighborListCpu);
   }
   // "auto" on the CPU backend: 64 slots (bench/RESULTS.md, ninth session: the force pass
-  // 1.8-2 times faster on the dam break, split_merge and high_res; 256 B per particle).
+  // 1.8-1.9 times faster on the dam break, split_merge and high_res; 256 B per particle).
   static constexpr int kAutoNeighborListCpu = 64;
 };
 

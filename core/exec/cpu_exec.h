@@ -23,17 +23,14 @@ struct CpuExec {
   template <class F>
   static void for_each(const char* name, int64_t n, const F& f) {
     if (n > 0) tally_launch(name);
-#pragma omp parallel for schedule(static)
-    for (int64_t i = 0; i < n; ++i) f(static_cast<int>(i));
+    loop(n, f);
   }
   // Launch over a count that lives in "device" memory (here: host memory).
   template <class F>
   static void for_each_dev(const char* name, const int* d_count, int64_t capacity, const F& f) {
     if (capacity <= 0) return;
     tally_launch(name);  // a launch on the GPU even where the count is 0
-    const int64_t n = *d_count;
-#pragma omp parallel for schedule(static)
-    for (int64_t i = 0; i < n; ++i) f(static_cast<int>(i));
+    loop(*d_count, f);
   }
 
   // A pass whose neighbour loop a team of lanes can share (see CudaExec). One lane does
@@ -119,6 +116,13 @@ struct CpuExec {
   }
   static void sync() { tally_launch("device synchronisation"); }
   static void check(const char* /*phase*/) {}
+
+ private:
+  template <class F>
+  static void loop(int64_t n, const F& f) {
+#pragma omp parallel for schedule(static)
+    for (int64_t i = 0; i < n; ++i) f(static_cast<int>(i));
+  }
 };
 
 }  // namespace sph
