@@ -42,7 +42,8 @@ int main(int argc, char** argv) {
   run->add_option("--set", sets, "Override a scene key: key.path=value (repeatable)");
   run->add_option("--progress", progress, "auto | bar | lines | none")
       ->check(CLI::IsMember({"auto", "bar", "lines", "none"}));
-  run->add_option("--end", end_time, "Simulated end time in seconds (overrides time.end)");
+  run->add_option("--end", end_time, "Simulated end time in seconds (overrides time.end)")
+      ->check(CLI::PositiveNumber);
   std::vector<std::string> plugin_paths;
   run->add_option("--plugin-path", plugin_paths,
                   "Plugin file to load, or directory to search for the scene's [plugins] load names (repeatable; "

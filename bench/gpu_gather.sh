@@ -3,6 +3,7 @@
 # in stages so that a short device window still brings something back:
 #   source .device/prelude.sh && bash bench/gpu_gather.sh build   # build, ctest -L gpu, timings
 #                                                                  # (graphs, row prefetch 1 and 2, gather)
+#   source .device/prelude.sh && bash bench/gpu_gather.sh parity  # parity tests + high_res +-list (~5 min)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quick   # parity tests + timings only
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
 #   source .device/prelude.sh && bash bench/gpu_gather.sh all     # build, then bench/configs/gather_gpu.txt
@@ -21,6 +22,24 @@ git rev-parse --short HEAD 2> /dev/null | tee "$OUTD/commit.txt"
 MODE=${1:-build}
 [ "$MODE" = all ] && MODE=build && ALL=1
 case "$MODE" in
+parity)
+  # The shortest window (about 5 minutes): the parity tests, then the two figures that
+  # decide the GPU defaults first (high_res with and without the neighbour list).
+  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+  cmake --build $B -j 16 --target test_gpu_parity scene_bench -- -k 0 > "$OUTD/build.log" 2>&1 ||
+    { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
+  stamp "built"
+  timeout 170 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
+  grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity.log" | head -20
+  stamp "parity done"
+  for nl in 0 64; do
+    echo "-- high_res, neighbor_list=$nl"
+    $B/bench/scene_bench scenes/paper/high_res.toml --backend cuda --steps 1000 --set performance.neighbor_list=$nl 2>&1 |
+      grep -E "particles|ms/step|phases"
+  done
+  $B/bench/scene_bench scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 2>&1 | grep -E "particles|levels|ms/step|phases"
+  stamp "done"
+  ;;
 quick)
   # A short device window: the parity tests and the scene timings only (graphs on and
   # off, the integration fused and not, device bytes at 3.9M), default build.

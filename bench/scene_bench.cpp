@@ -40,10 +40,15 @@ int main(int argc, char** argv) {
     else if (s == "--launches") launches = true;
     else { std::fprintf(stderr, "unknown argument %s\n", s.c_str()); return 2; }
   }
+  if (steps < 1 || warmup < 0) {
+    std::fprintf(stderr, "--steps must be at least 1 and --warmup at least 0 (got %d and %d)\n", steps, warmup);
+    return 2;
+  }
   try {
     SceneConfig sc = load_scene(scene_path, sets);
     Backend b = resolve_backend(backend);
     auto w = World::create(sc, b);
+    sc.root.finish();  // a misspelt --set key is an error, not a silently ignored option
     std::string dev = b == Backend::Cuda ? cuda_device_name() : "cpu";
     for (int k = 0; k < warmup; ++k) w->step();  // warm-up (and, for adaptive scenes, time to split)
     w->sync();

@@ -213,6 +213,67 @@ TEST(Merge, EightChildrenMergeBackConservingMassAndMomentum) {
   EXPECT_EQ(ids.size(), f.count());
 }
 
+// Issue 3: a split that does not fit into the particle capacity is a clear error, not
+// silent corruption. The step keeps the splits that fit (a prefix of the requests, whole)
+// and leaves the rest out; the next statistics (every output frame of a run) stop with a
+// message naming the capacity and the key. Capacity factor 1.5 leaves room for the
+// children of a sixteenth of the particles, the criterion asks for half of them.
+TEST(Split, CapacityOverflowIsAClearErrorAndNothingHalfMade) {
+  register_test_strategy();
+  std::vector<std::string> o = column_split(0.15);
+  o.push_back("adaptivity.capacity_factor=1.5");
+  SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), o);
+  auto w = World::create(s, Backend::Cpu);
+  s.root.finish();
+  const size_t n0 = w->snapshot().count();
+  w->step();  // decides and splits at its end
+  const FrameSnapshot f = w->snapshot();
+  const Totals t = totals(f);
+  EXPECT_GT(t.del, 0) << "the splits that fit are made";
+  EXPECT_EQ(t.n[1], 8 * t.del) << "eight children for every parent, none half-made";
+  EXPECT_LE(f.count(), w->capacity());
+  EXPECT_GT(n0 + 8 * size_t(t.del) + 8, w->capacity()) << "only splits that did not fit were left out";
+  std::set<int64_t> ids(f.id.begin(), f.id.end());
+  EXPECT_EQ(ids.size(), f.count());
+  try {
+    (void)w->stats();
+    FAIL() << "a split beyond the capacity was accepted";
+  } catch (const SimulationError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("particle capacity " + std::to_string(w->capacity()) + " exceeded"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("(step 1)"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("raise adaptivity.capacity_factor"), std::string::npos) << msg;
+  }
+}
+
+// adaptivity.hysteresis_steps = 80, both ways: children split at step 0 (blended in by
+// step 50, asked to merge from step 55) merge at step 80, not before; the low-resolution
+// particles made by that merge (blended in by about step 131, asked to split again at
+// once since they lie above y_split) split again at step 160, not before.
+TEST(Merge, HysteresisHoldsBackTheMergeAfterASplitAndTheSplitAfterAMerge) {
+  register_test_strategy();
+  std::vector<std::string> o = column_split(0.15, 55);
+  o.push_back("adaptivity.hysteresis_steps=80");
+  SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), o);
+  auto w = World::create(s, Backend::Cpu);
+  s.root.finish();
+  auto run_to = [&](int64_t n) {
+    while (w->steps() < n) w->step();
+    return w->stats();
+  };
+  WorldStats st = run_to(80);  // the decision at step 79 was the last before the guard opens
+  const int64_t first_splits = st.splits;
+  ASSERT_GT(first_splits, 0);
+  EXPECT_EQ(st.merges, 0) << "children merged before hysteresis_steps had passed";
+  st = run_to(81);  // step 80 decides
+  ASSERT_GT(st.merges, 0) << "no merge once hysteresis_steps had passed";
+  st = run_to(160);
+  EXPECT_GT(st.per_state[0], 0);
+  EXPECT_EQ(st.splits, first_splits) << "a merged particle split before hysteresis_steps had passed";
+  st = run_to(161);  // step 160 decides
+  EXPECT_GT(st.splits, first_splits) << "merged particles did not split once hysteresis_steps had passed";
+}
+
 // Fig. 2 (b) and (c) and Fig. 3 at the level of the merge passes: eight eligible
 // particles one per octant merge; seven, or eight with two in one octant, do not.
 namespace {
@@ -373,6 +434,8 @@ TEST(MixedScale, GatherDensityHasNoInterfaceErrorOnALattice) {
 struct SplitColumnResult {
   double slope = 0;        // d p / d depth over rho g, least squares over the core bins
   double worst_bin = 0;    // largest |p / (rho g d) - 1| of a core bin (the interface band)
+  double worst_far = 0;    // the same over the bins at least 1.4 h_L from the floor and the split height
+  int far_bins = 0;
   double time_rms = 0;     // rms speed, rms over the averaging window (m/s)
   double vmax_end = 0;     // largest speed at the end (m/s)
   Totals totals;
@@ -444,7 +507,9 @@ SplitColumnResult split_column(const std::vector<std::string>& extra) {
     const double yc = (b + 0.5) * bw, d = top - yc;
     if (C[b] == 0 || yc < hL || d < hL) continue;
     X.push_back(d), Y.push_back(P[b] / C[b]);
-    r.worst_bin = std::max(r.worst_bin, std::fabs(Y.back() / (s.rho0 * g * d) - 1));
+    const double dev = std::fabs(Y.back() / (s.rho0 * g * d) - 1);
+    r.worst_bin = std::max(r.worst_bin, dev);
+    if (yc >= 1.4 * hL && std::fabs(yc - 0.15) >= 1.4 * hL) r.worst_far = std::max(r.worst_far, dev), ++r.far_bins;
     std::printf("  core bin y %.2f: p / (rho g d) = %.3f\n", yc, Y.back() / (s.rho0 * g * d));
   }
   double mx = 0, my = 0;
@@ -452,9 +517,11 @@ SplitColumnResult split_column(const std::vector<std::string>& extra) {
   double sxy = 0, sxx = 0;
   for (size_t k = 0; k < X.size(); ++k) sxy += (X[k] - mx) * (Y[k] - my), sxx += (X[k] - mx) * (X[k] - mx);
   r.slope = sxy / sxx / (s.rho0 * g);
-  std::printf("split column: %lld low, %lld high; time-averaged core pressure slope %.4f rho g, worst bin %.3f, "
-              "rms speed %.4f m/s over 0.1-0.4 s after the split, max speed at the end %.3f m/s\n",
-              (long long)r.totals.n[0], (long long)r.totals.n[1], r.slope, r.worst_bin, r.time_rms, r.vmax_end);
+  std::printf("split column: %lld low, %lld high; time-averaged core pressure slope %.4f rho g, worst bin %.3f "
+              "(%.3f over the %d bins away from the floor and the interface), rms speed %.4f m/s over 0.1-0.4 s "
+              "after the split, max speed at the end %.3f m/s\n",
+              (long long)r.totals.n[0], (long long)r.totals.n[1], r.slope, r.worst_bin, r.worst_far, r.far_bins,
+              r.time_rms, r.vmax_end);
   return r;
 }
 
@@ -466,6 +533,8 @@ SplitColumnResult split_column(const std::vector<std::string>& extra) {
 // - the cubic spline with the larger support for mixed pairs: slope 0.994, rms speed
 //   0.040 m/s, interface band 0.15, largest speed 0.07 m/s at the end. A split child sees
 //   its parents through a kernel that resolves them (docs/physics.md).
+// Bin by bin, away from the floor and the interface (1.4 h_L), the profile is within 0.6%
+// (Eq. 6) and 2.7% (cubic, larger support) of hydrostatic.
 // "gather" with the cubic spline is not asserted here: slope 1.031 rho g (outside the 3%),
 // interface band 0.10 (docs/physics.md, "Kernels for two scales").
 TEST(Split, RestingColumnWithSplitTopHalfStaysAtRest) {
@@ -475,9 +544,11 @@ TEST(Split, RestingColumnWithSplitTopHalfStaysAtRest) {
   for (const SplitColumnResult* r : {&eq6, &cubic}) {
     EXPECT_GT(r->totals.n[1], 0);
     EXPECT_NEAR(r->slope, 1.0, 0.03) << "issue 3: the pressure-depth profile within 3% of hydrostatic";
+    EXPECT_GE(r->far_bins, 4);
+    EXPECT_LE(r->worst_far, 0.03) << "issue 3: every depth bin away from the floor and the interface within 3%";
     EXPECT_LT(r->worst_bin, 0.3) << "the interface band (h_L either side of the split height) deviates most";
     EXPECT_LT(r->time_rms, 0.1) << "stated bound: rms speed below 0.1 m/s";
-    EXPECT_LE(r->vmax_end, 0.31) << "the Eq. 10 limit caps every particle";
+    EXPECT_LT(r->vmax_end, 0.2) << "stated bound: no particle faster than 0.2 m/s at the end (the Eq. 10 cap is 0.30)";
   }
   EXPECT_LT(cubic.time_rms, 0.8 * eq6.time_rms) << "the cubic spline with the larger support rings less";
   RecordProperty("pressure_slope_ratio", std::to_string(eq6.slope));
@@ -601,14 +672,20 @@ TEST(Split, TopLayerSplitOfARestingColumnDoesNotThrowChildrenUpWithOrthmannKolbA
 // "gather" densities (cubic spline), with the same Eq. 10 cap (alpha = 0.002; without a
 // cap the scheme's default alpha = 0 lets this column ring up: rms 0.28 m/s with Eq. 6
 // and the pair kernel, and it blows up with gather). Measured (CPU): slope 1.028 rho g,
-// interface band 0.12, rms speed 0.044 m/s, largest speed at the end 0.15 m/s.
+// interface band 0.12, rms speed 0.044 m/s, largest speed at the end 0.15 m/s. Bin by bin
+// it does not hold 3%: the fine layer above the interface reads 1.085 and 0.915 rho g d in
+// neighbouring bins (y = 0.19 and 0.21 m; 0.006 for the paper's Eq. 6, 0.027 for the
+// cubic spline with the larger support), so the bound stated for it is 10%.
 TEST(Split, RestingColumnWithSplitTopHalfStaysAtRestWithOrthmannKolbAndGather) {
   SplitColumnResult r = split_column({"physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"gather\"",
                                       "strategies.blending={type=\"orthmann_kolb_2012\", alpha=0.002}"});
   EXPECT_GT(r.totals.n[1], 0);
   EXPECT_NEAR(r.slope, 1.0, 0.03) << "issue 3: the pressure-depth profile within 3% of hydrostatic";
+  EXPECT_GE(r.far_bins, 4);
+  EXPECT_LE(r.worst_far, 0.10) << "stated bound for this option: every depth bin away from the floor and the "
+                                  "interface within 10%";
   EXPECT_LT(r.worst_bin, 0.3);
   EXPECT_LT(r.time_rms, 0.1) << "stated bound: rms speed below 0.1 m/s";
-  EXPECT_LE(r.vmax_end, 0.31) << "the Eq. 10 limit caps every particle";
+  EXPECT_LT(r.vmax_end, 0.2) << "stated bound: no particle faster than 0.2 m/s at the end (the Eq. 10 cap is 0.30)";
 }
 

@@ -79,10 +79,39 @@ TEST(Cli, MissingFileBadOptionsAndMalformedToml) {
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find("/nonexistent/scene.toml"), std::string::npos) << r.out;
   EXPECT_EQ(run("run " + scene("scenes/tests/dam_break_small.toml") + " --backend gpu").code, 2);
+  // An end time that is not positive, or shorter than one step, would run nothing.
+  r = run("run " + scene("scenes/tests/dam_break_small.toml") + " --backend cpu --progress none --end -5");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--end"), std::string::npos) << r.out;
+  r = run("run " + scene("scenes/tests/dam_break_small.toml") +
+          " --backend cpu --progress none --out /tmp/spindrift_cli_out --end 1e-9");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--end 1e-09 is shorter than one time step"), std::string::npos) << r.out;
   std::string p = write_tmp("syntax", "[domain\nmin = [0,0,0]\n");
   r = run("run " + p + " --backend cpu");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.out.find(p), std::string::npos) << r.out;
+}
+
+// A domain far larger than its fluid is refused at once, naming what to change, before
+// any particle is made: by its grid cells (a 65 m cube at 4 cm cells, 4.4e9 cells, which
+// wrapped to a small count in 32 bits before), or by its wall particles (a 40 m cube, 1e9
+// cells, would need about 380 million boundary particles at 1 cm).
+TEST(Cli, HugeDomainsAreRefusedBeforeAnyParticleIsMade) {
+  auto huge = [](double edge, double ratio) {
+    return "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [" + std::to_string(edge) + ", " + std::to_string(edge) + ", " +
+           std::to_string(edge) + "]\n[resolution]\nspacing = 0.02\nboundary_spacing_ratio = " +
+           std::to_string(ratio) + "\n[[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [0.2, 0.2, 0.2]\n";
+  };
+  auto r = run("run " + write_tmp("huge_cells", huge(65.0, 1.0)) +
+               " --backend cpu --out /tmp/spindrift_cli_out --progress none");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("grid cells; shrink [domain] or raise resolution.spacing"), std::string::npos) << r.out;
+  r = run("run " + write_tmp("huge_walls", huge(40.0, 0.5)) +
+          " --backend cpu --out /tmp/spindrift_cli_out --progress none");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("million boundary particles"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("resolution.boundary_spacing_ratio"), std::string::npos) << r.out;
 }
 
 TEST(Cli, ShortRunWritesOutput) {

@@ -435,6 +435,14 @@ spacing = 0.02
 min = [0.0, 0.0, 0.0]
 max = [0.2, 0.2, 0.2]
 )";
+// Nine small boxes along z beside the fluid: one more than a scene may have.
+std::string nine_obstacles() {
+  std::string t;
+  for (int k = 0; k < 9; ++k)
+    t += "[[obstacle]]\nname = \"o" + std::to_string(k) + "\"\nmin = [0.3, 0.0, " + std::to_string(0.04 * k) +
+         "]\nmax = [0.35, 0.05, " + std::to_string(0.04 * k + 0.03) + "]\n";
+  return t;
+}
 struct BadScene {
   std::string replace_from, replace_to;  // applied to kBase
   std::string append;
@@ -496,6 +504,13 @@ TEST(SceneValidation, MalformedScenesNameFileLineAndKey) {
       {"", "", "[domain]\nopen_top = true\n", "", {"bad.toml"}},  // table defined twice: TOML syntax
       {"spacing = 0.02", "spacing = 0.02\ntarget_count = 1000", "", "target_count", {"target_count"}},
       {"", "", "[output]\nframe_every = 0\n", "frame_every", {"output.frame_every"}},
+      {"", "", "[[obstacle]]\nname = \"rock, left\"\nmin = [0.3, 0.0, 0.3]\nmax = [0.35, 0.1, 0.35]\n",
+       "rock, left", {"obstacle[0].name", "comma"}},
+      {"", "", nine_obstacles(), "", {"9 [[obstacle]] entries", "at most 8"}},
+      {"", "", "[adaptivity]\nenabled = true\n[time]\nvelocity_limit_alpha = 0.1\n", "velocity_limit_alpha",
+       {"time.velocity_limit_alpha", "strategies.blending.alpha"}},
+      // An optional key asked for with has() still gets a suggestion.
+      {"", "", "[performance]\nneighbour_list = 0\n", "neighbour_list", {"did you mean 'neighbor_list'"}},
       // Found by the fuzzer: toml++ 3.3.0 asserts on this in debug builds; a clean error here.
       {"", "", "[#", "[#", {"bad.toml", "TOML syntax error"}},
   };

@@ -23,14 +23,23 @@ enum Counter : int {
   kNumCounters = 8
 };
 
+// Hysteresis (adaptivity.hysteresis_steps) works both ways: children merge no sooner
+// than that many steps after their split (MergeCountPass), and a low-resolution particle
+// made by a merge splits no sooner than that many steps after the merge. Particles of the
+// initial state (born 0; a merge needs default children, so none is born at step 0) split
+// at once.
 struct SplitFlagPass {
   ParticleView P;
   const int8_t* decision;
   int* flags;
   const int* counters;
+  int step = 0, hysteresis = 0;
   SPH_HD void operator()(int i) const {
     int live = counters[C_LIVE];
-    flags[i] = (i < live && P.level[i] == 0 && P.state[i] == kStateDefault && decision[i] == kDecideSplit) ? 1 : 0;
+    const bool settled = hysteresis == 0 || P.born[i] == 0 || step - P.born[i] >= hysteresis;
+    flags[i] = (i < live && P.level[i] == 0 && P.state[i] == kStateDefault && decision[i] == kDecideSplit && settled)
+                   ? 1
+                   : 0;
   }
 };
 

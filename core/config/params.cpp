@@ -397,8 +397,14 @@ const ParamNode* Params::find(const std::string& key) const {
   return it->second.get();
 }
 
-bool Params::has(const std::string& key) const { return find(key) != nullptr; }
+// Asking whether a key is there makes it a known key of the table, so that a misspelt
+// optional key gets "did you mean" from finish() like one read with a getter.
+bool Params::has(const std::string& key) const {
+  remember_key(m_node, key);
+  return find(key) != nullptr;
+}
 bool Params::is_string(const std::string& key) const {
+  remember_key(m_node, key);
   const ParamNode* n = find(key);
   return n && std::holds_alternative<std::string>(n->value);
 }

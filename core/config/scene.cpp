@@ -279,12 +279,18 @@ void read_fluids(const Params& root, SceneConfig& sc, std::vector<Params>& table
 
 void read_obstacles(const Params& root, SceneConfig& sc, std::vector<Params>& tables) {
   tables = root.table_array("obstacle");
+  if (tables.size() > size_t(kMaxObstacles))
+    tables[kMaxObstacles].fail("", "the scene has " + std::to_string(tables.size()) + " [[obstacle]] entries; at most " +
+                                       std::to_string(kMaxObstacles) + " are supported (join boxes that touch, or drop some)");
   const int up = sc.up_axis;
   for (size_t k = 0; k < tables.size(); ++k) {
     const Params& p = tables[k];
     Obstacle o;
     o.name = p.get_string("name");
     if (o.name.empty()) p.fail("name", "must not be empty");
+    if (o.name.find(',') != std::string::npos)
+      p.fail("name", "'" + o.name + "' contains a comma; obstacle names are listed comma-separated in the output's "
+                     "static.h5, so choose a name without one");
     for (size_t j = 0; j < k; ++j)
       if (sc.obstacles[j].name == o.name)
         p.fail("name", "obstacle name '" + o.name + "' is already used by " + tables[j].path() + " (" +
@@ -400,7 +406,7 @@ void read_adaptivity(const Params& root, SceneConfig& sc) {
   a.split_offset = p.get_double_in("split_offset", 0.25, 0.0, 0.5, true, true);
   a.split_wall_margin = p.get_double_in("split_wall_margin", 0.25, 0.0, 1.0, false, false);
   a.merge = p.get_bool("merge", true);
-  a.hysteresis_steps = p.get_int_in("hysteresis_steps", 0, 0, std::numeric_limits<int64_t>::max());
+  a.hysteresis_steps = p.get_int_in("hysteresis_steps", 0, 0, std::numeric_limits<int32_t>::max());  // an int on the device
   a.capacity_factor = p.get_double_in("capacity_factor", 4.0, 1.0, 64.0);
   a.decide_interval = p.get_int_in("decide_interval", 1, 1, std::numeric_limits<int64_t>::max());
 }
@@ -411,6 +417,12 @@ void read_time(const Params& root, SceneConfig& sc) {
   sc.end_time = t.get_double_in("end", 1.0, 0.0, kInf, true);
   sc.frame_rate = t.get_double_in("frame_rate", 30.0, 0.0, kInf, true);
   sc.velocity_limit_alpha = t.get_double_in("velocity_limit_alpha", 0.0, 0.0, 1.0);
+  // In a two-scale scene the blending scheme owns the Eq. 10 limit (it sets the alpha of
+  // every step): a value here would be ignored, so it is refused instead.
+  if (sc.adaptivity.enabled && t.has("velocity_limit_alpha"))
+    t.fail("velocity_limit_alpha",
+           "is for single-scale scenes only; with adaptivity.enabled = true the blending scheme sets the Eq. 10 "
+           "limit: set strategies.blending.alpha instead (cfl_simplified; 0.5 by default)");
 
   const double bound = sc.cfl_number * sc.h_min() / sc.sound_speed;
   const ParamNode* dt = child(t, "dt");

@@ -18,6 +18,10 @@ struct FluidBlock {
   Vec3d velocity{};  // initial velocity (m/s)
 };
 
+// The most [[obstacle]] entries a scene may have (the solver's solid list is fixed-size;
+// kMaxSolids in core/physics/sph_passes.h is the same number).
+constexpr int kMaxObstacles = 8;
+
 struct Obstacle {
   enum class Type { Box, Cylinder };
   std::string name;

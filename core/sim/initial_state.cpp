@@ -1,13 +1,19 @@
 // Initial conditions: fluid lattices, boundary particle sampling of the tank and the
 // obstacles, and the lattice-calibrated particle mass.
+#include <algorithm>
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include "core/base/error.h"
 #include "core/physics/kernels.h"
 #include "core/sim/world.h"
 
 namespace sph {
+
+namespace {
+constexpr double kMaxBoundaryParticles = 200e6;  // as the fluid's limit (core/config/scene.cpp)
+}
 
 double lattice_mass(double rho0, double dx, double h, int kernel) {
   int n = int(std::ceil(h / dx)) + 1;
@@ -61,26 +67,53 @@ void push(std::vector<float>& v, const double p[3]) {
 }
 
 // Tank: a shell of `layers` lattice layers of spacing db outside the domain box; the
-// face at the top of the up axis is left open when open_top.
-void sample_tank(const SceneConfig& s, double db, int layers, std::vector<float>& bpos, std::vector<int>& bobj) {
-  double lo[3], hi[3];
-  int n[3];
-  for (int a = 0; a < 3; ++a) {
-    lo[a] = s.domain_min[a] - layers * db;
-    hi[a] = s.domain_max[a] + (a == s.up_axis && s.open_top ? 0.0 : layers * db);
-    n[a] = int(std::floor((hi[a] - lo[a]) / db + 1e-6));
+// face at the top of the up axis is left open when open_top. The lattice points inside
+// the domain form one box of indices [in_lo, in_hi] per axis, so a row of x that crosses
+// it skips it in one jump: the cost is that of the shell, not of the volume it encloses.
+struct TankLattice {
+  double lo[3];
+  int n[3], in_lo[3], in_hi[3];  // the inside range is empty when in_lo > in_hi
+  double count() const {  // wall particles (doubles: a huge domain must not wrap)
+    double all = 1, in = 1;
+    for (int a = 0; a < 3; ++a) all *= n[a], in *= std::max(0, in_hi[a] - in_lo[a] + 1);
+    return all - in;
   }
-  for (int k = 0; k < n[2]; ++k)
-    for (int j = 0; j < n[1]; ++j)
-      for (int i = 0; i < n[0]; ++i) {
-        double p[3] = {lo[0] + (i + 0.5) * db, lo[1] + (j + 0.5) * db, lo[2] + (k + 0.5) * db};
-        bool in = true;
-        for (int a = 0; a < 3; ++a)
-          if (p[a] < s.domain_min[a] || p[a] > s.domain_max[a]) in = false;
-        if (in) continue;  // inside the tank: not a wall particle
+};
+TankLattice tank_lattice(const SceneConfig& s, double db, int layers) {
+  TankLattice t;
+  for (int a = 0; a < 3; ++a) {
+    t.lo[a] = s.domain_min[a] - layers * db;
+    const double hi = s.domain_max[a] + (a == s.up_axis && s.open_top ? 0.0 : layers * db);
+    t.n[a] = int(std::floor((hi - t.lo[a]) / db + 1e-6));
+    // The same test as the point's below, on the same doubles (monotone in the index).
+    auto inside = [&](int i) {
+      const double p = t.lo[a] + (i + 0.5) * db;
+      return p >= s.domain_min[a] && p <= s.domain_max[a];
+    };
+    int i0 = std::max(0, int(std::floor((s.domain_min[a] - t.lo[a]) / db - 0.5)) - 1);
+    while (i0 < t.n[a] && !inside(i0)) ++i0;
+    int i1 = i0;
+    while (i1 + 1 < t.n[a] && inside(i1 + 1)) ++i1;
+    t.in_lo[a] = i0;
+    t.in_hi[a] = i0 < t.n[a] ? i1 : i0 - 1;
+  }
+  return t;
+}
+void sample_tank(const TankLattice& t, double db, std::vector<float>& bpos, std::vector<int>& bobj) {
+  auto in_axis = [&](int a, int i) { return i >= t.in_lo[a] && i <= t.in_hi[a]; };
+  for (int k = 0; k < t.n[2]; ++k)
+    for (int j = 0; j < t.n[1]; ++j) {
+      const bool row_inside = in_axis(1, j) && in_axis(2, k);
+      for (int i = 0; i < t.n[0]; ++i) {
+        if (row_inside && in_axis(0, i)) {  // inside the tank: not a wall particle
+          i = t.in_hi[0];
+          continue;
+        }
+        double p[3] = {t.lo[0] + (i + 0.5) * db, t.lo[1] + (j + 0.5) * db, t.lo[2] + (k + 0.5) * db};
         push(bpos, p);
         bobj.push_back(0);
       }
+    }
 }
 
 void sample_obstacle(const SceneConfig& s, const Obstacle& o, int id, double db, int layers, std::vector<float>& bpos,
@@ -96,7 +129,10 @@ void sample_obstacle(const SceneConfig& s, const Obstacle& o, int id, double db,
           bool shell = false;
           for (int a = 0; a < 3; ++a)
             if (idx[a] < layers || idx[a] >= n[a] - layers) shell = true;
-          if (!shell) continue;
+          if (!shell) {  // the box's inside along this row: jump past it
+            i = n[0] - layers - 1;
+            continue;
+          }
           double p[3];
           for (int a = 0; a < 3; ++a) {
             double step = (o.max[a] - o.min[a]) / n[a];
@@ -172,7 +208,15 @@ InitialState build_initial_state(const SceneConfig& s) {
     const double dx_l = l == 0 ? dx : 0.5 * dx, h_l = l == 0 ? s.h() : 0.5 * s.h();
     const double db = s.boundary_spacing_ratio * dx_l;
     const int layers = std::max(1, int(std::ceil(h_l / db - 1e-6)));
-    sample_tank(s, db, layers, st.bpos[l], st.bobject[l]);
+    const TankLattice tank = tank_lattice(s, db, layers);
+    if (tank.count() > kMaxBoundaryParticles)
+      throw ConfigError(s.file + ": the tank walls would need " + std::to_string(std::llround(tank.count() / 1e6)) +
+                        " million boundary particles at spacing " + std::to_string(db) +
+                        " m (resolution.spacing times resolution.boundary_spacing_ratio" +
+                        (l ? ", halved for the fine level" : "") +
+                        "); the limit is 200 million: shrink [domain], or raise resolution.spacing or "
+                        "resolution.boundary_spacing_ratio");
+    sample_tank(tank, db, st.bpos[l], st.bobject[l]);
     for (size_t k = 0; k < s.obstacles.size(); ++k)
       sample_obstacle(s, s.obstacles[k], int(k) + 1, db, layers, st.bpos[l], st.bobject[l]);
   }

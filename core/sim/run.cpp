@@ -80,8 +80,15 @@ class Progress {
   std::chrono::steady_clock::time_point m_t0;
 };
 
+// The key that sets the Eq. 10 velocity limit: the blending's alpha in two-scale scenes
+// (the blending scheme owns the limit there), time.velocity_limit_alpha otherwise.
+std::string velocity_limit_hint(const SceneConfig& s) {
+  return s.adaptivity.enabled ? "lower strategies.blending.alpha (the Eq. 10 velocity limit)"
+                              : "enable time.velocity_limit_alpha (the Eq. 10 velocity limit)";
+}
+
 // Stops with a message naming the first particle whose state is not finite.
-void check_finite(const FrameSnapshot& f) {
+void check_finite(const FrameSnapshot& f, const SceneConfig& s) {
   for (size_t i = 0; i < f.count(); ++i) {
     bool bad = false;
     for (int a = 0; a < 3; ++a)
@@ -91,9 +98,9 @@ void check_finite(const FrameSnapshot& f) {
       throw SimulationError(fmt::format(
           "simulation blew up at t = {:.4f} s (step {}): particle id {} (level {}) has position ({}, {}, {}), "
           "velocity ({}, {}, {}), density {}; lower time.dt, raise physics.sound_speed or "
-          "physics.viscosity, or enable time.velocity_limit_alpha",
+          "physics.viscosity, or {}",
           f.time, f.step, f.id[i], int(f.level[i]), f.position[3 * i], f.position[3 * i + 1], f.position[3 * i + 2],
-          f.velocity[3 * i], f.velocity[3 * i + 1], f.velocity[3 * i + 2], f.density[i]));
+          f.velocity[3 * i], f.velocity[3 * i + 1], f.velocity[3 * i + 2], f.density[i], velocity_limit_hint(s)));
   }
 }
 
@@ -184,6 +191,10 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
   // or on a loaded machine) is honoured after the first frame instead of killing the process.
   SigintGuard sigint;
   double end = opt.end_time >= 0 ? opt.end_time : scene.end_time;
+  if (opt.end_time >= 0 && opt.end_time < scene.dt)
+    throw ConfigError(fmt::format("--end {} is shorter than one time step (time.dt = {} s): nothing would run; give "
+                                  "an end time of at least {}",
+                                  opt.end_time, scene.dt, scene.dt));
   auto world = World::create(scene, opt.backend);
   scene.root.finish();  // unknown keys are errors; the strategies have read theirs now
   world->set_timing(opt.timing);
@@ -250,11 +261,11 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
       // A frame that is written downloads every array and checks it; otherwise only what
       // the probes read comes back (the device statistics catch a blow-up there).
       const bool write = scene.write_frames && (frame % scene.frame_every == 0 || force_write);
-      if (!write && !std::isfinite(st.max_speed)) check_finite(world->snapshot());  // names the particle
+      if (!write && !std::isfinite(st.max_speed)) check_finite(world->snapshot(), scene);  // names the particle
       FrameSnapshot snap;
       if (write || probe_needs) snap = world->snapshot(write ? unsigned(kSnapAll) : probe_needs);
       snap.frame = frame;
-      if (write) check_finite(snap);
+      if (write) check_finite(snap, scene);
       if (!probe_cols.empty()) out->append_probes(world->time(), evaluate_probes(scene, snap, world->object_forces()));
       if (write) {
         auto frame_data = std::make_shared<const FrameSnapshot>(std::move(snap));
@@ -336,8 +347,8 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
       d.message = msg;
       write_failure(path, d);
     }
-    msg += ". Lower time.dt or time.cfl_number, raise physics.viscosity, enable time.velocity_limit_alpha, or "
-           "relax [guards] if the motion is physical";
+    msg += ". Lower time.dt or time.cfl_number, raise physics.viscosity, " + velocity_limit_hint(scene) +
+           ", or relax [guards] if the motion is physical";
     throw SimulationError(msg);
   };
 

@@ -347,7 +347,8 @@ class WorldImpl final : public World {
     const int cap = int(m_capacity);
     ParticleView P = view();
     int* cnt = m_counters.data();
-    SplitFlagPass flag{P, m_store.template get<int8_t>(F_DECISION), m_flags.data(), cnt};
+    SplitFlagPass flag{P, m_store.template get<int8_t>(F_DECISION), m_flags.data(), cnt, int(m_steps),
+                       int(m_scene.adaptivity.hysteresis_steps)};
     Exec::for_each("split flags", cap, flag);
     m_scanner.exclusive_sum(m_flags.data(), m_offsets.data(), cap, cnt + C_NSPLIT);
     // Copy/Zero-policy fields first (they read the parent before anything changes).
@@ -671,12 +672,17 @@ class WorldImpl final : public World {
     Exec::to_host(counters, m_counters.data(), sizeof(counters));
     st.splits = counters[C_SPLITS];
     st.merges = counters[C_MERGES];
-    if (counters[C_OVERFLOW])
-      throw SimulationError("particle capacity " + std::to_string(m_capacity) +
-                            " exceeded by splitting or merging at t = " + std::to_string(m_time) +
-                            " s; raise adaptivity.capacity_factor (now " +
-                            std::to_string(m_scene.adaptivity.capacity_factor) + ")");
+    // Splits and merges that do not fit are left out whole (SplitCommit keeps the prefix
+    // of the requests that fits; nothing half-made is ever read), and the flag stays set:
+    // the run stops here, at the next statistics (every output frame of a CLI run).
+    if (counters[C_OVERFLOW]) capacity_exceeded();
     return st;
+  }
+  [[noreturn]] void capacity_exceeded() const {
+    throw SimulationError("particle capacity " + std::to_string(m_capacity) +
+                          " exceeded by splitting or merging at t = " + std::to_string(m_time) + " s (step " +
+                          std::to_string(m_steps) + "); raise adaptivity.capacity_factor (now " +
+                          std::to_string(m_scene.adaptivity.capacity_factor) + ")");
   }
 
   std::vector<double> object_forces() override {
@@ -792,7 +798,11 @@ class WorldImpl final : public World {
     for (int a = 0; a < 3; ++a) {
       double ext = s.domain_max[a] - s.domain_min[a] + 2.0 * margin;
       if (a == s.up_axis && s.open_top) ext += 2.0 * margin;  // room for splashes above the walls
-      *n[a] = std::max(1, int(std::ceil(ext / cell)));
+      const double cells = std::ceil(ext / cell);
+      if (!(cells < double(1 << 30)))  // before the conversion to int; the total is checked later
+        throw ConfigError(s.file + ": the domain needs " + std::to_string(cells) + " grid cells along " +
+                          "xyz"[a] + "; shrink [domain] or raise resolution.spacing");
+      *n[a] = std::max(1, int(cells));
     }
     g.key_offset = offset;
     return g;
@@ -821,9 +831,36 @@ class WorldImpl final : public World {
 
   void init() {
     const SceneConfig& s = m_scene;
+    const int levels = s.adaptivity.enabled ? 2 : 1;
+    // The grids first: a domain too large for them is refused before any particle is made.
+    {
+      const float hL = float(s.h());  // the initial state's h_low
+      // Grids: level 0 cells of h_L, level 1 cells of h_H, one shared key space.
+      // A whole number of low-resolution cells, so that level-1 cell faces fall on the
+      // fluid lattice planes: a split parent then sits at the centre of a level-1 cell and
+      // its eight children one in each octant (the merge cells of Fig. 3).
+      float margin = hL * std::ceil((2.f * hL + float(3 * s.boundary_spacing_ratio * s.spacing)) / hL);
+      m_margin = margin;
+      // performance.cells_per_h splits the level-0 cells further (h_L / c each way): the
+      // cells a search sphere touches then hug it more closely (fewer candidates per
+      // neighbour), at the price of more rows. Merging uses the level-1 grid, unchanged.
+      m_geom[0] = make_geom(s, hL / float(s.cells_per_h), margin, 0);
+      m_geom[1] = levels > 1 ? make_geom(s, 0.5f * hL, margin, m_geom[0].ncells()) : GridGeom{};
+      if (levels == 1) {
+        m_geom[1] = m_geom[0];  // unused; keeps views valid
+      }
+      // In 64 bits: GridGeom::ncells() multiplies in 32 and would wrap for a huge domain.
+      auto cells64 = [](const GridGeom& g) { return uint64_t(g.nx) * uint64_t(g.ny) * uint64_t(g.nz); };
+      uint64_t nkeys = cells64(m_geom[0]) + (levels > 1 ? cells64(m_geom[1]) : 0);
+      if (nkeys >= 0x7fffffffull)
+        throw ConfigError(s.file + ": the domain needs " + std::to_string(nkeys) +
+                          " grid cells; shrink [domain] or raise resolution.spacing");
+      m_num_keys = uint32_t(nkeys);
+      m_invalid_key = m_num_keys;
+      m_key_bits = bits_for(m_invalid_key);
+    }
     InitialState st = build_initial_state(s);
     const int n0 = int(st.pos.size() / 3);
-    const int levels = s.adaptivity.enabled ? 2 : 1;
     double cap = s.adaptivity.enabled ? s.adaptivity.capacity_factor * n0 : n0;
     m_capacity = size_t(std::ceil(cap));
     m_bound = std::max(n0, 1);
@@ -854,6 +891,7 @@ class WorldImpl final : public World {
     S.tank_hi = v3(s.domain_max);
     S.open_top = s.open_top ? 1 : 0;
     S.up = s.up_axis;
+    static_assert(kMaxSolids == kMaxObstacles, "the loader's obstacle limit is the solver's");
     if (s.obstacles.size() > size_t(kMaxSolids))
       throw ConfigError(s.file + ": at most " + std::to_string(kMaxSolids) + " [[obstacle]] entries are supported");
     S.count = int(s.obstacles.size());
@@ -863,28 +901,7 @@ class WorldImpl final : public World {
                           float(o.height)};
     }
 
-    // Grids: level 0 cells of h_L, level 1 cells of h_H, one shared key space.
-    // A whole number of low-resolution cells, so that level-1 cell faces fall on the
-    // fluid lattice planes: a split parent then sits at the centre of a level-1 cell and
-    // its eight children one in each octant (the merge cells of Fig. 3).
-    float margin = hL * std::ceil((2.f * hL + float(3 * s.boundary_spacing_ratio * s.spacing)) / hL);
-    m_margin = margin;
-    // performance.cells_per_h splits the level-0 cells further (h_L / c each way): the
-    // cells a search sphere touches then hug it more closely (fewer candidates per
-    // neighbour), at the price of more rows. Merging uses the level-1 grid, unchanged.
-    m_geom[0] = make_geom(s, hL / float(s.cells_per_h), margin, 0);
     m_consts.level0_geom = m_geom[0];
-    m_geom[1] = levels > 1 ? make_geom(s, 0.5f * hL, margin, m_geom[0].ncells()) : GridGeom{};
-    if (levels == 1) {
-      m_geom[1] = m_geom[0];  // unused; keeps views valid
-    }
-    uint64_t nkeys = uint64_t(m_geom[0].ncells()) + (levels > 1 ? m_geom[1].ncells() : 0);
-    if (nkeys >= 0x7fffffffull)
-      throw ConfigError(s.file + ": the domain needs " + std::to_string(nkeys) +
-                        " grid cells; shrink [domain] or raise resolution.spacing");
-    m_num_keys = uint32_t(nkeys);
-    m_invalid_key = m_num_keys;
-    m_key_bits = bits_for(m_invalid_key);
 
     // Strategies first: they may register particle fields before the store is allocated.
     m_adaptive = s.adaptivity.enabled;
