@@ -19,17 +19,22 @@ t0=$(date +%s)
 stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUTD/card.txt"
 git rev-parse --short HEAD 2> /dev/null | tee "$OUTD/commit.txt"
+# The parity tests and scene_bench only, built and the tests run (parity first: if the
+# window closes during the timings, correctness is already known).
+build_and_check_parity() {
+  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+  cmake --build $B -j 16 --target test_gpu_parity scene_bench -- -k 0 > "$OUTD/build.log" 2>&1 ||
+    { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
+  stamp "built"
+  timeout 170 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
+}
 MODE=${1:-build}
 [ "$MODE" = all ] && MODE=build && ALL=1
 case "$MODE" in
 parity)
   # The shortest window (about 5 minutes): the parity tests, then the two figures that
   # decide the GPU defaults first (high_res with and without the neighbour list).
-  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
-  cmake --build $B -j 16 --target test_gpu_parity scene_bench -- -k 0 > "$OUTD/build.log" 2>&1 ||
-    { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
-  stamp "built"
-  timeout 170 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
+  build_and_check_parity
   grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity.log" | head -20
   stamp "parity done"
   for nl in 0 64; do
@@ -43,12 +48,7 @@ parity)
 quick)
   # A short device window: the parity tests and the scene timings only (graphs on and
   # off, the integration fused and not, device bytes at 3.9M), default build.
-  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
-  cmake --build $B -j 16 --target test_gpu_parity scene_bench -- -k 0 > "$OUTD/build.log" 2>&1 ||
-    { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
-  stamp "built"
-  # Parity first: if the window closes during the timings, correctness is already known.
-  timeout 170 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
+  build_and_check_parity
   grep -E "OK \]|max \|dx\||graphs:|fused|counting|heavy|neighbour list" "$OUTD/parity.log" | head -60
   grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity.log" | head -20  # never cut off by the lines above
   stamp "parity done"

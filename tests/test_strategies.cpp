@@ -365,6 +365,16 @@ TEST(TurbulenceEnergy, ParametersAreRangeChecked) {
   EXPECT_THROW(TurbulenceEnergy<CpuExec>(params("threshold = -1.0\n")), ConfigError);
   EXPECT_THROW(TurbulenceEnergy<CpuExec>(params("threshold = 2e6\n")), ConfigError);
   EXPECT_THROW(TurbulenceEnergy<CpuExec>(params("threshold = \"high\"\n")), ConfigError);
+  // The paper's E^theta = 300 as a preset: the threshold at which split_only splits as
+  // many particles as the paper's did (kPaperEnergyThreshold, bench/RESULTS.md).
+  EXPECT_FLOAT_EQ(TurbulenceEnergy<CpuExec>(params("threshold = \"paper\"\n")).threshold(), 1.0f);
+  EXPECT_FLOAT_EQ(CombinedSplit<CpuExec>(params("threshold = \"paper\"\n")).threshold(), 1.0f);
+  try {
+    TurbulenceEnergy<CpuExec> bad(params("threshold = \"papre\"\n"));
+    ADD_FAILURE() << "a misspelt preset was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("nor \"paper\""), std::string::npos) << e.what();
+  }
   EXPECT_THROW(TurbulenceEnergy<CpuExec>(params("scale_factor = 0.05\n")), ConfigError);
   EXPECT_THROW(TurbulenceEnergy<CpuExec>(params("scale_factor = 2.5\n")), ConfigError);
   EXPECT_NO_THROW(TurbulenceEnergy<CpuExec>(params("scale_factor = 2.0\nthreshold = 5\n")));

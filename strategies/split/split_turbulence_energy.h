@@ -37,6 +37,7 @@
 #pragma once
 #include <cmath>
 #include <cstdint>
+#include <string>
 
 #include "core/config/params.h"
 #include "core/physics/sph_passes.h"
@@ -137,11 +138,34 @@ struct EnergySplitPass {
 
 // Parameters of the energy criteria (turbulence_energy and combined): E^theta in J/kg and
 // the wavelet scale s as a fraction of h_L.
+//
+// threshold = "paper" is the paper's E^theta = 300 (Table 1) carried over by what it did
+// rather than by its units, which its Eq. 12 leaves undefined: the threshold at which the
+// paper's split-only scenario splits as many particles as the paper reports. Measured on
+// the CPU backend (bench/RESULTS.md, eleventh session): scenes/paper/split_only.toml with
+// threshold 1 J/kg and the default scale_factor ends at 2 s with 24,783 low- and 65,160
+// high-resolution particles after 8,145 splits; the paper's ends with 28k and 65k, about
+// 8.1k splits (from 35k where this scene starts from 32,768).
+constexpr double kPaperEnergyThreshold = 1.0;  // J/kg
+
 struct EnergyParams {
   float threshold, scale_factor;
   explicit EnergyParams(const Params& p)
-      : threshold(float(p.get_double_in("threshold", 0.02, 0.0, 1e6, true, true))),
+      : threshold(read_threshold(p)),
         scale_factor(float(p.get_double_in("scale_factor", 0.5, 0.05, 2.0, true, false))) {}
+
+ private:
+  static float read_threshold(const Params& p) {
+    if (p.is_string("threshold")) {
+      const std::string v = p.get_string("threshold");
+      if (v != "paper")
+        p.fail("threshold", "'" + v + "' is neither an energy E^theta in J/kg (a number above 0) nor \"paper\" (the "
+                            "paper's E^theta = 300, carried over as " + std::to_string(kPaperEnergyThreshold) +
+                            " J/kg; docs/physics.md)");
+      return float(kPaperEnergyThreshold);
+    }
+    return float(p.get_double_in("threshold", 0.02, 0.0, 1e6, true, true));
+  }
 };
 
 template <class Exec>
