@@ -462,7 +462,8 @@ SplitColumnResult split_column(const std::vector<std::string>& extra) {
   // The Eq. 10 velocity limit is what keeps the simplified scheme stable (Section 4.2.1):
   // alpha = 0.002 caps |v| at alpha h / dt = 0.3 m/s (coarse) and 0.15 m/s (children).
   SceneConfig s;
-  auto w = settled_then_split(0.15, 0.002, extra, s);
+  const double y_split = 0.15;
+  auto w = settled_then_split(y_split, 0.002, extra, s);
   for (int k = 0; k < int(0.1 / s.dt); ++k) w->step();
   const double bw = 0.02, hL = s.h(), g = 9.81;
   const int nb = 20;
@@ -509,7 +510,7 @@ SplitColumnResult split_column(const std::vector<std::string>& extra) {
     X.push_back(d), Y.push_back(P[b] / C[b]);
     const double dev = std::fabs(Y.back() / (s.rho0 * g * d) - 1);
     r.worst_bin = std::max(r.worst_bin, dev);
-    if (yc >= 1.4 * hL && std::fabs(yc - 0.15) >= 1.4 * hL) r.worst_far = std::max(r.worst_far, dev), ++r.far_bins;
+    if (yc >= 1.4 * hL && std::fabs(yc - y_split) >= 1.4 * hL) r.worst_far = std::max(r.worst_far, dev), ++r.far_bins;
     std::printf("  core bin y %.2f: p / (rho g d) = %.3f\n", yc, Y.back() / (s.rho0 * g * d));
   }
   double mx = 0, my = 0;

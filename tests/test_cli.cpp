@@ -93,11 +93,11 @@ TEST(Cli, MissingFileBadOptionsAndMalformedToml) {
   EXPECT_NE(r.out.find(p), std::string::npos) << r.out;
 }
 
-// A domain far larger than its fluid is refused at once, naming what to change, before
-// any particle is made: by its grid cells (a 65 m cube at 4 cm cells, 4.4e9 cells, which
-// wrapped to a small count in 32 bits before), or by its wall particles (a 40 m cube, 1e9
-// cells, would need about 380 million boundary particles at 1 cm).
-TEST(Cli, HugeDomainsAreRefusedBeforeAnyParticleIsMade) {
+// A domain far larger than its fluid is refused at once, naming what to change: by its
+// grid cells before any particle is made (a 65 m cube at 4 cm cells, 4.4e9 cells, which
+// wrapped to a small count in 32 bits before), or by its wall particles before the walls
+// are sampled (a 40 m cube, 1e9 cells, would need 321 million boundary particles at 1 cm).
+TEST(Cli, HugeDomainsAreRefusedBeforeTheirWallsAreSampled) {
   auto huge = [](double edge, double ratio) {
     return "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [" + std::to_string(edge) + ", " + std::to_string(edge) + ", " +
            std::to_string(edge) + "]\n[resolution]\nspacing = 0.02\nboundary_spacing_ratio = " +

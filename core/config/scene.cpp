@@ -22,7 +22,6 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kGeomTol = 1e-9;           // metres; file coordinates are decimal
-constexpr double kMaxParticles = 200e6;     // beyond any single-GPU run
 const char* const kAxis = "xyz";
 
 std::string num(double v) {

@@ -18,6 +18,10 @@ struct FluidBlock {
   Vec3d velocity{};  // initial velocity (m/s)
 };
 
+// The most fluid particles a scene may hold, and the most wall particles its tank may
+// need (per particle level): beyond any single-GPU run.
+constexpr double kMaxParticles = 200e6;
+
 // The most [[obstacle]] entries a scene may have (the solver's solid list is fixed-size;
 // kMaxSolids in core/physics/sph_passes.h is the same number).
 constexpr int kMaxObstacles = 8;

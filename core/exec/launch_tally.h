@@ -3,7 +3,8 @@
 // both backends call it whether or not a launch is replayed from a CUDA graph, so that
 // it counts what a step contains. A CUB sort or scan counts once here although CUB runs
 // several kernels for it; the radix sort's result copy (CUDA, where CUB's last pass
-// leaves the result in the input arrays) is counted on launched steps only. Host code only: the backends call it before they launch.
+// leaves the result in the input arrays) is counted on launched steps only. Host code
+// only: the backends call it before they launch.
 #pragma once
 
 namespace sph {

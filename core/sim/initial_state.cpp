@@ -11,10 +11,6 @@
 
 namespace sph {
 
-namespace {
-constexpr double kMaxBoundaryParticles = 200e6;  // as the fluid's limit (core/config/scene.cpp)
-}
-
 double lattice_mass(double rho0, double dx, double h, int kernel) {
   int n = int(std::ceil(h / dx)) + 1;
   double sum = 0.0;
@@ -90,7 +86,7 @@ TankLattice tank_lattice(const SceneConfig& s, double db, int layers) {
       const double p = t.lo[a] + (i + 0.5) * db;
       return p >= s.domain_min[a] && p <= s.domain_max[a];
     };
-    int i0 = std::max(0, int(std::floor((s.domain_min[a] - t.lo[a]) / db - 0.5)) - 1);
+    int i0 = 0;
     while (i0 < t.n[a] && !inside(i0)) ++i0;
     int i1 = i0;
     while (i1 + 1 < t.n[a] && inside(i1 + 1)) ++i1;
@@ -209,7 +205,7 @@ InitialState build_initial_state(const SceneConfig& s) {
     const double db = s.boundary_spacing_ratio * dx_l;
     const int layers = std::max(1, int(std::ceil(h_l / db - 1e-6)));
     const TankLattice tank = tank_lattice(s, db, layers);
-    if (tank.count() > kMaxBoundaryParticles)
+    if (tank.count() > kMaxParticles)
       throw ConfigError(s.file + ": the tank walls would need " + std::to_string(std::llround(tank.count() / 1e6)) +
                         " million boundary particles at spacing " + std::to_string(db) +
                         " m (resolution.spacing times resolution.boundary_spacing_ratio" +
