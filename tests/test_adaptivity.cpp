@@ -4,6 +4,7 @@
 // A test-only SplitCriterion ("test_region") is registered the way a plugin would be.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <random>
@@ -265,10 +266,19 @@ TEST(Merge, HysteresisHoldsBackTheMergeAfterASplitAndTheSplitAfterAMerge) {
   const int64_t first_splits = st.splits;
   ASSERT_GT(first_splits, 0);
   EXPECT_EQ(st.merges, 0) << "children merged before hysteresis_steps had passed";
+  const FrameSnapshot f80 = w->snapshot();
+  const int64_t first_merge_id = *std::max_element(f80.id.begin(), f80.id.end()) + 1;  // ids before any merge
   st = run_to(81);  // step 80 decides
   ASSERT_GT(st.merges, 0) << "no merge once hysteresis_steps had passed";
   st = run_to(160);
-  EXPECT_GT(st.per_state[0], 0);
+  // The particles made by the merges at step 80 are blended in (default state) and lie
+  // above y_split, so the criterion asks them to split: only the guard holds them back.
+  const FrameSnapshot f160 = w->snapshot();
+  int64_t held = 0;
+  for (size_t i = 0; i < f160.count(); ++i)
+    held += f160.id[i] >= first_merge_id && f160.level[i] == 0 && f160.state[i] == kStateDefault &&
+            f160.position[3 * i + 1] > 0.15f;
+  EXPECT_GT(held, 0) << "no merged particle had blended in above y_split by step 160: the guard was not tested";
   EXPECT_EQ(st.splits, first_splits) << "a merged particle split before hysteresis_steps had passed";
   st = run_to(161);  // step 160 decides
   EXPECT_GT(st.splits, first_splits) << "merged particles did not split once hysteresis_steps had passed";
