@@ -226,7 +226,9 @@ std::string fmt_double(double v) {
   return s;
 }
 std::string fmt_vec(const sph::Vec3d& v) {
-  return "[" + fmt_double(v[0]) + ", " + fmt_double(v[1]) + ", " + fmt_double(v[2]) + "]";
+  std::string s = "[";  // appended, not "[" + string&&: GCC 12 warns falsely (-Wrestrict) on that
+  for (int a = 0; a < 3; ++a) (s += a ? ", " : "") += fmt_double(v[a]);
+  return s += "]";
 }
 std::string fmt_string(const std::string& s) {
   std::string o = "\"";
