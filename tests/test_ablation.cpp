@@ -184,14 +184,15 @@ TEST(AblationTool, ReducedListOnTheCpu) {
     EXPECT_EQ(num(r, "final_particles"), num(st.back(), "particles")) << n;
     EXPECT_TRUE(fs::exists(out / "configs" / n / "frames")) << n;
   }
-  // The reference against itself, and an identical second run: IoU 1, no depth difference.
-  for (const char* n : {"fine", "fine_again"})
-    for (const char* t : {"0.015", "0.03"}) {
-      EXPECT_DOUBLE_EQ(num(by[n], std::string("iou_") + t), 1.0) << n;
-      EXPECT_DOUBLE_EQ(num(by[n], std::string("depth_mad_union_m_") + t), 0.0) << n;
-      EXPECT_DOUBLE_EQ(num(by[n], std::string("fine_share_") + t), 1.0) << n;
-      EXPECT_DOUBLE_EQ(num(by[n], std::string("front_diff_m_") + t), 0.0) << n;
-    }
+  // An identical second run of the reference (its own run and renders, compared with the
+  // reference's): IoU 1, no depth or front difference. (The reference's own row compares
+  // it with itself, so it is not asserted.)
+  for (const char* t : {"0.015", "0.03"}) {
+    EXPECT_DOUBLE_EQ(num(by["fine_again"], std::string("iou_") + t), 1.0);
+    EXPECT_DOUBLE_EQ(num(by["fine_again"], std::string("depth_mad_union_m_") + t), 0.0);
+    EXPECT_DOUBLE_EQ(num(by["fine_again"], std::string("fine_share_") + t), 1.0);
+    EXPECT_DOUBLE_EQ(num(by["fine_again"], std::string("front_diff_m_") + t), 0.0);
+  }
   EXPECT_EQ(num(by["fine"], "final_particles"), 4000);
   // Coarse particles: a different silhouette, no fine surface, a depth difference.
   EXPECT_LT(num(by["coarse"], "iou_0.03"), 0.999);
@@ -200,16 +201,17 @@ TEST(AblationTool, ReducedListOnTheCpu) {
   EXPECT_EQ(num(by["coarse"], "fine_share_0.03"), 0.0);
   EXPECT_EQ(num(by["coarse"], "final_particles"), 500);
   // Speed is the benchmark's business, not the test's (a loaded machine can make any
-  // run slow): the speed-up is a positive number, and the coarse run has 16 times less
-  // work (8 times fewer particles, twice the step), which is what makes it faster.
-  EXPECT_GT(num(by["coarse"], "speedup_vs_reference"), 0.0);
+  // run slow): the coarse run has 16 times less work (8 times fewer particles, twice the
+  // step), which is what makes it faster.
   EXPECT_LT(num(by["coarse"], "steps") * num(by["coarse"], "final_particles") * 8,
             num(by["fine"], "steps") * num(by["fine"], "final_particles"));
   // Adaptive: surface particles split into fine ones, which then cover most of what is seen.
   EXPECT_GT(num(by["adaptive"], "splits"), 0);
   EXPECT_EQ(num(by["adaptive"], "final_level1"), 8 * num(by["adaptive"], "splits") - 8 * num(by["adaptive"], "merges"));
   EXPECT_GT(num(by["adaptive"], "fine_share_0.03"), 0.5);
+  // The peak is sampled per frame: at least the final count, at most every child made.
   EXPECT_GE(num(by["adaptive"], "peak_level1"), num(by["adaptive"], "final_level1"));
+  EXPECT_LE(num(by["adaptive"], "peak_level1"), 8 * num(by["adaptive"], "splits"));
   // An unknown strategy id: a row, not a crash.
   EXPECT_EQ(by["no_such"].at("status").rfind("unavailable:", 0), 0u) << by["no_such"].at("status");
   EXPECT_NE(by["no_such"].at("status").find("no_such_blending"), std::string::npos);

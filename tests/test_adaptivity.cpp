@@ -290,7 +290,8 @@ namespace {
 int merges_in_cell(const std::vector<Vec3>& pts) {
   const int n = int(pts.size());
   GridGeom g{Vec3{0, 0, 0}, 1.f, 1.f, 4, 4, 4, 0};
-  std::vector<Vec3> pos = pts, vel(n, Vec3{1, 2, 3});
+  std::vector<Vec3> pos = pts, vel(n);
+  for (int k = 0; k < n; ++k) vel[k] = Vec3{float(k), 2.f, -float(k * k)};  // the mean tells a copy from an average
   std::vector<float> mass(n + 1, 0.125f), h(n + 1, 1.f), rho(n + 1, 1000.f), p(n + 1, 0.f), blend(n + 1, 1.f), en(n + 1, 0.f);
   std::vector<int8_t> level(n + 1, 1), state(n + 1, kStateDefault), surf(n + 1, 0), dec(n + 1, kDecideMerge);
   std::vector<int64_t> id(n + 1);
@@ -322,7 +323,9 @@ int merges_in_cell(const std::vector<Vec3>& pts) {
   if (counters[C_MERGES] == 1) {
     EXPECT_EQ(level[n], 0);
     EXPECT_FLOAT_EQ(mass[n], 1.0f);
-    EXPECT_FLOAT_EQ(vel[n].x, 1.f);
+    EXPECT_FLOAT_EQ(vel[n].x, 3.5f);  // sum m_k v_k / sum m_k over k = 0..7 (equal masses)
+    EXPECT_FLOAT_EQ(vel[n].y, 2.f);
+    EXPECT_FLOAT_EQ(vel[n].z, -17.5f);  // -(0 + 1 + 4 + ... + 49) / 8
     EXPECT_NEAR(pos[n].x, 1.5f, 1e-6f);
     for (int i = 0; i < n; ++i) EXPECT_EQ(state[i], kStateDelete);
   }

@@ -177,11 +177,29 @@ TEST(OrthmannKolb, SplitAndMergeConserveMassAndMomentum) {
   EXPECT_NEAR(blended_mass(f), m0, 1e-5 * m0);
   std::set<int64_t> ids(f.id.begin(), f.id.end());
   EXPECT_EQ(ids.size(), f.count());
-  // The registered state is carried: every new particle has a positive old density.
+  // The registered state is carried through the merge: a new particle's ok_rho_old (the
+  // creation density of Orthmann and Kolb's insert particles) is the average of its eight
+  // children's, each of which held its own density (OkCommitPass), so it lies near rho0 in
+  // this resting column, and equals the new particle's density (the same children's
+  // densities, averaged the same way). A field that was not carried would read 0 (a new slot).
   (void)before;
-  for (int k = 0; k < 55; ++k) w->step();
-  FrameSnapshot g = w->snapshot();
-  for (size_t i = 0; i < g.count(); ++i) ASSERT_TRUE(std::isfinite(g.density[i]) && g.density[i] > 0.f) << i;
+  const WorldState ws = w->save_state();
+  auto field = [&](const char* name) -> const StateArray& {
+    for (const StateArray& a : ws.fields)
+      if (a.name == name) return a;
+    throw std::runtime_error(std::string("no field ") + name);
+  };
+  const StateArray &ro = field("ok_rho_old"), &rh = field("density"), &lv = field("level"), &stt = field("state");
+  const float* rho_old = reinterpret_cast<const float*>(ro.bytes.data());
+  const float* rho = reinterpret_cast<const float*>(rh.bytes.data());
+  int64_t checked = 0;
+  for (size_t i = 0; i < lv.count(); ++i)
+    if (int8_t(lv.bytes[i]) == 0 && int8_t(stt.bytes[i]) == kStateInsert) {
+      ++checked;
+      EXPECT_NEAR(rho_old[i], 1000.f, 100.f) << "new particle at index " << i;
+      EXPECT_FLOAT_EQ(rho_old[i], rho[i]) << "new particle at index " << i;
+    }
+  EXPECT_EQ(checked, st.merges);
 }
 
 // ---------------------------------------------------------------- resting column

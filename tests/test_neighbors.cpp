@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <set>
 #include <vector>
@@ -188,6 +189,30 @@ TEST(NeighborSearch, CellBordersAndDomainEdges) {
     for (int k = 0; k < 3; ++k) lvl.push_back(0);
   }
   check_against_brute_force(pts, lvl, h, Vec3{0, 0, 0}, 5);
+}
+
+// A particle that ran off (beyond 2^31 cells, or to +-inf, or NaN after a blow-up) lands in
+// the border cell on its side, the same on both backends (the clamp is done in float; a
+// float-to-int conversion of such values differs between x86 and CUDA).
+TEST(NeighborSearch, RunawayParticlesLandInTheBorderCellOnTheirSide) {
+  const GridGeom g{Vec3{0, 0, 0}, 0.1f, 10.f, 5, 6, 7, 0};
+  const float inf = std::numeric_limits<float>::infinity(), nan = std::numeric_limits<float>::quiet_NaN();
+  auto cell = [&](float x, float y, float z) { return g.cell_of(Vec3{x, y, z}); };
+  EXPECT_EQ(cell(0.25f, 0.35f, 0.45f).x, 2);
+  EXPECT_EQ(cell(0.25f, 0.35f, 0.45f).y, 3);
+  EXPECT_EQ(cell(0.25f, 0.35f, 0.45f).z, 4);
+  for (float big : {1e12f, 3e9f, inf}) {
+    const Int3 c = cell(big, big, big);
+    EXPECT_EQ(c.x, 4) << big;
+    EXPECT_EQ(c.y, 5) << big;
+    EXPECT_EQ(c.z, 6) << big;
+    const Int3 d = cell(-big, -big, -big);
+    EXPECT_EQ(d.x, 0) << -big;
+    EXPECT_EQ(d.y, 0) << -big;
+    EXPECT_EQ(d.z, 0) << -big;
+  }
+  EXPECT_EQ(cell(nan, 0.05f, 0.05f).x, 0);
+  EXPECT_EQ(g.key_of(Vec3{inf, inf, inf}), g.ncells() - 1);
 }
 
 TEST(NeighborSearch, RemovedParticlesSortToTheEndAndAreCounted) {

@@ -380,6 +380,7 @@ TEST_F(OutputTest, HdfFailureBecomesExceptionWithPathAndReason) {
 // stats.csv holds only complete rows. (Leftover *.tmp files are expected after a kill.)
 TEST_F(OutputTest, KilledWriterLeavesOnlyCompleteFiles) {
   const int delays_ms[] = {15, 40, 90};
+  size_t total_frames = 0;  // over the three kills: the checks above ran on real files
   for (int delay : delays_ms) {
     const fs::path dir = m_root / ("killed_" + std::to_string(delay));
     const pid_t pid = ::fork();
@@ -414,6 +415,7 @@ TEST_F(OutputTest, KilledWriterLeavesOnlyCompleteFiles) {
         ++frames;
       }
     }
+    total_frames += frames;
     if (fs::exists(dir / "fluid.xdmf")) {
       const std::string x = slurp(dir / "fluid.xdmf");
       EXPECT_EQ(x.rfind("<?xml", 0), 0u);
@@ -437,6 +439,7 @@ TEST_F(OutputTest, KilledWriterLeavesOnlyCompleteFiles) {
       while (std::getline(lines, line)) EXPECT_EQ(count_of(line, ","), 2u) << line;
     }
   }
+  EXPECT_GT(total_frames, 0u) << "no frame was written before any of the kills: nothing was checked";
 }
 
 // --- BackgroundWriter: frame and checkpoint files on a thread of their own -------------

@@ -48,7 +48,9 @@ void run_until(World& w, double t) {
 // Martin & Moyce (1952) front data: (T, Z) pairs from the shared validation file.
 std::vector<std::pair<double, double>> martin_moyce() {
   std::vector<std::pair<double, double>> d;
-  std::ifstream in(scene_path("../shared/data/validation/martin_moyce_1952_n2_1_square_front.csv"));
+  // Experimental data (Martin and Moyce 1952, surge front of a square column), in the
+  // tree so that the comparison runs on every machine; its provenance is in its header.
+  std::ifstream in(scene_path("tests/data/martin_moyce_1952_n2_1_square_front.csv"));
   std::string line;
   while (std::getline(in, line)) {
     if (line.empty() || line[0] == '#' || line[0] == 'T') continue;
@@ -161,8 +163,8 @@ TEST(DamBreak, MassConservedFrontMonotoneBehindRitterAndNearMartinMoyce) {
   FrameSnapshot f0 = w->snapshot();
   double mass0 = 0;
   for (float m : f0.mass) mass0 += m;
-  auto mm = martin_moyce();  // empty where ../shared is not beside the checkout (GPU machine)
-  if (mm.empty()) std::printf("Martin & Moyce data not found: comparison skipped, other checks run\n");
+  const auto mm = martin_moyce();
+  ASSERT_GE(mm.size(), 20u) << "tests/data/martin_moyce_1952_n2_1_square_front.csv is missing or unreadable";
   double prev_front = 0, err2 = 0;
   int cmp = 0;
   for (int k = 1; k <= 25; ++k) {
@@ -188,7 +190,6 @@ TEST(DamBreak, MassConservedFrontMonotoneBehindRitterAndNearMartinMoyce) {
         break;
       }
   }
-  if (mm.empty()) return;
   ASSERT_GT(cmp, 5);
   double rms = std::sqrt(err2 / cmp);
   std::printf("dam break: RMS relative front error against Martin & Moyce = %.1f%% over %d samples\n", 100 * rms,

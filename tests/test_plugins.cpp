@@ -309,7 +309,7 @@ TEST(Plugins, CameraLodHysteresisAndMergeWhenTheCameraLeaves) {
   for (int i = 0; i < 6; ++i) w->step();
   WorldStats s1 = w->stats();
   EXPECT_EQ(s1.merges, 0);
-  EXPECT_GE(s1.splits, s0.splits);
+  EXPECT_EQ(s1.splits, s0.splits) << "nothing lies within split_distance of the moved eye";
   // Fly away: everything is beyond merge_distance and merges back.
   cam.eye = {5.0, 0.05, 0.1};
   cam.target = {6.0, 0.05, 0.1};

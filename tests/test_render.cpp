@@ -598,7 +598,7 @@ TEST(FluidRenderer, MatchesTheStoredReferenceImage) {
   if (std::getenv("SPINDRIFT_UPDATE_REFERENCE")) {
     fs::create_directories(fs::path(ref).parent_path());
     fr.write_png(ref);
-    std::printf("wrote %s\n", ref.c_str());
+    GTEST_SKIP() << "wrote " << ref << " (SPINDRIFT_UPDATE_REFERENCE is set; compared on the next run)";
   }
   int w = 0, h = 0, comp = 0;
   unsigned char* img = stbi_load(ref.c_str(), &w, &h, &comp, 4);

@@ -93,6 +93,13 @@ struct Set {
 
   // Sort by cell key (KeysPass, RadixSorter, CellRangesPass as the core does), permute
   // every field, pad kSlack entries past the live range.
+  // Garbage in the live entries' outputs, so that a pass that writes nothing shows.
+  void poison_outputs() {
+    for (int i = 0; i < live; ++i) {
+      energy[i] = -7.f;
+      decision[i] = 77;
+    }
+  }
   void build() {
     int n = int(pos.size());
     Vec3 lo = pos[0], hi = pos[0];
@@ -229,6 +236,7 @@ TEST(TurbulenceEnergy, UniformFlowGivesExactlyZero) {
   Set s;
   s.add_block(Vec3{0.f, 0.f, 0.f}, 12, 0, 0, [](int, int, int) { return Vec3{0.3f, -0.2f, 0.7f}; });
   s.build();
+  s.poison_outputs();
   StrategyContext c = s.ctx();
   TurbulenceEnergy<CpuExec> te(params(""));
   te.decide(c);
@@ -243,6 +251,7 @@ TEST(TurbulenceEnergy, UniformFlowOnMixedScalesGivesExactlyZero) {
   Set s = mixed_set(3);
   for (auto& v : s.vel) v = Vec3{-1.5f, 0.25f, 2.f};
   s.build();
+  s.poison_outputs();
   StrategyContext c = s.ctx();
   TurbulenceEnergyPass e{c.P, {c.grids[0], c.grids[1]}, c.C, turbulence_inv_scale(c.C, 0.5f)};
   CpuExec::for_each_dev("energy", c.live, c.capacity, e);
@@ -457,6 +466,7 @@ TEST(SurfaceOnly, FollowsTheSurfaceFlag) {
   Set s = mixed_set(5);
   for (size_t i = 0; i < s.pos.size(); ++i) s.surface[i] = int8_t(i % 3 == 0);
   s.build();
+  s.poison_outputs();
   StrategyContext c = s.ctx();
   SurfaceOnly<CpuExec> so(params(""));
   EXPECT_TRUE(so.needs_surface());

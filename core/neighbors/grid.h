@@ -20,13 +20,20 @@ struct GridGeom {
 
   SPH_HD SPH_INLINE uint32_t ncells() const { return uint32_t(nx) * uint32_t(ny) * uint32_t(nz); }
   SPH_HD SPH_INLINE int clampi(int v, int n) const { return v < 0 ? 0 : (v >= n ? n - 1 : v); }
+  // floor(t) clamped to [0, n) in float, before the conversion: float-to-int of +-inf or of
+  // values beyond 2^31 differs between the backends (x86 gives INT_MIN, CUDA saturates), so
+  // a particle that ran off would land in different cells on each. NaN goes to 0.
+  SPH_HD SPH_INLINE static int cell_index(float t, int n) {
+    t = floorf(t);
+    return t >= 0.f ? (t < float(n - 1) ? int(t) : n - 1) : 0;
+  }
   // Cell coordinates, clamped so that particles outside the grid land in border cells
   // (the neighbour loop still tests exact distances, so results stay correct).
   SPH_HD SPH_INLINE Int3 cell_of(Vec3 x) const {
     Int3 c;
-    c.x = clampi(int(floorf((x.x - origin.x) * inv_cell)), nx);
-    c.y = clampi(int(floorf((x.y - origin.y) * inv_cell)), ny);
-    c.z = clampi(int(floorf((x.z - origin.z) * inv_cell)), nz);
+    c.x = cell_index((x.x - origin.x) * inv_cell, nx);
+    c.y = cell_index((x.y - origin.y) * inv_cell, ny);
+    c.z = cell_index((x.z - origin.z) * inv_cell, nz);
     return c;
   }
   SPH_HD SPH_INLINE uint32_t linear(int cx, int cy, int cz) const {
@@ -161,8 +168,8 @@ struct GridView {
         if (!border) {
           if (d2 > w.rr2) continue;
           const float rx = sqrtf(w.rr2 - d2);
-          xl = g.clampi(int(floorf((x.x - rx - g.origin.x) * g.inv_cell)), g.nx);
-          xh = g.clampi(int(floorf((x.x + rx - g.origin.x) * g.inv_cell)), g.nx);
+          xl = g.cell_index((x.x - rx - g.origin.x) * g.inv_cell, g.nx);
+          xh = g.cell_index((x.x + rx - g.origin.x) * g.inv_cell, g.nx);
           if (xl < w.lo.x) xl = w.lo.x;
           if (xh > w.hi.x) xh = w.hi.x;
           if (xl == 0) xl = w.lo.x;  // border cells along x: keep the full range
