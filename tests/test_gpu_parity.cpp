@@ -126,14 +126,19 @@ TEST(GpuParity, EveryStrategyIdRunsOnCudaLikeOnCpu) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());
   auto& reg = StrategyRegistry::global();
+  int pairs = 0;
   for (const std::string& split : reg.ids(StrategyKind::Split)) {
     if (!reg.has(StrategyKind::Split, split, Backend::Cuda)) continue;  // CPU-only test strategies
     for (const std::string& surface : reg.ids(StrategyKind::Surface)) {
       if (!reg.has(StrategyKind::Surface, surface, Backend::Cuda)) continue;
+      // The scene's 5 J/kg splits nothing in 300 steps of this small scene (CPU: 0 high-
+      // resolution particles with turbulence_energy and combined), so the energy criteria
+      // get 0.2 J/kg (CPU: 7,008 and 3,448 at step 300).
       std::vector<std::string> sets = {"resolution.target_count=3000", "strategies.split.type=\"" + split + "\"",
+                                       "strategies.split.threshold=0.2",
                                        "strategies.surface.type=\"" + surface + "\""};
-      // The scene's split table sets threshold = 5 J/kg, which only the energy criteria
-      // read: drop it for the others by overriding the whole table.
+      // Only the energy criteria read a threshold: drop it for the others by overriding
+      // the whole table.
       if (split == "surface_only") sets = {"resolution.target_count=3000", "strategies.split={type=\"surface_only\"}",
                                            "strategies.surface.type=\"" + surface + "\""};
       SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml", sets);
@@ -148,11 +153,14 @@ TEST(GpuParity, EveryStrategyIdRunsOnCudaLikeOnCpu) {
       std::printf("%s + %s: cpu %lld/%lld, gpu %lld/%lld\n", split.c_str(), surface.c_str(),
                   (long long)a.per_level[0], (long long)a.per_level[1], (long long)b.per_level[0],
                   (long long)b.per_level[1]);
+      EXPECT_GT(a.per_level[1], 0) << split << "/" << surface << ": nothing split, so nothing was compared";
       EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8) << split << "/" << surface;
       EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1) << split << "/" << surface;
       EXPECT_TRUE(std::isfinite(b.max_speed));
+      ++pairs;
     }
   }
+  EXPECT_GE(pairs, 3) << "the built-in split criteria (turbulence_energy, surface_only, combined) did not all run";
 }
 
 // Contract on the CUDA backend for the blending schemes: every registered id builds for
@@ -161,10 +169,14 @@ TEST(GpuParity, EveryBlendingIdRunsOnCudaLikeOnCpu) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());
   auto& reg = StrategyRegistry::global();
+  int ids = 0;
   for (const std::string& id : reg.ids(StrategyKind::Blending)) {
     if (!reg.has(StrategyKind::Blending, id, Backend::Cuda)) continue;
+    // 0.2 J/kg, as above, so that something splits (CPU at step 300: 3,448 high-resolution
+    // particles with cfl_simplified, 2,888 with orthmann_kolb_2012).
     SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml",
-                               {"resolution.target_count=3000", "strategies.blending={type=\"" + id + "\"}"});
+                               {"resolution.target_count=3000", "strategies.split.threshold=0.2",
+                                "strategies.blending={type=\"" + id + "\"}"});
     auto cpu = World::create(s, Backend::Cpu);
     auto gpu = World::create(s, Backend::Cuda);
     s.root.finish();
@@ -175,10 +187,13 @@ TEST(GpuParity, EveryBlendingIdRunsOnCudaLikeOnCpu) {
     WorldStats a = cpu->stats(), b = gpu->stats();
     std::printf("blending %s: cpu %lld/%lld, gpu %lld/%lld\n", id.c_str(), (long long)a.per_level[0],
                 (long long)a.per_level[1], (long long)b.per_level[0], (long long)b.per_level[1]);
+    EXPECT_GT(a.per_level[1], 0) << id << ": nothing split, so nothing was compared";
     EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8) << id;
     EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1) << id;
     EXPECT_TRUE(std::isfinite(b.max_speed)) << id;
+    ++ids;
   }
+  EXPECT_GE(ids, 2) << "cfl_simplified and orthmann_kolb_2012 did not both run";
 }
 
 namespace {
@@ -195,6 +210,54 @@ double max_position_difference(const FrameSnapshot& a, const FrameSnapshot& b) {
     for (int c = 0; c < 3; ++c) m = std::max(m, std::fabs(double(a.position[3 * i + c]) - b.position[3 * it->second + c]));
   }
   return m;
+}
+
+// Over the ids both snapshots hold: how many, and the median and largest difference of a
+// particle's position (its largest axis).
+struct SharedDifference {
+  size_t shared = 0;
+  double median = INFINITY, max = INFINITY;
+};
+SharedDifference shared_id_difference(const FrameSnapshot& a, const FrameSnapshot& b) {
+  std::unordered_map<int64_t, size_t> idx;
+  for (size_t i = 0; i < b.count(); ++i) idx[b.id[i]] = i;
+  std::vector<double> d;
+  for (size_t i = 0; i < a.count(); ++i) {
+    auto it = idx.find(a.id[i]);
+    if (it == idx.end()) continue;
+    double m = 0;
+    for (int c = 0; c < 3; ++c) m = std::max(m, std::fabs(double(a.position[3 * i + c]) - b.position[3 * it->second + c]));
+    d.push_back(m);
+  }
+  SharedDifference r;
+  r.shared = d.size();
+  if (d.empty()) return r;
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  r.median = d[d.size() / 2];
+  r.max = *std::max_element(d.begin(), d.end());
+  return r;
+}
+
+// Two adaptive runs that should differ by rounding only: the same ids within a thousandth
+// of a spacing. When a split or merge decision flipped on rounding (other ids, or another
+// count), the counts stay within 1% + 8, at least 95% of the particles are in both runs,
+// and the median difference of those stays within a hundredth of a spacing (a broken
+// path moves most particles by far more).
+void expect_close_allowing_flips(const std::string& what, const FrameSnapshot& a, const FrameSnapshot& b,
+                                 double spacing) {
+  const double diff = max_position_difference(a, b);
+  if (std::isfinite(diff)) {
+    std::printf("%s: max |dx| %.3g m (spacing %.3g m)\n", what.c_str(), diff, spacing);
+    EXPECT_LT(diff, 1e-3 * spacing) << what;
+    return;
+  }
+  const SharedDifference sd = shared_id_difference(a, b);
+  std::printf("%s: a decision flipped: %zu vs %zu particles, %zu shared, median |dx| %.3g m, max %.3g m "
+              "(spacing %.3g m)\n",
+              what.c_str(), a.count(), b.count(), sd.shared, sd.median, sd.max, spacing);
+  EXPECT_NEAR(double(b.count()), double(a.count()), 0.01 * double(a.count()) + 8) << what;
+  EXPECT_GE(double(sd.shared), 0.95 * double(std::min(a.count(), b.count()))) << what;
+  EXPECT_LT(sd.median, 1e-2 * spacing) << what;
 }
 }  // namespace
 
@@ -241,7 +304,12 @@ TEST(GpuParity, CudaGraphStepsMatchDirectLaunches) {
                 (long long)st_on.per_level[1], (long long)st_off.per_level[1]);
     EXPECT_EQ(off_counts.recorded + off_counts.replayed, 0);
     EXPECT_GT(on_counts.replayed, 200);  // most steps come from graphs
-    EXPECT_LE(diff, control + 1e-7);
+    if (std::isfinite(control)) {
+      EXPECT_LE(diff, control + 1e-7);
+    } else {  // the two direct runs already flipped a decision (atomics' order in the merge)
+      double spacing = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + c.scene, c.sets).spacing;
+      expect_close_allowing_flips("cuda graphs vs direct", off1, on, spacing);
+    }
     if (control == 0) {  // a deterministic GPU run: the same decisions, the same counts
       EXPECT_EQ(st_on.per_level[0], st_off.per_level[0]);
       EXPECT_EQ(st_on.per_level[1], st_off.per_level[1]);
@@ -272,13 +340,7 @@ TEST(GpuParity, FusedIntegrationMatchesTwoPasses) {
       };
       double spacing = 0;
       FrameSnapshot two = run(false, &spacing), fused = run(true, &spacing);
-      if (two.count() != fused.count()) {  // a split decision flipped on rounding
-        EXPECT_NEAR(double(fused.count()), double(two.count()), 0.01 * double(two.count()) + 8);
-        continue;
-      }
-      const double diff = max_position_difference(two, fused);
-      std::printf("fused vs two passes (cuda_graphs %s): max |dx| %.3g m (spacing %.3g m)\n", graphs, diff, spacing);
-      EXPECT_LT(diff, 1e-3 * spacing);
+      expect_close_allowing_flips(std::string("fused vs two passes (cuda_graphs ") + graphs + ")", two, fused, spacing);
     }
   }
 }
@@ -301,20 +363,12 @@ static void expect_same_run(const std::string& what, const std::string& scene, s
     return w->snapshot();
   };
   FrameSnapshot a = run(std::move(sets_a)), b = run(std::move(sets_b));
-  if (adaptive && a.count() != b.count()) {
-    EXPECT_NEAR(double(b.count()), double(a.count()), 0.01 * double(a.count()) + 8);
-    return;
-  }
-  ASSERT_EQ(a.count(), b.count());
-  const double diff = max_position_difference(a, b);
-  if (adaptive && !std::isfinite(diff)) {  // the same count, but another particle split or merged
-    std::printf("%s: the same count, other ids\n", what.c_str());
-    return;
-  }
-  std::printf("%s: max |dx| %.3g m (spacing %.3g m)\n", what.c_str(), diff, spacing);
   if (adaptive) {
-    EXPECT_LT(diff, 1e-3 * spacing);
+    expect_close_allowing_flips(what, a, b, spacing);
   } else {
+    ASSERT_EQ(a.count(), b.count());
+    const double diff = max_position_difference(a, b);
+    std::printf("%s: max |dx| %.3g m (spacing %.3g m)\n", what.c_str(), diff, spacing);
     EXPECT_EQ(a.id, b.id);
     EXPECT_EQ(diff, 0.0);
   }
@@ -389,16 +443,6 @@ TEST(GpuParity, HeavyLanesChangeOnlyRounding) {
     };
     double spacing = 0;
     FrameSnapshot off = run(0, &spacing), heavy = run(16, &spacing);
-    if (off.count() != heavy.count()) {
-      EXPECT_NEAR(double(heavy.count()), double(off.count()), 0.01 * double(off.count()) + 8);
-      continue;
-    }
-    const double diff = max_position_difference(off, heavy);
-    if (!std::isfinite(diff)) {  // the same count, but another particle split or merged on rounding
-      std::printf("heavy lanes 16 vs off (cuda_graphs %s): the same count, other ids\n", graphs);
-      continue;
-    }
-    std::printf("heavy lanes 16 vs off (cuda_graphs %s): max |dx| %.3g m (spacing %.3g m)\n", graphs, diff, spacing);
-    EXPECT_LT(diff, 1e-3 * spacing);
+    expect_close_allowing_flips(std::string("heavy lanes 16 vs off (cuda_graphs ") + graphs + ")", off, heavy, spacing);
   }
 }

@@ -244,11 +244,17 @@ TEST(SearchTuning, CellsPerHAndLanesChangeOnlyRounding) {
       FrameSnapshot a0 = w->snapshot();
       ASSERT_EQ(a0.count(), r0.count());
       auto m0 = by_id(r0);
+      size_t rounded = 0;  // densities not bit for bit the reference's: the sums' order changed
       for (size_t i = 0; i < a0.count(); ++i) {
         const size_t j = m0.at(a0.id[i]);
         ASSERT_EQ(a0.neighbors[i], r0.neighbors[j]) << "particle id " << a0.id[i];
         ASSERT_NEAR(a0.density[i], r0.density[j], 1e-5 * s.rho0) << "particle id " << a0.id[i];
+        rounded += a0.density[i] != r0.density[j];
       }
+      // The option took effect: finer search cells take more cell-range memory; lanes
+      // split each sum into partial sums, which rounds differently somewhere.
+      if (v.cells_per_h > 1) EXPECT_GT(w->device_bytes(), ref->device_bytes());
+      if (v.lanes > 1) EXPECT_GT(rounded, 0u);
       for (int k = 0; k < steps; ++k) w->step();
       FrameSnapshot a1 = w->snapshot();
       if (adaptive) {
@@ -272,6 +278,23 @@ TEST(SearchTuning, CellsPerHAndLanesChangeOnlyRounding) {
   }
 }
 
+// What `steps` steps of w submit, by name (the launch tally behind scene_bench --launches):
+// shows which path an option took without timing anything.
+static std::map<std::string, int> launches_of(World& w, int steps) {
+  static std::map<std::string, int>* seen = nullptr;
+  std::map<std::string, int> tally;
+  seen = &tally;
+  launch_hook() = [](const char* what) { ++(*seen)[what]; };
+  try {
+    for (int k = 0; k < steps; ++k) w.step();
+  } catch (...) {
+    launch_hook() = nullptr;
+    throw;
+  }
+  launch_hook() = nullptr;
+  return tally;
+}
+
 // Two runs that must agree bit for bit: the same particles in the same order, with the
 // same positions, velocities, densities, blend weights and states.
 static void expect_same_state(const FrameSnapshot& a, const FrameSnapshot& b) {
@@ -287,8 +310,8 @@ static void expect_same_state(const FrameSnapshot& a, const FrameSnapshot& b) {
 // performance.fuse_integrate: where nothing runs between the forces and the integration,
 // the fused pass does the same arithmetic as the two passes, so the state is the same bit
 // for bit, on a single-scale dam break and on a split-and-merge scene whose decisions
-// (every 5th step) run the two passes. The phase timers show which path ran: with fusion
-// the single-scale run never times an integration pass.
+// (every 5th step) run the two passes. The launch tally shows which path ran: with fusion
+// the single-scale run never launches an integration pass, without it every step does.
 TEST(FusedIntegration, SameStateBitForBitAsTheTwoPasses) {
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* rel : kSingleAndAdaptive) {
@@ -297,22 +320,25 @@ TEST(FusedIntegration, SameStateBitForBitAsTheTwoPasses) {
     SceneConfig base = load_small(rel);
     if (adaptive) base.adaptivity.decide_interval = 5;
     FrameSnapshot f[2];
-    PhaseTimes t[2];
+    std::map<std::string, int> launches[2];
     int64_t fine = 0;
     for (int fused = 0; fused < 2; ++fused) {
       SceneConfig s = base;
       s.fuse_integrate = fused == 1;
       auto w = World::create(s, Backend::Cpu);
-      w->set_timing(true);
-      for (int k = 0; k < 60; ++k) w->step();
+      launches[fused] = launches_of(*w, 60);
       f[fused] = w->snapshot();
-      t[fused] = w->phase_times();
       fine = w->stats().per_level[1];
     }
     if (adaptive) EXPECT_GT(fine, 0);  // splits and blending happened
-    if (!adaptive) {
-      EXPECT_EQ(t[1].integrate, 0.0);
-      EXPECT_GT(t[0].integrate, 0.0);
+    EXPECT_EQ(launches[0]["forces and integrate"], 0);
+    EXPECT_EQ(launches[0]["integrate"], 60);
+    if (adaptive) {  // the 12 deciding steps run the two passes
+      EXPECT_EQ(launches[1]["forces and integrate"], 48);
+      EXPECT_EQ(launches[1]["integrate"], 12);
+    } else {
+      EXPECT_EQ(launches[1]["forces and integrate"], 60);
+      EXPECT_EQ(launches[1]["integrate"], 0);
     }
     ASSERT_NO_FATAL_FAILURE(expect_same_state(f[0], f[1]));
   }
@@ -333,12 +359,16 @@ TEST(CountingSort, SameStateBitForBitAsTheRadixSort) {
     FrameSnapshot f[2];
     WorldStats st[2];
     int64_t n0 = 0;
+    const int steps = adaptive ? 80 : 60;
     for (int counting = 0; counting < 2; ++counting) {
       SceneConfig s = base;
       s.counting_sort = counting == 1;
       auto w = World::create(s, Backend::Cpu);
       n0 = w->stats().count;
-      for (int k = 0; k < (adaptive ? 80 : 60); ++k) w->step();
+      std::map<std::string, int> launches = launches_of(*w, steps);
+      // the option took effect: one sort per step, by the sort it names
+      EXPECT_EQ(launches["radix sort (CUB)"], counting ? 0 : steps);
+      EXPECT_EQ(launches["counting place"], counting ? steps : 0);
       f[counting] = w->snapshot();
       st[counting] = w->stats();
     }
