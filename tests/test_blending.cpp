@@ -5,6 +5,7 @@
 // dam break (a sweep over time.cfl_number) for both schemes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <set>
@@ -324,10 +325,14 @@ bool dam_break_stable(const std::string& blending, const std::string& extra, dou
 
 TEST(OrthmannKolb, LargestStableDtOfSplitMergeDamBreakAtLeastCflSimplified) {
   register_test_strategy();
+  // The sweep ends at cfl_number = 1, the largest step the configuration accepts (time.dt
+  // is held to the acoustic bound). Measured here: cfl_simplified at its default alpha
+  // = 0.5 is unstable already at 0.4, at the paper scenes' alpha = 0.06 (Eq. 10 cap alpha
+  // h / dt) stable to 1.0; orthmann_kolb_2012 is stable to 1.0 at its defaults. So the
+  // comparison meets the ceiling: what is asserted is that Orthmann-Kolb is stable over
+  // the whole accepted range, hence at least as far as the better cfl_simplified.
   const double cfls[] = {0.4, 0.6, 0.8, 1.0};
-  // cfl_simplified at its default alpha = 0.5 and at the paper scenes' alpha = 0.06
-  // (Eq. 10 cap alpha h / dt); the better of the two is the baseline.
-  double best[3] = {0, 0, 0};
+  double best[3] = {0, 0, 0}, dt_ceiling = 0;
   const char* ids[3] = {"cfl_simplified", "cfl_simplified", "orthmann_kolb_2012"};
   const char* extra[3] = {"", "strategies.blending.alpha=0.06", ""};
   for (int b = 0; b < 3; ++b) {
@@ -335,6 +340,7 @@ TEST(OrthmannKolb, LargestStableDtOfSplitMergeDamBreakAtLeastCflSimplified) {
       double dt = 0;
       WorldStats st;
       bool stable = dam_break_stable(ids[b], extra[b], c, &dt, &st);
+      dt_ceiling = std::max(dt_ceiling, dt);
       std::printf("%-20s %-32s cfl_number %.2f dt %.3g s: %s (max speed %.3f m/s, max compression %.4f, "
                   "%lld splits, %lld merges)\n",
                   ids[b], extra[b], c, dt, stable ? "stable" : "UNSTABLE", st.max_speed, st.max_density_error,
@@ -349,4 +355,5 @@ TEST(OrthmannKolb, LargestStableDtOfSplitMergeDamBreakAtLeastCflSimplified) {
   const double baseline = std::max(best[0], best[1]);
   EXPECT_GT(baseline, 0.0) << "cfl_simplified unstable even at the acoustic step";
   EXPECT_GE(best[2], baseline);
+  EXPECT_EQ(best[2], dt_ceiling) << "orthmann_kolb_2012 is not stable up to cfl_number = 1";
 }

@@ -154,6 +154,9 @@ TEST(RenderGpu, InteropHostAndCpuBackendGiveTheSameFlags) {
   EXPECT_LT(surf, int(pos.size()) / 2);
 }
 
+// Prints the cost per call (bench/RESULTS.md quotes it; nothing is timed against a bound)
+// and asserts what holds at these sizes: after 35 calls every particle carries a flag of
+// 0 or 1, and both transfers flag the same particles.
 TEST(RenderGpu, DetectorCostPerCallAt1280x720) {
   for (int n : {33, 66}) {  // about 35k and 280k particles
     std::vector<Vec3> pos;
@@ -162,7 +165,9 @@ TEST(RenderGpu, DetectorCostPerCallAt1280x720) {
     block(int(n * 1.12), dx, pos, h);
     DeviceSet d(pos, h);
     const CameraState cam = cam_for(n, dx);
+    std::vector<int8_t> first;
     for (const char* transfer : {"interop", "host"}) {
+      CU(cudaMemset(d.surface, 9, size_t(d.n)));
       render::ScreenSpaceDetector det(params(std::string("transfer = \"") + transfer + "\"\n"), Backend::Cuda);
       for (int k = 0; k < 5; ++k) det.detect(d.ctx(cam));
       std::vector<double> ms;
@@ -176,7 +181,13 @@ TEST(RenderGpu, DetectorCostPerCallAt1280x720) {
       std::sort(ms.begin(), ms.end());
       std::printf("screen_space %s: %zu particles, %dx%d, median %.3f ms per call (min %.3f)\n", transfer, pos.size(),
                   det.width(), det.height(), ms[ms.size() / 2], ms[0]);
-      EXPECT_GT(det.renders(), 0);
+      const std::vector<int8_t> f = d.flags();
+      size_t bad = 0, surf = 0;
+      for (int8_t x : f) bad += x != 0 && x != 1, surf += x == 1;
+      EXPECT_EQ(bad, 0u) << transfer << ": particles without a flag";
+      EXPECT_GT(surf, 0u) << transfer;
+      if (first.empty()) first = f;
+      else EXPECT_TRUE(f == first) << "the host transfer flags other particles than interop at " << pos.size();
     }
   }
 }
@@ -205,7 +216,7 @@ TEST(RenderGpu, ShareOfAStepAgainstCenterOfMass) {
       std::printf("%s, %lld particles: %.3f ms/step, adaptivity phase (detector + criterion + split) %.3f ms/step "
                   "(%.1f%%)\n",
                   det, (long long)st.count, total / steps, pt.adapt / steps, 100.0 * pt.adapt / total);
-      EXPECT_GT(st.count, 0);
+      EXPECT_GT(st.per_level[1], 0) << det << ": the detector flagged no surface to split";
     }
   }
 }
