@@ -343,7 +343,10 @@ struct PackPass {
 // continuously as particles move (a switch from h_L to h_H kicked the particle that
 // switched). Written into the packed positions (posh.w), which DensityPass and
 // ForcesPass read for h_i and h_j. Reads posh of level-0 particles and writes posh.w of
-// level-1 ones only: no race.
+// level-1 ones only: no race. That is also what makes load4 (the read-only cache, __ldg,
+// on CUDA) safe here: no element read through it by one thread is written by another
+// during this launch. Widening the search to level-1 particles would break that; use
+// plain loads then.
 struct GatherSupportPass {
   const int8_t* level;
   NeighborPack K;
