@@ -508,15 +508,10 @@ void FluidRenderer::render(const float* pos, const float* radius, const int8_t* 
   cp.set("u_by_level", s.color_by_level ? 1 : 0);
   {
     // light from above and behind the camera's right shoulder, in view space
-    double lw[3] = {0.3, 1.0, 0.4};
+    Eigen::Vector3d lw(0.3, 1.0, 0.4);
     if (s.up_axis != 1) std::swap(lw[1], lw[s.up_axis]);
-    double l[3];
-    for (int r = 0; r < 3; ++r) {
-      const auto& a = r == 0 ? cf.right : r == 1 ? cf.up : cf.back;
-      l[r] = a[0] * lw[0] + a[1] * lw[1] + a[2] * lw[2];
-    }
-    double ln = std::sqrt(l[0] * l[0] + l[1] * l[1] + l[2] * l[2]);
-    cp.set("u_light", float(l[0] / ln), float(l[1] / ln), float(l[2] / ln));
+    const Eigen::Vector3d l = (cf.rotation() * lw).normalized();
+    cp.set("u_light", float(l.x()), float(l.y()), float(l.z()));
   }
   cp.set("u_disc", disc);
   cp.set("u_refract", 0.05f);

@@ -197,21 +197,6 @@ TEST(GpuParity, EveryBlendingIdRunsOnCudaLikeOnCpu) {
 }
 
 namespace {
-// Largest position difference between two snapshots, particles matched by id (0 when
-// both hold the same particles at the same places bit for bit).
-double max_position_difference(const FrameSnapshot& a, const FrameSnapshot& b) {
-  if (a.count() != b.count()) return INFINITY;
-  std::unordered_map<int64_t, size_t> idx;
-  for (size_t i = 0; i < b.count(); ++i) idx[b.id[i]] = i;
-  double m = 0;
-  for (size_t i = 0; i < a.count(); ++i) {
-    auto it = idx.find(a.id[i]);
-    if (it == idx.end()) return INFINITY;
-    for (int c = 0; c < 3; ++c) m = std::max(m, std::fabs(double(a.position[3 * i + c]) - b.position[3 * it->second + c]));
-  }
-  return m;
-}
-
 // Over the ids both snapshots hold: how many, and the median and largest difference of a
 // particle's position (its largest axis).
 struct SharedDifference {
@@ -236,6 +221,15 @@ SharedDifference shared_id_difference(const FrameSnapshot& a, const FrameSnapsho
   r.median = d[d.size() / 2];
   r.max = *std::max_element(d.begin(), d.end());
   return r;
+}
+// Largest position difference between two snapshots, particles matched by id (0 when
+// both hold the same particles at the same places bit for bit).
+// Infinite when they do not hold the same particles.
+double max_position_difference(const FrameSnapshot& a, const FrameSnapshot& b) {
+  if (a.count() != b.count()) return INFINITY;
+  const SharedDifference sd = shared_id_difference(a, b);
+  if (sd.shared != a.count()) return INFINITY;
+  return a.count() ? sd.max : 0.0;
 }
 
 // Two adaptive runs that should differ by rounding only: the same ids within a thousandth

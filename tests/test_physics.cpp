@@ -649,8 +649,6 @@ TEST(DeviceMemory, CountsTheBuffersTheWorldHolds) {
 // step reads the new total once.
 TEST(StepLaunches, NoHostRoundTripOnStepsThatDoNotDecide) {
   register_builtin_strategies(StrategyRegistry::global());
-  static std::map<std::string, int>* seen = nullptr;
-  std::map<std::string, int> step_tally;
   for (const char* rel : kSingleAndAdaptive) {
     SCOPED_TRACE(rel);
     const bool adaptive = std::string(rel).find("split") != std::string::npos;
@@ -660,11 +658,7 @@ TEST(StepLaunches, NoHostRoundTripOnStepsThatDoNotDecide) {
     int decided = 0, fine_steps = 0;
     for (int k = 0; k < 40; ++k) {
       const bool decides = adaptive && w->steps() % 4 == 0;
-      step_tally.clear();
-      seen = &step_tally;
-      launch_hook() = [](const char* what) { ++(*seen)[what]; };
-      w->step();
-      launch_hook() = nullptr;
+      std::map<std::string, int> step_tally = launches_of(*w, 1);
       const int host = step_tally["copy to the host (synchronous)"] + step_tally["copy to the device (synchronous)"] +
                        step_tally["device synchronisation"] + step_tally["asynchronous copy to the host"];
       if (decides) {

@@ -640,11 +640,7 @@ TEST(StrategyContract, EveryIdWritesOnlyValidValues) {
     const std::vector<Vec3> pos0 = s.pos, vel0 = s.vel;
     const std::vector<float> blend0 = s.blend, rho0 = s.rho, mass0 = s.mass;
     const std::vector<int8_t> state0 = s.state, level0 = s.level;
-    // garbage in every output, so that a missed write shows
-    for (int i = 0; i < s.live; ++i) {
-      s.decision[i] = 77;
-      s.energy[i] = -1.f;
-    }
+    s.poison_outputs();
     StrategyContext c = s.ctx();
     if (k == StrategyKind::Surface) {
       for (int i = 0; i < s.live; ++i) s.surface[i] = 5;

@@ -19,7 +19,6 @@ struct GridGeom {
   uint32_t key_offset = 0;  // first key of this grid in the shared key space
 
   SPH_HD SPH_INLINE uint32_t ncells() const { return uint32_t(nx) * uint32_t(ny) * uint32_t(nz); }
-  SPH_HD SPH_INLINE int clampi(int v, int n) const { return v < 0 ? 0 : (v >= n ? n - 1 : v); }
   // floor(t) clamped to [0, n) in float, before the conversion: float-to-int of +-inf or of
   // values beyond 2^31 differs between the backends (x86 gives INT_MIN, CUDA saturates), so
   // a particle that ran off would land in different cells on each. NaN goes to 0.
