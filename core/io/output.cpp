@@ -713,7 +713,10 @@ void OutputWriter::resume(int64_t last_frame, size_t rows, const std::vector<std
       std::fclose(fp);
     }
     std::string head;
-    for (size_t i = 0; i < header.size(); ++i) head += (i ? "," : "") + csv_field(header[i]);
+    for (size_t i = 0; i < header.size(); ++i) {
+      if (i) head += ',';
+      head += csv_field(header[i]);  // appended, not "," + field: GCC 12 warns falsely (-Wrestrict) on that
+    }
     head += '\n';
     size_t pos = text.find('\n');
     if (pos == std::string::npos || text.compare(0, pos + 1, head) != 0)
