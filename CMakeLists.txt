@@ -39,6 +39,14 @@ if(SPINDRIFT_CUDA)
     enable_language(CUDA)
     # CMake < 3.27 does not know the CUDA20 dialect for nvcc: pass it directly.
     string(APPEND CMAKE_CUDA_FLAGS " -std=c++20")
+    # nvcc's optimisation and ptxas work of one file in parallel threads: world_cuda.cu
+    # (every pass for every lane count) compiles in 83 s instead of 111 s on 2 cores,
+    # with the same registers, stack and spills for all 149 kernels (ptxas -v, nvcc 13.0;
+    # docs/ARCHITECTURE.md, "Build time"). 0 = one thread per CPU, 1 = off.
+    set(SPINDRIFT_CUDA_SPLIT_COMPILE 0 CACHE STRING "nvcc --split-compile threads (0 = all CPUs, 1 = off)")
+    if(CMAKE_CUDA_COMPILER_VERSION VERSION_GREATER_EQUAL 12.1 AND NOT SPINDRIFT_CUDA_SPLIT_COMPILE STREQUAL "1")
+      string(APPEND CMAKE_CUDA_FLAGS " --split-compile=${SPINDRIFT_CUDA_SPLIT_COMPILE}")
+    endif()
     find_package(CUDAToolkit REQUIRED)
     set(SPINDRIFT_HAVE_CUDA ON)
   endif()
