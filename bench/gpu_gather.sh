@@ -6,6 +6,7 @@
 #   source .device/prelude.sh && bash bench/gpu_gather.sh parity  # parity tests + high_res +-list (~5 min)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quick   # parity tests + timings only
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
+#   source .device/prelude.sh && bash bench/gpu_gather.sh micro   # bench/micro_bench on the GPU (also after quick)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh all     # build, then bench/configs/gather_gpu.txt
 #                                                                  # in what is left of ALL_S (default 560) s
 # Outputs under $OUT (else /tmp/out).
@@ -27,6 +28,14 @@ build_and_check_parity() {
     { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
   stamp "built"
   timeout 170 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
+}
+# The micro-benchmarks on the GPU (sort, scan, kernel arithmetic; bench/micro), CSV in $OUT.
+micro() {
+  cmake --build $B -j 16 --target micro_bench > "$OUTD/build_micro.log" 2>&1 || { tail -20 "$OUTD/build_micro.log"; return; }
+  $B/bench/micro_bench --backend cuda --sizes 32768,274625,4194304 --benchmark_format=csv \
+    > "$OUTD/micro_cuda.csv" 2> "$OUTD/micro_cuda.err"
+  echo "micro_bench exit $?"; cut -d, -f1,3,5,6,7,8 "$OUTD/micro_cuda.csv" | head -40
+  stamp "micro done"
 }
 MODE=${1:-build}
 [ "$MODE" = all ] && MODE=build && ALL=1
@@ -80,6 +89,11 @@ quick)
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $CS
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $NL
   stamp "timings done"
+  micro
+  ;;
+micro)
+  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+  micro
   ;;
 build)
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }

@@ -9,6 +9,7 @@ packages=(
   cmake ninja-build g++ pkg-config python3
   libtomlplusplus-dev libcli11-dev libhdf5-dev libfmt-dev libeigen3-dev
   libgtest-dev libstb-dev libpng-dev
+  libbenchmark-dev  # bench/micro_bench (Google Benchmark)
   clang libclang-rt-14-dev  # scripts/fuzz.sh: libFuzzer (issue 9)
   libegl-dev libopengl-dev libgl-dev libglvnd-dev libegl-mesa0 libgl1-mesa-dri  # render/: EGL, GL 4.5, Mesa llvmpipe
 )

@@ -232,7 +232,7 @@ TEST(Split, CapacityOverflowIsAClearErrorAndNothingHalfMade) {
   const Totals t = totals(f);
   EXPECT_GT(t.del, 0) << "the splits that fit are made";
   EXPECT_EQ(t.n[1], 8 * t.del) << "eight children for every parent, none half-made";
-  EXPECT_LE(f.count(), w->capacity());
+  EXPECT_EQ(f.count(), n0 + 8 * size_t(t.del)) << "parents stay (delete state) beside their children, nothing else";
   EXPECT_GT(n0 + 8 * size_t(t.del) + 8, w->capacity()) << "only splits that did not fit were left out";
   std::set<int64_t> ids(f.id.begin(), f.id.end());
   EXPECT_EQ(ids.size(), f.count());

@@ -453,23 +453,33 @@ TEST(BackgroundWriter, RunsEveryJobInOrderOnAnotherThreadWithABoundedQueue) {
     std::atomic<int> running{0}, most_running{0};
     std::atomic<bool> other_thread{true};
     const auto caller = std::this_thread::get_id();
-    for (int k = 0; k < 12; ++k)
+    // The first job holds the worker until the caller has queued max_pending more behind
+    // it (those submits need no free slot beyond the bound), so the queue is known to
+    // reach its bound: peak_pending must then be exactly max_pending.
+    std::atomic<bool> gate{false};
+    for (int k = 0; k < 12; ++k) {
       w.submit([&, k] {
         const int r = ++running;
         if (r > most_running) most_running = r;
         if (std::this_thread::get_id() == caller) other_thread = false;
+        if (k == 0) {
+          const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+          while (!gate && std::chrono::steady_clock::now() < until)
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        }
         std::this_thread::sleep_for(std::chrono::milliseconds(3));
         order.push_back(k);
         --running;
       });
+      if (k == int(max_pending)) gate = true;
+    }
     w.wait();
     ASSERT_EQ(order.size(), 12u);
     for (int k = 0; k < 12; ++k) EXPECT_EQ(order[k], k);
     EXPECT_EQ(w.completed(), 12u);
     EXPECT_EQ(most_running.load(), 1) << "jobs must not overlap";
     EXPECT_TRUE(other_thread.load());
-    EXPECT_LE(w.peak_pending(), max_pending);
-    EXPECT_GE(w.peak_pending(), 1u);
+    EXPECT_EQ(w.peak_pending(), max_pending) << "the queue must fill to its bound and no further";
   }
 }
 
