@@ -64,7 +64,9 @@ struct Context {
       eglMakeCurrent(dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
       eglDestroyContext(dpy, ctx);
     }
-    if (dpy != EGL_NO_DISPLAY) eglTerminate(dpy);
+    // The display is not terminated, as in render/egl_context.cpp. Terminating it makes
+    // Mesa unload its driver with 128 bytes of its own still allocated, which LeakSanitizer
+    // then reports from an "<unknown module>" (Debian 12's Mesa, CI's ASan stage).
   }
 };
 
