@@ -49,6 +49,11 @@ if(SPINDRIFT_CUDA)
     endif()
     find_package(CUDAToolkit REQUIRED)
     set(SPINDRIFT_HAVE_CUDA ON)
+    # What every target with .cu files of the engine compiles them with (core, strategies,
+    # bench); the plugin SDK (plugins/sdk/SpindriftPlugin.cmake) spells it out for itself,
+    # since it is installed and used outside this tree.
+    set(SPINDRIFT_CUDA_COMPILE_OPTIONS
+        "$<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda;--expt-relaxed-constexpr;-diag-suppress;20012;-Xcompiler=-fopenmp>")
   endif()
 endif()
 message(STATUS "Spindrift CUDA backend: ${SPINDRIFT_HAVE_CUDA}")

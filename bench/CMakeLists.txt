@@ -22,7 +22,7 @@ if(benchmark_FOUND)
   if(SPINDRIFT_HAVE_CUDA)
     target_sources(micro_bench PRIVATE micro/micro_cuda.cu)
     target_compile_options(micro_bench PRIVATE
-      $<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda --expt-relaxed-constexpr -diag-suppress 20012 -Xcompiler=-fopenmp>)
+      ${SPINDRIFT_CUDA_COMPILE_OPTIONS})
   endif()
   target_link_libraries(micro_bench PRIVATE spindrift_core benchmark::benchmark)
   target_compile_options(micro_bench PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)

@@ -22,7 +22,7 @@ if(SPINDRIFT_HAVE_CUDA)
   target_sources(spindrift_core PRIVATE exec/backend_cuda.cu sim/world_cuda.cu)
   target_compile_definitions(spindrift_core PUBLIC SPINDRIFT_HAVE_CUDA=1)
   target_compile_options(spindrift_core PRIVATE
-    $<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda --expt-relaxed-constexpr -diag-suppress 20012 -Xcompiler=-fopenmp>)
+    ${SPINDRIFT_CUDA_COMPILE_OPTIONS})
   target_link_libraries(spindrift_core PUBLIC CUDA::cudart)
   set_target_properties(spindrift_core PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
 endif()

@@ -6,6 +6,6 @@ target_compile_options(spindrift_strategies PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-W
 if(SPINDRIFT_HAVE_CUDA)
   target_sources(spindrift_strategies PRIVATE register_cuda.cu)
   target_compile_options(spindrift_strategies PRIVATE
-    $<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda --expt-relaxed-constexpr -diag-suppress 20012 -Xcompiler=-fopenmp>)
+    ${SPINDRIFT_CUDA_COMPILE_OPTIONS})
   set_target_properties(spindrift_strategies PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
 endif()
