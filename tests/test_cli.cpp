@@ -118,9 +118,11 @@ TEST(Cli, ShortRunWritesOutput) {
   std::string out = (std::filesystem::temp_directory_path() / "spindrift_cli_run").string();
   std::filesystem::remove_all(out);
   auto r = run("run " + scene("scenes/tests/dam_break_small.toml") + " --backend cpu --out " + out +
-               " --progress lines --end 0.02");
+               " --progress lines --end 0.0195");  // 48.3 steps: ends at 0.0194 s
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("ms/step"), std::string::npos);
+  // The run ends at the whole step nearest --end; the progress of a finished run reads 100%.
+  EXPECT_NE(r.out.find("progress 100%"), std::string::npos) << r.out;
   EXPECT_TRUE(std::filesystem::exists(out + "/fluid.xdmf"));
   EXPECT_TRUE(std::filesystem::exists(out + "/frames/000000.h5"));
   EXPECT_TRUE(std::filesystem::exists(out + "/static.h5"));

@@ -236,7 +236,9 @@ RunSummary run_simulation(const SceneConfig& scene, const std::string& resolved_
   }
   const int64_t total_steps = int64_t(std::llround(end / scene.dt));
   const double frame_dt = 1.0 / scene.frame_rate;
-  Progress progress(opt.progress, end);
+  // The run ends at the whole step nearest `end`: the bar counts to that time, so that a
+  // finished run shows 100%.
+  Progress progress(opt.progress, double(total_steps) * scene.dt);
   auto t0 = std::chrono::steady_clock::now();
   auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
 
