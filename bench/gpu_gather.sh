@@ -7,6 +7,7 @@
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quick   # parity tests + timings only
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
 #   source .device/prelude.sh && bash bench/gpu_gather.sh micro   # bench/micro_bench on the GPU (also after quick)
+#   source .device/prelude.sh && bash bench/gpu_gather.sh scale   # the largest high_res that fits (issue 8), 3.9M to 200M
 #   source .device/prelude.sh && bash bench/gpu_gather.sh all     # build, then bench/configs/gather_gpu.txt
 #                                                                  # in what is left of ALL_S (default 560) s
 # Outputs under $OUT (else /tmp/out).
@@ -36,6 +37,27 @@ micro() {
     > "$OUTD/micro_cuda.csv" 2> "$OUTD/micro_cuda.err"
   echo "micro_bench exit $?"; cut -d, -f1,3,5,6,7,8 "$OUTD/micro_cuda.csv" | head -40
   stamp "micro done"
+}
+# Issue 8's scale figures: high_res single-scale from 3.9M particles up, a few steps each,
+# ms/step and device bytes per particle, until a size does not fit (out of GPU memory
+# is a clear error, DeviceError) or SCALE_S seconds are spent. time.dt = auto keeps the
+# acoustic CFL bound at every spacing.
+scale() {
+  cmake --build $B -j 16 --target scene_bench > "$OUTD/build_scale.log" 2>&1 || { tail -20 "$OUTD/build_scale.log"; return; }
+  nvidia-smi --query-gpu=memory.total,memory.used --format=csv,noheader
+  local ts=$(date +%s)
+  for n in 3944312 25000000 50000000 100000000 200000000; do
+    [ $(( $(date +%s) - ts )) -lt ${SCALE_S:-300} ] || { echo "scale: time is up before $n"; break; }
+    echo "-- high_res at target_count $n"
+    local t1=$(date +%s)
+    timeout 240 $B/bench/scene_bench scenes/paper/high_res.toml --backend cuda --steps 5 --warmup 2 \
+      --set resolution.target_count=$n --set time.dt=auto > "$OUTD/scale_$n.log" 2>&1
+    rc=$?
+    echo "  $(( $(date +%s) - t1 )) s in all (building the scene included)"
+    grep -E "particles|levels|ms/step|phases|per particle|error|memory" "$OUTD/scale_$n.log" | head -8
+    [ $rc = 0 ] || { echo "scale: stopped at $n (exit $rc)"; break; }
+  done
+  stamp "scale done"
 }
 MODE=${1:-build}
 [ "$MODE" = all ] && MODE=build && ALL=1
@@ -94,6 +116,10 @@ quick)
 micro)
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
   micro
+  ;;
+scale)
+  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+  scale
   ;;
 build)
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
