@@ -7,7 +7,7 @@
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quick   # parity tests + timings only
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
 #   source .device/prelude.sh && bash bench/gpu_gather.sh micro   # bench/micro_bench on the GPU (also after quick)
-#   source .device/prelude.sh && bash bench/gpu_gather.sh scale   # the largest high_res that fits (issue 8), 3.9M to 200M
+#   source .device/prelude.sh && bash bench/gpu_gather.sh scale   # the largest high_res that fits (issue 8), 3.9M to 150M
 #   source .device/prelude.sh && bash bench/gpu_gather.sh all     # build, then bench/configs/gather_gpu.txt
 #                                                                  # in what is left of ALL_S (default 560) s
 # Outputs under $OUT (else /tmp/out).
@@ -46,7 +46,7 @@ scale() {
   cmake --build $B -j 16 --target scene_bench > "$OUTD/build_scale.log" 2>&1 || { tail -20 "$OUTD/build_scale.log"; return; }
   nvidia-smi --query-gpu=memory.total,memory.used --format=csv,noheader
   local ts=$(date +%s)
-  for n in 3944312 25000000 50000000 100000000 200000000; do
+  for n in 3944312 25000000 50000000 100000000 150000000; do
     [ $(( $(date +%s) - ts )) -lt ${SCALE_S:-300} ] || { echo "scale: time is up before $n"; break; }
     echo "-- high_res at target_count $n"
     local t1=$(date +%s)
