@@ -3,7 +3,7 @@
 # in stages so that a short device window still brings something back:
 #   source .device/prelude.sh && bash bench/gpu_gather.sh build   # build, ctest -L gpu, timings
 #                                                                  # (graphs, row prefetch 1 and 2, gather)
-#   source .device/prelude.sh && bash bench/gpu_gather.sh parity  # parity tests + high_res +-list (~5 min)
+#   source .device/prelude.sh && bash bench/gpu_gather.sh parity  # parity tests + high_res +-list (~5 min, estimated)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quick   # parity tests + timings only
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
 #   source .device/prelude.sh && bash bench/gpu_gather.sh micro   # bench/micro_bench on the GPU (also after quick)
@@ -21,10 +21,14 @@ t0=$(date +%s)
 stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUTD/card.txt"
 git rev-parse --short HEAD 2> /dev/null | tee "$OUTD/commit.txt"
+# The Release build tree of every mode (the script stops if CMake fails).
+configure() {
+  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+}
 # The parity tests and scene_bench only, built and the tests run (parity first: if the
 # window closes during the timings, correctness is already known).
 build_and_check_parity() {
-  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+  configure
   cmake --build $B -j 16 --target test_gpu_parity scene_bench -- -k 0 > "$OUTD/build.log" 2>&1 ||
     { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
   stamp "built"
@@ -63,7 +67,7 @@ MODE=${1:-build}
 [ "$MODE" = all ] && MODE=build && ALL=1
 case "$MODE" in
 parity)
-  # The shortest window (about 5 minutes): the parity tests, then the two figures that
+  # The shortest window (about 5 minutes, estimated, not yet timed): the parity tests, then the two figures that
   # decide the GPU defaults first (high_res with and without the neighbour list).
   build_and_check_parity
   grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity.log" | head -20
@@ -114,15 +118,15 @@ quick)
   micro
   ;;
 micro)
-  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+  configure
   micro
   ;;
 scale)
-  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+  configure
   scale
   ;;
 build)
-  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+  configure
   cmake --build $B -j 16 -- -k 0 > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
   stamp "built"
   # The row-prefetch variants (core/base/macros.h, SPH_ROW_PREFETCH 1 and 2), scene_bench
