@@ -200,6 +200,17 @@ class WorldImpl final : public World {
         m_graph_broken = false;
         return;
       }
+    // A key seen for the first time runs directly once: every kernel of the step is then
+    // loaded (lazy module loading, the default since CUDA 12.2, would otherwise load it
+    // inside the capture, which drivers before 12.3 refuse) and every buffer and scratch
+    // array has grown to its size outside the recording. The next step with the key records.
+    if (std::find(m_graph_warm.begin(), m_graph_warm.end(), key) == m_graph_warm.end()) {
+      if (m_graph_warm.size() >= 2 * kMaxGraphs) m_graph_warm.erase(m_graph_warm.begin());
+      m_graph_warm.push_back(key);
+      m_graph_broken = false;  // a direct step: host and device stay in step if it throws
+      step_body();
+      return;
+    }
     Exec::graph_begin();
     try {
       step_body();
@@ -223,6 +234,7 @@ class WorldImpl final : public World {
     if constexpr (Exec::supports_graphs)
       for (GraphEntry& e : m_graphs) Exec::graph_destroy(e.exec);
     m_graphs.clear();
+    m_graph_warm.clear();
   }
   // Host bound of the launches over particles after splits and merges changed the total:
   // the total itself, or with CUDA graphs the total rounded up to kGraphBoundQuantum
@@ -1172,6 +1184,7 @@ class WorldImpl final : public World {
   // Recorded steps (step_from_graph), destroyed with the world.
   std::vector<GraphEntry> m_graphs;
   std::vector<const void*> m_graph_key;
+  std::vector<std::vector<const void*>> m_graph_warm;  // keys that have run directly once
   uint64_t m_graph_clock = 0;
   bool m_graph_broken = false;  // a recording or graph launch failed (step() refuses)
   int64_t m_graph_records = 0, m_graph_replays = 0;
