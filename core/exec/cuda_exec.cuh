@@ -179,6 +179,7 @@ struct CudaExec {
     detail::cuda_check(cudaEventRecord(static_cast<cudaEvent_t>(ev)), "event record");
   }
   static void event_wait(void* ev) {
+    direct_only("an event wait");
     detail::cuda_check(cudaEventSynchronize(static_cast<cudaEvent_t>(ev)), "event wait (an earlier kernel failed)");
   }
   static void event_destroy(void* ev) { if (ev) cudaEventDestroy(static_cast<cudaEvent_t>(ev)); }

@@ -184,7 +184,7 @@ struct GridView {
   }
   SPH_HD SPH_INLINE static void prefetch_l1(const uint32_t* p) {
 #if defined(__CUDA_ARCH__)
-    asm volatile("prefetch.global.L1 [%0];" ::"l"(p));
+    asm volatile("prefetch.global.L1 [%0];" ::"l"(__cvta_generic_to_global(p)));
 #else
     __builtin_prefetch(p);
 #endif

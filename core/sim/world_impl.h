@@ -182,10 +182,11 @@ class WorldImpl final : public World {
     ++m_graph_clock;
     // The host part of the step (buffer swaps, the step count) runs before the graph is
     // launched: if anything up to the launch throws, the device did not do that step and
-    // the world cannot go on. Cleared once the graph is launched.
-    m_graph_broken = true;
+    // the world cannot go on (m_graph_broken, set once the host part starts and cleared
+    // once the graph is launched).
     for (GraphEntry& e : m_graphs)
       if (e.key == key) {
+        m_graph_broken = true;
         Exec::set_replaying(true);
         try {
           step_body();
@@ -207,11 +208,11 @@ class WorldImpl final : public World {
     if (std::find(m_graph_warm.begin(), m_graph_warm.end(), key) == m_graph_warm.end()) {
       if (m_graph_warm.size() >= 2 * kMaxGraphs) m_graph_warm.erase(m_graph_warm.begin());
       m_graph_warm.push_back(key);
-      m_graph_broken = false;  // a direct step: host and device stay in step if it throws
-      step_body();
+      step_body();  // a direct step: host and device stay in step if it throws
       return;
     }
-    Exec::graph_begin();
+    Exec::graph_begin();  // nothing has changed yet if this throws
+    m_graph_broken = true;
     try {
       step_body();
     } catch (...) {
