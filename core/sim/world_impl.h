@@ -165,13 +165,17 @@ class WorldImpl final : public World {
     }
     return true;
   }
+  // A key's first step runs directly and leaves an entry without a graph (exec null);
+  // its second step records. Running directly first loads every kernel of the step
+  // (lazy module loading, the default since CUDA 12.2, loads a kernel at its first
+  // launch, and drivers before CUDA 12.3 cannot do that inside a stream capture).
   struct GraphEntry {
     std::vector<const void*> key;
     void* exec = nullptr;
     uint64_t last_use = 0;
   };
   // The reorder's arrays repeat every two steps (ParticleStore::permute), so two graphs
-  // serve a launch bound; a few bounds are kept.
+  // serve a launch bound; a few bounds are kept (the least recently used entry goes).
   static constexpr size_t kMaxGraphs = 8;
   void step_from_graph() {
     std::vector<const void*>& key = m_graph_key;
@@ -180,35 +184,37 @@ class WorldImpl final : public World {
     key.push_back(reinterpret_cast<const void*>(uintptr_t(m_bound)));
     key.push_back(reinterpret_cast<const void*>(uintptr_t(lanes())));
     ++m_graph_clock;
+    auto it = std::find_if(m_graphs.begin(), m_graphs.end(), [&](const GraphEntry& e) { return e.key == key; });
+    if (it == m_graphs.end()) {
+      if (m_graphs.size() >= kMaxGraphs) {
+        auto old = std::min_element(m_graphs.begin(), m_graphs.end(),
+                                    [](const GraphEntry& a, const GraphEntry& b) { return a.last_use < b.last_use; });
+        Exec::graph_destroy(old->exec);
+        m_graphs.erase(old);
+      }
+      m_graphs.push_back(GraphEntry{key, nullptr, m_graph_clock});
+      step_body();  // a direct step: host and device stay in step if it throws
+      return;
+    }
+    GraphEntry& e = *it;
+    e.last_use = m_graph_clock;
     // The host part of the step (buffer swaps, the step count) runs before the graph is
     // launched: if anything up to the launch throws, the device did not do that step and
     // the world cannot go on (m_graph_broken, set once the host part starts and cleared
     // once the graph is launched).
-    for (GraphEntry& e : m_graphs)
-      if (e.key == key) {
-        m_graph_broken = true;
-        Exec::set_replaying(true);
-        try {
-          step_body();
-        } catch (...) {
-          Exec::set_replaying(false);
-          throw;
-        }
+    if (e.exec) {
+      m_graph_broken = true;
+      Exec::set_replaying(true);
+      try {
+        step_body();
+      } catch (...) {
         Exec::set_replaying(false);
-        e.last_use = m_graph_clock;
-        Exec::graph_launch(e.exec);
-        ++m_graph_replays;
-        m_graph_broken = false;
-        return;
+        throw;
       }
-    // A key seen for the first time runs directly once: every kernel of the step is then
-    // loaded (lazy module loading, the default since CUDA 12.2, would otherwise load it
-    // inside the capture, which drivers before 12.3 refuse) and every buffer and scratch
-    // array has grown to its size outside the recording. The next step with the key records.
-    if (std::find(m_graph_warm.begin(), m_graph_warm.end(), key) == m_graph_warm.end()) {
-      if (m_graph_warm.size() >= 2 * kMaxGraphs) m_graph_warm.erase(m_graph_warm.begin());
-      m_graph_warm.push_back(key);
-      step_body();  // a direct step: host and device stay in step if it throws
+      Exec::set_replaying(false);
+      Exec::graph_launch(e.exec);
+      ++m_graph_replays;
+      m_graph_broken = false;
       return;
     }
     Exec::graph_begin();  // nothing has changed yet if this throws
@@ -219,15 +225,8 @@ class WorldImpl final : public World {
       Exec::graph_abort();
       throw;
     }
-    void* x = Exec::graph_end();
-    if (m_graphs.size() >= kMaxGraphs) {
-      auto old = std::min_element(m_graphs.begin(), m_graphs.end(),
-                                  [](const GraphEntry& a, const GraphEntry& b) { return a.last_use < b.last_use; });
-      Exec::graph_destroy(old->exec);
-      m_graphs.erase(old);
-    }
-    m_graphs.push_back(GraphEntry{key, x, m_graph_clock});
-    Exec::graph_launch(x);
+    e.exec = Exec::graph_end();
+    Exec::graph_launch(e.exec);
     ++m_graph_records;
     m_graph_broken = false;
   }
@@ -235,7 +234,6 @@ class WorldImpl final : public World {
     if constexpr (Exec::supports_graphs)
       for (GraphEntry& e : m_graphs) Exec::graph_destroy(e.exec);
     m_graphs.clear();
-    m_graph_warm.clear();
   }
   // Host bound of the launches over particles after splits and merges changed the total:
   // the total itself, or with CUDA graphs the total rounded up to kGraphBoundQuantum
@@ -1182,10 +1180,9 @@ class WorldImpl final : public World {
   } m_stage;
   bool m_guard_pending = false;
   int64_t m_guard_step = 0;
-  // Recorded steps (step_from_graph), destroyed with the world.
+  // Recorded steps and keys seen once (step_from_graph), destroyed with the world.
   std::vector<GraphEntry> m_graphs;
   std::vector<const void*> m_graph_key;
-  std::vector<std::vector<const void*>> m_graph_warm;  // keys that have run directly once
   uint64_t m_graph_clock = 0;
   bool m_graph_broken = false;  // a recording or graph launch failed (step() refuses)
   int64_t m_graph_records = 0, m_graph_replays = 0;
