@@ -309,11 +309,12 @@ int merges_in_cell(const std::vector<Vec3>& pts) {
   }
   int counters[kNumCounters] = {n, n, 0, 0, 0, 0, 0, 0};
   int64_t next_id = 100;
-  std::vector<int> num(g.ncells(), 0), owner(g.ncells(), 0x7f7f7f7f), oct(g.ncells(), 0), low(g.ncells(), -1);
-  std::vector<int> elig(n), flags(n), offs(n);
-  CpuExec::for_each("count", n, MergeCountPass{P, dec.data(), keys.data(), g, num.data(), owner.data(), oct.data(),
+  std::vector<int> num(g.ncells(), 0), owner(g.ncells(), 0x7f7f7f7f), low(g.ncells(), -1);
+  std::vector<int8_t> elig(n);
+  std::vector<int> flags(n), offs(n);
+  CpuExec::for_each("count", n, MergeCountPass{P, dec.data(), keys.data(), g, num.data(), owner.data(),
                                                elig.data(), counters, 10, 0});
-  CpuExec::for_each("own", n, MergeOwnerFlagPass{elig.data(), keys.data(), g, num.data(), owner.data(), oct.data(),
+  CpuExec::for_each("own", n, MergeOwnerFlagPass{elig.data(), keys.data(), g, num.data(), owner.data(),
                                                  flags.data()});
   Scanner<CpuExec>().exclusive_sum(flags.data(), offs.data(), n, counters + C_NMERGE);
   CpuExec::for_each("init", n, MergeInitPass{P, flags.data(), offs.data(), elig.data(), keys.data(), start.data(),
@@ -347,6 +348,9 @@ TEST(Merge, OnlyEightParticlesOnePerOctantMerge) {
   crowded[7] = crowded[6];  // two in one octant, one octant empty
   crowded[7].x -= 0.01f;
   EXPECT_EQ(merges_in_cell(crowded), 0);
+  auto nine = octant_points(1.5f, 0.25f);  // every octant filled, and one more particle
+  nine.push_back(Vec3{1.2f, 1.2f, 1.2f});
+  EXPECT_EQ(merges_in_cell(nine), 0);
 }
 
 TEST(MixedScale, PairForcesAreAntisymmetric) {

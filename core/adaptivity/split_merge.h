@@ -131,19 +131,24 @@ struct SplitCommit {
 // Fig. 3, step (1): count the eligible high-resolution particles per merge cell, record
 // which octants of the cell they occupy, and elect the lowest index as the cell owner.
 // Merge cells are the level-1 grid cells (size h_H = dx_L = (8 V_H)^(1/3)).
+// numParticles packs both per-cell tallies into one word, so that Fig. 3's three arrays
+// are all there is: the count in bits 8 and up (atomic add of 256, which never carries
+// into the low byte) and the occupied octants in bits 0-7 (atomic or, which touches only
+// the low byte). A cell merges when its word is exactly kMergeCellFull.
+constexpr int kMergeCountShift = 8;
+constexpr int kMergeCellFull = (8 << kMergeCountShift) | 0xff;  // eight particles, every octant
 struct MergeCountPass {
   ParticleView P;
   const int8_t* decision;
   const uint32_t* keys;  // sorted cell keys (cell of each particle at the last sort)
   GridGeom geom;         // level-1 grid
-  int* num_particles;
+  int* num_particles;  // count << kMergeCountShift | octant mask, per cell
   int* cell_owner;
-  int* octants;
-  int* eligible;  // out per particle: 1 if counted
+  int8_t* eligible;  // out per particle: 1 if counted
   const int* counters;
   int step, hysteresis;
   SPH_HD void operator()(int i) const {
-    int e = 0;
+    int8_t e = 0;
     if (i < counters[C_LIVE] && P.level[i] == 1 && P.state[i] == kStateDefault && decision[i] == kDecideMerge &&
         step - P.born[i] >= hysteresis) {
       uint32_t cell = keys[i] - geom.key_offset;
@@ -154,8 +159,8 @@ struct MergeCountPass {
       float hx = geom.origin.x + (cx + 0.5f) * geom.cell, hy = geom.origin.y + (cy + 0.5f) * geom.cell,
             hz = geom.origin.z + (cz + 0.5f) * geom.cell;
       int oct = (x.x >= hx ? 1 : 0) | (x.y >= hy ? 2 : 0) | (x.z >= hz ? 4 : 0);
-      atomic_add_i(&num_particles[cell], 1);
-      atomic_or_i(&octants[cell], 1 << oct);
+      atomic_add_i(&num_particles[cell], 1 << kMergeCountShift);
+      atomic_or_i(&num_particles[cell], 1 << oct);
       atomic_min_i(&cell_owner[cell], i);
       e = 1;
     }
@@ -166,18 +171,17 @@ struct MergeCountPass {
 // Fig. 2 (b) versus (c): a cell merges only with exactly eight eligible particles, one in
 // each octant. The owner raises a flag; a scan of the flags allocates the new indices.
 struct MergeOwnerFlagPass {
-  const int* eligible;
+  const int8_t* eligible;
   const uint32_t* keys;
   GridGeom geom;
   const int* num_particles;
   const int* cell_owner;
-  const int* octants;
   int* flags;
   SPH_HD void operator()(int i) const {
     int f = 0;
     if (eligible[i]) {
       uint32_t cell = keys[i] - geom.key_offset;
-      f = (cell_owner[cell] == i && num_particles[cell] == 8 && octants[cell] == 0xff) ? 1 : 0;
+      f = (cell_owner[cell] == i && num_particles[cell] == kMergeCellFull) ? 1 : 0;
     }
     flags[i] = f;
   }
@@ -189,7 +193,7 @@ struct MergeInitPass {
   ParticleView P;
   const int* flags;
   const int* offsets;
-  const int* eligible;
+  const int8_t* eligible;
   const uint32_t* keys;
   const uint32_t* start;
   const uint32_t* end;
@@ -247,7 +251,7 @@ struct MergeFieldPass {
   unsigned char* data;
   const int* flags;
   const int* offsets;
-  const int* eligible;
+  const int8_t* eligible;
   const uint32_t* keys;
   const uint32_t* start;
   const uint32_t* end;
@@ -285,7 +289,7 @@ struct MergeFieldPass {
 // The eight merged particles go to state delete (they fade out over 1/dLambda steps).
 struct MergeMarkPass {
   ParticleView P;
-  const int* eligible;
+  const int8_t* eligible;
   const uint32_t* keys;
   GridGeom geom;
   const int* new_low_id;

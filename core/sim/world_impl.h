@@ -390,14 +390,13 @@ class WorldImpl final : public World {
     int* cnt = m_counters.data();
     Exec::fill_bytes(m_num_particles.data(), 0, sizeof(int) * ncells);
     Exec::fill_bytes(m_cell_owner.data(), 0x7f, sizeof(int) * ncells);
-    Exec::fill_bytes(m_octants.data(), 0, sizeof(int) * ncells);
     Exec::fill_bytes(m_new_low_id.data(), 0xff, sizeof(int) * ncells);
     MergeCountPass count{P, m_store.template get<int8_t>(F_DECISION), m_keys.data(), m_geom[1], m_num_particles.data(),
-                         m_cell_owner.data(), m_octants.data(), m_eligible.data(), cnt, int(m_steps),
+                         m_cell_owner.data(), m_eligible.data(), cnt, int(m_steps),
                          int(m_scene.adaptivity.hysteresis_steps)};
     Exec::for_each("merge count", cap, count);
     MergeOwnerFlagPass own{m_eligible.data(), m_keys.data(), m_geom[1], m_num_particles.data(), m_cell_owner.data(),
-                           m_octants.data(), m_flags.data()};
+                           m_flags.data()};
     Exec::for_each("merge owners", cap, own);
     m_scanner.exclusive_sum(m_flags.data(), m_offsets.data(), cap, cnt + C_NMERGE);
     for (size_t f = kNumCoreFields; f < m_store.num_fields(); ++f) {
@@ -1028,7 +1027,6 @@ class WorldImpl final : public World {
     const uint32_t nc = m_geom[1].ncells();
     m_num_particles.reserve(nc, "merge numParticles");
     m_cell_owner.reserve(nc, "merge cellOwner");
-    m_octants.reserve(nc, "merge octants");
     m_new_low_id.reserve(nc, "merge newLowID");
     m_scanner.reserve(cap);
     m_level1_near.reserve(m_geom[0].ncells(), "level-1 occupancy");
@@ -1127,7 +1125,8 @@ class WorldImpl final : public World {
   std::unique_ptr<SurfaceDetector> m_detector;
   std::unique_ptr<SplitCriterion> m_criterion;
   std::unique_ptr<BlendingScheme> m_blending;
-  Buffer<int, Exec> m_flags, m_offsets, m_eligible, m_num_particles, m_cell_owner, m_octants, m_new_low_id;
+  Buffer<int, Exec> m_flags, m_offsets, m_num_particles, m_cell_owner, m_new_low_id;
+  Buffer<int8_t, Exec> m_eligible;  // merge: 1 where a particle was counted in its cell
   Buffer<int64_t, Exec> m_next_id;
   Buffer<uint8_t, Exec> m_level1_near;
   Buffer<int, Exec> m_heavy, m_heavy_count;  // performance.heavy_lanes (HeavyListPass)
