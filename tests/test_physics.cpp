@@ -641,11 +641,57 @@ TEST(DeviceMemory, CountsTheBuffersTheWorldHolds) {
   EXPECT_EQ(fused->device_bytes(), before);  // steps, statistics and guards allocate nothing
 }
 
+// A single-scale world never splits, merges or decides: it holds none of the fields that
+// only serve that (born, surface, energy, decision; 10 bytes per particle); an adaptive
+// world holds every one of them.
+TEST(DeviceMemory, SingleScaleWorldsHoldNoAdaptivityFields) {
+  register_builtin_strategies(StrategyRegistry::global());
+  const char* adaptivity_only[] = {"born", "surface", "energy", "decision"};
+  for (const char* rel : kSingleAndAdaptive) {
+    SCOPED_TRACE(rel);
+    const bool adaptive = std::string(rel).find("split") != std::string::npos;
+    auto w = World::create(load_small(rel), Backend::Cpu);
+    std::map<std::string, size_t> parts;
+    for (const auto& [name, bytes] : w->device_bytes_by_buffer()) parts[name] += bytes;
+    ASSERT_GT(parts["position"], 0u);
+    for (const char* f : adaptivity_only) {
+      if (adaptive)
+        EXPECT_GE(parts[f], w->capacity()) << f;
+      else
+        EXPECT_EQ(parts.count(f) ? parts[f] : 0u, 0u) << f;
+    }
+    for (int k = 0; k < 3; ++k) w->step();  // and steps without them run
+    EXPECT_EQ(w->stats().per_level[0] + w->stats().per_level[1], int64_t(w->snapshot().count()));
+    // The saved state carries them empty; a state with values for them (a checkpoint
+    // written before they were left out) restores, the values ignored, and the resumed
+    // world steps bit for bit like the one it was saved from.
+    WorldState st = w->save_state();
+    int held = 0;
+    for (StateArray& a : st.fields)
+      for (const char* f : adaptivity_only)
+        if (a.name == f) {
+          ++held;
+          EXPECT_EQ(a.count(), adaptive ? size_t(st.total) : 0u) << f;
+          if (!adaptive) a.bytes.assign(size_t(st.total) * size_t(a.elem_bytes), uint8_t(0x5a));
+        }
+    EXPECT_EQ(held, 4);
+    auto resumed = World::create(load_small(rel), Backend::Cpu);
+    resumed->restore_state(st);
+    w->step();
+    resumed->step();
+    FrameSnapshot a = w->snapshot(), b = resumed->snapshot();
+    ASSERT_EQ(a.count(), b.count());
+    EXPECT_EQ(a.position, b.position);
+    EXPECT_EQ(a.velocity, b.velocity);
+  }
+}
+
 // What a step submits (core/exec/launch_tally.h): a step that makes no split/merge
 // decision copies nothing to the host and never synchronises (counts stay on the device,
 // issue 3; CUDA graphs need it), and the default single-scale step is nine kinds of work,
-// eleven submissions: the memset of the cell counts, keys, sort, scan, live counts, the
-// reorder (three rounds), pack, density and the fused forces and integration. A deciding
+// ten submissions: the memset of the cell counts, keys, sort, scan, live counts, the
+// reorder (two rounds: a single-scale world holds no adaptivity fields), pack, density
+// and the fused forces and integration. A deciding
 // step reads the new total once.
 TEST(StepLaunches, NoHostRoundTripOnStepsThatDoNotDecide) {
   register_builtin_strategies(StrategyRegistry::global());
@@ -679,8 +725,8 @@ TEST(StepLaunches, NoHostRoundTripOnStepsThatDoNotDecide) {
         for (const auto& [name, c] : step_tally)
           if (c) ++kinds, all += c;
         EXPECT_EQ(kinds, 9);
-        EXPECT_EQ(all, 11);  // the reorder moves its fields in three launches
-        EXPECT_EQ(step_tally["permute fields"], 3);
+        EXPECT_EQ(all, 10);  // the reorder moves its fields in two launches
+        EXPECT_EQ(step_tally["permute fields"], 2);
       }
     }
     EXPECT_EQ(decided, adaptive ? 10 : 0);

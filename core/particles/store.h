@@ -81,6 +81,15 @@ class ParticleStore {
     m_data.emplace_back();
     return int(m_desc.size()) - 1;
   }
+  // A field no pass of this world reads or writes (the adaptivity fields of a single-
+  // scale world): not allocated, not moved by the reorder; get() and raw() return null.
+  // Before allocate().
+  void disable_field(int f) {
+    if (m_capacity) throw std::logic_error("disable_field '" + m_desc[f].name + "' after allocation");
+    m_disabled.resize(m_desc.size(), false);
+    m_disabled[size_t(f)] = true;
+  }
+  bool field_enabled(int f) const { return size_t(f) >= m_disabled.size() || !m_disabled[size_t(f)]; }
   int find_field(const std::string& name) const {
     for (size_t i = 0; i < m_desc.size(); ++i)
       if (m_desc[i].name == name) return int(i);
@@ -91,15 +100,23 @@ class ParticleStore {
     m_capacity = capacity;
     for (auto& t : m_reorder) t.clear();
     for (size_t f = 0; f < m_desc.size(); ++f) {
+      if (!field_enabled(int(f))) continue;
       size_t b = field_type_bytes(m_desc[f].type);
       m_data[f].reserve(capacity * b, m_desc[f].name.c_str());
       if (!m_desc[f].transient) m_reorder[slot(b)].push_back(int(f));
     }
-    // Scratch for the reorder: kScratch[c] arrays per element size (fewer if fewer fields
-    // of that size are reordered), so that one launch moves several fields.
+    // Scratch for the reorder, so that one launch moves several fields: at most
+    // kScratch[c] arrays per element size, which sets the fewest launches (rounds) the
+    // reorder needs; then, per size, only as many arrays as those rounds use (a
+    // single-scale world's two 1-byte fields share one array over its two rounds).
+    int rounds = 0;
+    for (int c = 0; c < 4; ++c) {
+      const int need = (int(m_reorder[c].size()) + kScratch[c] - 1) / kScratch[c];
+      rounds = need > rounds ? need : rounds;
+    }
     for (int c = 0; c < 4; ++c) {
       const int per_class = int(m_reorder[c].size());
-      const int k = per_class < kScratch[c] ? per_class : kScratch[c];
+      const int k = rounds ? (per_class + rounds - 1) / rounds : 0;
       m_scratch[c].clear();
       m_scratch[c].resize(size_t(k));
       for (auto& sb : m_scratch[c]) sb.reserve(capacity * kSlotBytes[c], "particle scratch (reorder)");
@@ -155,6 +172,7 @@ class ParticleStore {
   static int slot(size_t bytes) { return bytes == 1 ? 0 : bytes == 4 ? 1 : bytes == 8 ? 2 : 3; }
 
   std::vector<FieldDesc> m_desc;
+  std::vector<bool> m_disabled;  // per field, see disable_field (shorter: the rest enabled)
   // The reorder's launches (permute): which field moves through which scratch slot.
   struct Job {
     int field, cls, slot;

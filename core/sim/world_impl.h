@@ -479,7 +479,8 @@ class WorldImpl final : public World {
     for (size_t f = 0; f < m_store.num_fields(); ++f) {
       const FieldDesc& d = m_store.desc(int(f));
       const int b = int(field_type_bytes(d.type));
-      s.fields.push_back(state_array(d.name, int(d.type), b, m_store.raw(int(f)), size_t(n)));
+      const bool on = m_store.field_enabled(int(f));  // a field this world does not hold: no values
+      s.fields.push_back(state_array(d.name, int(d.type), b, m_store.raw(int(f)), on ? size_t(n) : 0));
     }
     s.internal.push_back(state_array("counters", -1, 4, m_counters.data(), kNumCounters));
     s.internal.push_back(state_array("next_id", -1, 8, m_next_id.data(), 1));
@@ -506,6 +507,10 @@ class WorldImpl final : public World {
       const StateArray& a = s.fields[f];
       if (a.name != d.name || a.type != int(d.type) || size_t(a.elem_bytes) != field_type_bytes(d.type))
         mismatch("field " + std::to_string(f) + " is '" + a.name + "', expected '" + d.name + "'");
+      // A field this world does not hold (the adaptivity fields of a single-scale world)
+      // takes no values; checkpoints written before such fields were left out carry
+      // them, and they are ignored.
+      if (!m_store.field_enabled(int(f))) continue;
       if (a.count() != n) mismatch("field '" + a.name + "' has " + std::to_string(a.count()) + " values");
       Exec::from_host(m_store.raw(int(f)), a.bytes.data(), a.bytes.size());
     }
@@ -599,7 +604,7 @@ class WorldImpl final : public World {
     a.type = type;
     a.elem_bytes = elem;
     a.bytes.resize(count * size_t(elem));
-    Exec::to_host(a.bytes.data(), dev, a.bytes.size());
+    if (count) Exec::to_host(a.bytes.data(), dev, a.bytes.size());  // dev is null for a field not held
     return a;
   }
   Buffer<int, Exec> m_guard_record;  // GuardPass record (kGuardRecordInts)
@@ -782,6 +787,7 @@ class WorldImpl final : public World {
   }
   template <class T>
   void upload(int field, const std::vector<T>& v) {
+    if (!m_store.field_enabled(field)) return;  // not allocated in this world
     Exec::from_host(m_store.template get<T>(field), v.data(), sizeof(T) * v.size());
   }
 
@@ -916,7 +922,11 @@ class WorldImpl final : public World {
     // Strategies first: they may register particle fields before the store is allocated.
     m_adaptive = s.adaptivity.enabled;
     if (m_adaptive || m_scene.root.has("strategies")) make_strategies();
-    // Particle store.
+    // Particle store. A single-scale world never splits, merges or decides, so nothing
+    // reads or writes the fields that only serve that: they are not allocated (10 bytes
+    // per particle less, and the reorder moves 10 fewer), and the views hold null for them.
+    if (!m_adaptive)
+      for (int f : {int(F_BORN), int(F_SURFACE), int(F_ENERGY), int(F_DECISION)}) m_store.disable_field(f);
     m_store.allocate(m_capacity);
     m_keys_in.reserve(m_capacity, "sort keys");
     m_vals_in.reserve(m_capacity, "sort values");
