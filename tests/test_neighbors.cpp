@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <cstring>
 #include <limits>
 #include <random>
 #include <set>
@@ -241,47 +240,64 @@ TEST(NeighborSearch, RemovedParticlesSortToTheEndAndAreCounted) {
 // The reorder (ParticleStore::permute) moves every non-transient field by the
 // permutation, through scratch arrays it swaps with the fields, and alternates the
 // direction of its launches so that the arrays in use repeat every two calls (the CUDA
-// backend keys recorded step graphs by them; World::step). With two extra 4-byte fields
-// registered, as the Orthmann-Kolb blending does (always forwards: period 60).
-TEST(Reorder, MovesEveryFieldAndItsArraysRepeatEveryTwoCalls) {
-  ParticleStore<CpuExec> store;
-  const int ea = store.register_field({"extra_a", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average});
-  store.register_field({"extra_b", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average});
+// backend keys recorded step graphs by them; World::step). Two stores: one with two
+// extra 4-byte fields registered, as the Orthmann-Kolb blending does (always forwards:
+// period 60), and a single-scale world's, whose adaptivity-only fields are not held and
+// whose two 1-byte fields share one scratch array over the two rounds.
+namespace {
+void check_reorder(ParticleStore<CpuExec>& store) {
   const int n = 97;
   store.allocate(size_t(n));
-  auto fill = [&](int f, int salt) {
-    const size_t b = field_type_bytes(store.desc(f).type);
-    auto* d = static_cast<unsigned char*>(store.raw(f));
+  auto held = [&](size_t f) { return store.field_enabled(int(f)); };
+  auto value = [](int at, size_t f, size_t k) { return static_cast<unsigned char>(at * 7 + int(f) * 13 + int(k)); };
+  for (size_t f = 0; f < store.num_fields(); ++f) {
+    if (!held(f)) {
+      EXPECT_EQ(store.raw(int(f)), nullptr) << store.desc(int(f)).name;
+      continue;
+    }
+    const size_t b = field_type_bytes(store.desc(int(f)).type);
+    auto* d = static_cast<unsigned char*>(store.raw(int(f)));
     for (int i = 0; i < n; ++i)
-      for (size_t k = 0; k < b; ++k) d[size_t(i) * b + k] = static_cast<unsigned char>(i * 7 + salt + int(k));
-  };
-  for (size_t f = 0; f < store.num_fields(); ++f) fill(int(f), int(f) * 13);
+      for (size_t k = 0; k < b; ++k) d[size_t(i) * b + k] = value(i, f, k);
+  }
   std::vector<uint32_t> perm(n);
   for (int i = 0; i < n; ++i) perm[i] = uint32_t((i * 31 + 5) % n);  // 31 and 97 coprime
+  // Field f holds at i what it held at src(i) (transient fields: not moved).
+  auto expect_moved = [&](auto src) {
+    for (size_t f = 0; f < store.num_fields(); ++f) {
+      if (!held(f) || store.desc(int(f)).transient) continue;
+      const size_t b = field_type_bytes(store.desc(int(f)).type);
+      const auto* d = static_cast<const unsigned char*>(store.raw(int(f)));
+      for (int i = 0; i < n; ++i)
+        for (size_t k = 0; k < b; ++k)
+          ASSERT_EQ(d[size_t(i) * b + k], value(src(i), f, k)) << store.desc(int(f)).name << " at " << i;
+    }
+  };
   std::vector<const void*> p0, p1, p2;
   store.buffer_pointers(p0);
   store.permute(perm.data(), n);
   store.buffer_pointers(p1);
-  // After one call: field f holds at i what it held at perm[i] (transient fields: not moved).
-  for (size_t f = 0; f < store.num_fields(); ++f) {
-    if (store.desc(int(f)).transient) continue;
-    const size_t b = field_type_bytes(store.desc(int(f)).type);
-    const auto* d = static_cast<const unsigned char*>(store.raw(int(f)));
-    for (int i = 0; i < n; ++i)
-      for (size_t k = 0; k < b; ++k)
-        ASSERT_EQ(d[size_t(i) * b + k], static_cast<unsigned char>(int(perm[i]) * 7 + int(f) * 13 + int(k)))
-            << store.desc(int(f)).name << " at " << i;
-  }
+  expect_moved([&](int i) { return int(perm[i]); });
   EXPECT_NE(p0, p1);
   store.permute(perm.data(), n);
   store.buffer_pointers(p2);
   EXPECT_EQ(p0, p2);  // period two
-  // and the data is the permutation applied twice
-  const auto* a = static_cast<const float*>(store.raw(ea));
-  for (int i = 0; i < n; ++i) {
-    const int src = int(perm[perm[i]]);
-    unsigned char want[4];
-    for (int k = 0; k < 4; ++k) want[k] = static_cast<unsigned char>(src * 7 + ea * 13 + k);
-    ASSERT_EQ(std::memcmp(a + i, want, 4), 0) << "extra_a at " << i;
+  expect_moved([&](int i) { return int(perm[perm[i]]); });  // the permutation applied twice
+}
+}  // namespace
+
+TEST(Reorder, MovesEveryFieldAndItsArraysRepeatEveryTwoCalls) {
+  {
+    SCOPED_TRACE("two extra 4-byte fields");
+    ParticleStore<CpuExec> store;
+    store.register_field({"extra_a", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average});
+    store.register_field({"extra_b", FieldType::F32, SplitPolicy::Copy, MergePolicy::Average});
+    check_reorder(store);
+  }
+  {
+    SCOPED_TRACE("single scale: the adaptivity-only fields not held");
+    ParticleStore<CpuExec> store;
+    for (int f : {int(F_BORN), int(F_SURFACE), int(F_ENERGY), int(F_DECISION)}) store.disable_field(f);
+    check_reorder(store);
   }
 }

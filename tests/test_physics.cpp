@@ -658,7 +658,7 @@ TEST(DeviceMemory, SingleScaleWorldsHoldNoAdaptivityFields) {
       if (adaptive)
         EXPECT_GE(parts[f], w->capacity()) << f;
       else
-        EXPECT_EQ(parts.count(f) ? parts[f] : 0u, 0u) << f;
+        EXPECT_EQ(parts[f], 0u) << f;
     }
     for (int k = 0; k < 3; ++k) w->step();  // and steps without them run
     EXPECT_EQ(w->stats().per_level[0] + w->stats().per_level[1], int64_t(w->snapshot().count()));
