@@ -5,6 +5,8 @@
 #                                                                  # (graphs, row prefetch 1 and 2, gather)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh parity  # parity tests + high_res +-list (~5 min, estimated)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quick   # parity tests + timings only
+#   source .device/prelude.sh && bash bench/gpu_gather.sh minimal # parity tests + the four figures that
+#                                                                  # decide the defaults (a low device budget)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
 #   source .device/prelude.sh && bash bench/gpu_gather.sh micro   # bench/micro_bench on the GPU (also after quick)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh scale   # the largest high_res that fits (issue 8), 3.9M to 150M
@@ -116,6 +118,20 @@ quick)
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $NL
   stamp "timings done"
   micro
+  ;;
+minimal)
+  # What is left when the session's device budget is low: correctness, then high_res with
+  # the defaults and with counting sort + graphs, split_merge, and device bytes at 3.9M.
+  build_and_check_parity
+  grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity.log" | head -20
+  stamp "parity done"
+  SB=$B/bench/scene_bench
+  run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|per particle"; }
+  run scenes/paper/high_res.toml --backend cuda --steps 1000
+  run scenes/paper/high_res.toml --backend cuda --steps 1000 $CS --set performance.cuda_graphs=true
+  run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200
+  run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 --memory
+  stamp "done"
   ;;
 micro)
   configure
