@@ -8,7 +8,6 @@
 #include <cmath>
 #include <map>
 #include <random>
-#include <set>
 
 #include "core/adaptivity/split_merge.h"
 #include "core/algo/sort_scan.h"
@@ -17,6 +16,7 @@
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
 #include "strategies/builtin.h"
+#include "tests/scale_change_checks.h"
 
 using namespace sph;
 
@@ -141,21 +141,9 @@ TEST(Split, ConservesMassAndMomentumAndFollowsTheBlendSchedule) {
   ASSERT_GT(t1.n[1], 0) << "nothing was split";
   EXPECT_EQ(t1.n[1], 8 * t1.del) << "eight children per parent";
   EXPECT_EQ(t1.insert, t1.n[1]);
-  // Children carry exactly the mass of their parents (m_H = m_L / 8 is exact in binary).
-  double child_mass = 0, parent_mass = 0;
-  double child_mom[3] = {0, 0, 0}, parent_mom[3] = {0, 0, 0};
-  for (size_t i = 0; i < f1.count(); ++i) {
-    bool child = f1.level[i] == 1, parent = f1.state[i] == kStateDelete;
-    if (!child && !parent) continue;
-    (child ? child_mass : parent_mass) += f1.mass[i];
-    for (int a = 0; a < 3; ++a) (child ? child_mom : parent_mom)[a] += double(f1.mass[i]) * f1.velocity[3 * i + a];
-  }
-  EXPECT_EQ(child_mass, parent_mass);
-  for (int a = 0; a < 3; ++a) EXPECT_NEAR(child_mom[a], parent_mom[a], 1e-9 + 1e-6 * std::fabs(parent_mom[a]));
+  // Children carry exactly the mass of their parents and their momentum; ids stay unique.
+  EXPECT_EQ(test::expect_split_conserves(f1), t1.del);
   EXPECT_NEAR(t1.blended_mass, t0.blended_mass, 1e-9 * t0.blended_mass);
-  // Ids stay unique.
-  std::set<int64_t> ids(f1.id.begin(), f1.id.end());
-  EXPECT_EQ(ids.size(), f1.count());
 
   // Eq. 7: Lambda goes 0 -> 1 in 1/dLambda = 50 steps; the blended mass stays constant.
   for (int k = 1; k < 50; ++k) {
@@ -195,23 +183,9 @@ TEST(Merge, EightChildrenMergeBackConservingMassAndMomentum) {
   Totals t = totals(f);
   WorldStats st = w->stats();
   ASSERT_GT(st.merges, 0) << "no cell merged";
-  // New low-resolution particles: insert state, mass of eight children.
-  double new_mass = 0, gone_mass = 0, new_mom[3] = {0, 0, 0}, gone_mom[3] = {0, 0, 0};
-  int64_t n_new = 0;
-  for (size_t i = 0; i < f.count(); ++i) {
-    bool is_new = f.level[i] == 0 && f.state[i] == kStateInsert;
-    bool gone = f.level[i] == 1 && f.state[i] == kStateDelete;
-    if (!is_new && !gone) continue;
-    n_new += is_new;
-    (is_new ? new_mass : gone_mass) += f.mass[i];
-    for (int a = 0; a < 3; ++a) (is_new ? new_mom : gone_mom)[a] += double(f.mass[i]) * f.velocity[3 * i + a];
-  }
-  EXPECT_EQ(n_new, st.merges);
-  EXPECT_NEAR(new_mass, gone_mass, 1e-6 * gone_mass);
-  for (int a = 0; a < 3; ++a) EXPECT_NEAR(new_mom[a], gone_mom[a], 1e-7 + 1e-5 * std::fabs(gone_mom[a]));
+  // New low-resolution particles: insert state, mass and momentum of the eight.
+  test::expect_merge_conserves(f, st.merges);
   EXPECT_NEAR(t.blended_mass, t0.blended_mass, 1e-5 * t0.blended_mass);
-  std::set<int64_t> ids(f.id.begin(), f.id.end());
-  EXPECT_EQ(ids.size(), f.count());
 }
 
 // Issue 3: a split that does not fit into the particle capacity is a clear error, not
@@ -234,8 +208,7 @@ TEST(Split, CapacityOverflowIsAClearErrorAndNothingHalfMade) {
   EXPECT_EQ(t.n[1], 8 * t.del) << "eight children for every parent, none half-made";
   EXPECT_EQ(f.count(), n0 + 8 * size_t(t.del)) << "parents stay (delete state) beside their children, nothing else";
   EXPECT_GT(n0 + 8 * size_t(t.del) + 8, w->capacity()) << "only splits that did not fit were left out";
-  std::set<int64_t> ids(f.id.begin(), f.id.end());
-  EXPECT_EQ(ids.size(), f.count());
+  test::expect_unique_ids(f);
   try {
     (void)w->stats();
     FAIL() << "a split beyond the capacity was accepted";

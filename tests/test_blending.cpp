@@ -8,7 +8,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -20,6 +19,7 @@
 #include "core/strategy/registry.h"
 #include "strategies/blending/blend_orthmann_kolb_2012.h"
 #include "strategies/builtin.h"
+#include "tests/scale_change_checks.h"
 
 using namespace sph;
 
@@ -138,52 +138,24 @@ TEST(OrthmannKolb, SplitAndMergeConserveMassAndMomentum) {
   const double m0 = blended_mass(w->snapshot());
   w->step();  // split at the end of step 0
   FrameSnapshot f1 = w->snapshot();
-  double cm = 0, pm = 0, cp[3] = {0, 0, 0}, pp[3] = {0, 0, 0};
-  int64_t children = 0, parents = 0;
-  for (size_t i = 0; i < f1.count(); ++i) {
-    bool child = f1.level[i] == 1, parent = f1.state[i] == kStateDelete;
-    if (!child && !parent) continue;
-    (child ? children : parents)++;
-    (child ? cm : pm) += f1.mass[i];
-    for (int a = 0; a < 3; ++a) (child ? cp : pp)[a] += double(f1.mass[i]) * f1.velocity[3 * i + a];
-  }
-  ASSERT_GT(parents, 0);
-  EXPECT_EQ(children, 8 * parents);
-  EXPECT_EQ(cm, pm);
-  for (int a = 0; a < 3; ++a) EXPECT_NEAR(cp[a], pp[a], 1e-9 + 1e-6 * std::fabs(pp[a])) << "axis " << a;
+  ASSERT_GT(test::expect_split_conserves(f1), 0);
   EXPECT_NEAR(blended_mass(f1), m0, 1e-9 * m0);
   // Through the blend interval the blended mass sum Lambda_i m_i stays constant.
   for (int k = 1; k < 60; ++k) {
     w->step();
     EXPECT_NEAR(blended_mass(w->snapshot()), m0, 1e-5 * m0) << "step " << k;
   }
-  FrameSnapshot before = w->snapshot();
   w->step();  // step 60: merge
   FrameSnapshot f = w->snapshot();
   WorldStats st = w->stats();
   ASSERT_GT(st.merges, 0) << "no cell merged";
-  double nm = 0, gm = 0, np[3] = {0, 0, 0}, gp[3] = {0, 0, 0};
-  int64_t n_new = 0;
-  for (size_t i = 0; i < f.count(); ++i) {
-    bool is_new = f.level[i] == 0 && f.state[i] == kStateInsert;
-    bool gone = f.level[i] == 1 && f.state[i] == kStateDelete;
-    if (!is_new && !gone) continue;
-    n_new += is_new;
-    (is_new ? nm : gm) += f.mass[i];
-    for (int a = 0; a < 3; ++a) (is_new ? np : gp)[a] += double(f.mass[i]) * f.velocity[3 * i + a];
-  }
-  EXPECT_EQ(n_new, st.merges);
-  EXPECT_NEAR(nm, gm, 1e-6 * gm);
-  for (int a = 0; a < 3; ++a) EXPECT_NEAR(np[a], gp[a], 1e-7 + 1e-5 * std::fabs(gp[a])) << "axis " << a;
+  test::expect_merge_conserves(f, st.merges);
   EXPECT_NEAR(blended_mass(f), m0, 1e-5 * m0);
-  std::set<int64_t> ids(f.id.begin(), f.id.end());
-  EXPECT_EQ(ids.size(), f.count());
   // The registered state is carried through the merge: a new particle's ok_rho_old (the
   // creation density of Orthmann and Kolb's insert particles) is the average of its eight
   // children's, each of which held its own density (OkCommitPass), so it lies near rho0 in
   // this resting column, and equals the new particle's density (the same children's
   // densities, averaged the same way). A field that was not carried would read 0 (a new slot).
-  (void)before;
   const WorldState ws = w->save_state();
   auto field = [&](const char* name) -> const StateArray& {
     for (const StateArray& a : ws.fields)
