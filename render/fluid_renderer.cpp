@@ -25,22 +25,13 @@ void main() {
 }
 )";
 
-// 1. Sphere depth: nearest hit, view depth z (m).
-const char* const kDepthFS = R"(#version 430 core
-in vec3 v_vpos;
-flat in vec3 v_center;
-flat in float v_r;
-flat in int v_level;
-uniform float u_near;
+// 1. Sphere depth: nearest hit, view depth z (m). (After sphere_fragment_shader's prelude.)
+const char* const kDepthFS = R"(
 layout(location = 0) out float o_z;
 layout(location = 1) out float o_level;
 void main() {
-  vec3 dir = normalize(v_vpos);
-  float b = dot(dir, v_center);
-  float disc = b * b - (dot(v_center, v_center) - v_r * v_r);
-  if (disc < 0.0) discard;
-  float z = -(dir.z * (b - sqrt(disc)));
-  if (z < u_near) discard;
+  float z, disc;
+  if (!sphere_hit(z, disc)) discard;
   o_z = z;
   o_level = float(v_level);
   gl_FragDepth = u_near / z;
@@ -48,20 +39,11 @@ void main() {
 )";
 
 // 3. Thickness: additive chord lengths (all spheres, level-1 spheres).
-const char* const kThicknessFS = R"(#version 430 core
-in vec3 v_vpos;
-flat in vec3 v_center;
-flat in float v_r;
-flat in int v_level;
-uniform float u_near;
+const char* const kThicknessFS = R"(
 layout(location = 0) out vec2 o_t;
 void main() {
-  vec3 dir = normalize(v_vpos);
-  float b = dot(dir, v_center);
-  float disc = b * b - (dot(v_center, v_center) - v_r * v_r);
-  if (disc < 0.0) discard;
-  float z = -(dir.z * (b - sqrt(disc)));
-  if (z < u_near) discard;
+  float z, disc;
+  if (!sphere_hit(z, disc)) discard;
   float chord = 2.0 * sqrt(disc);
   o_t = vec2(chord, v_level == 1 ? chord : 0.0);
 }
@@ -287,8 +269,8 @@ FluidRenderer::FluidRenderer(const FluidRenderSettings& s) : m_settings(s), m_gl
     throw RenderError(std::string("fluid renderer: ") + e.what());
   }
   g.ctx->make_current();
-  g.depth_prog = Program("fluid depth splats", kSphereVS, kDepthFS);
-  g.thick_prog = Program("fluid thickness splats", kSphereVS, kThicknessFS);
+  g.depth_prog = Program("fluid depth splats", kSphereVS, sphere_fragment_shader(kDepthFS).c_str());
+  g.thick_prog = Program("fluid thickness splats", kSphereVS, sphere_fragment_shader(kThicknessFS).c_str());
   g.smooth_prog = Program("curvature flow", kFullscreenVS, kSmoothFS);
   const std::string bg_fs = std::string(kBackgroundFSHead) + kCommonGLSL + kBackgroundFSMain;
   g.bg_prog = Program("background", kFullscreenVS, bg_fs.c_str());

@@ -224,4 +224,23 @@ void main() {
 }
 )";
 
+std::string sphere_fragment_shader(const char* body) {
+  return std::string(R"(#version 430 core
+in vec3 v_vpos;
+flat in vec3 v_center;
+flat in float v_r;
+flat in uint v_id;
+flat in int v_level;
+uniform float u_near;
+bool sphere_hit(out float z, out float disc) {
+  vec3 dir = normalize(v_vpos);  // the ray from the eye through this pixel of the splat
+  float b = dot(dir, v_center);
+  disc = b * b - (dot(v_center, v_center) - v_r * v_r);
+  if (disc < 0.0) return false;
+  z = -(dir.z * (b - sqrt(disc)));
+  return !(z < u_near);
+}
+)") + body;
+}
+
 }  // namespace render

@@ -99,9 +99,14 @@ void reset_pixel_store();
 Framebuffer make_framebuffer(const char* name, const GLuint* colors, int ncolors, GLuint depth);
 
 // Shared GLSL: sphere impostor vertex shader (one instanced quad per particle, facing
-// the eye ray through the centre and just covering the sphere's tangent cone) and the
-// ray-sphere intersection used by the fragment shaders. Attributes: location 0 vec3
-// position (world), 1 float radius (m), 2 int level (optional).
+// the eye ray through the centre and just covering the sphere's tangent cone).
+// Attributes: location 0 vec3 position (world), 1 float radius (m), 2 int level (optional).
 extern const char* const kSphereVS;
+// A fragment shader for kSphereVS's splats: the version line, the vertex shader's
+// outputs (v_vpos, v_center, v_r, v_id, v_level), uniform u_near and the exact ray-sphere
+// intersection `bool sphere_hit(out float z, out float disc)` (false when the pixel's ray
+// misses the sphere or its nearest hit lies before the near plane; else z, the view depth
+// of the nearest hit, and disc = (chord / 2)^2), followed by `body`: outputs and main().
+std::string sphere_fragment_shader(const char* body);
 
 }  // namespace render

@@ -17,24 +17,15 @@
 namespace render {
 namespace {
 
-// Fragment shader of the ID pass: exact ray-sphere hit, particle index + 1 and the view
-// depth of the hit; the depth test keeps the nearest (gl_FragDepth = near / z, GREATER).
-const char* const kIdFS = R"(#version 430 core
-in vec3 v_vpos;
-flat in vec3 v_center;
-flat in float v_r;
-flat in uint v_id;
-uniform float u_near;
+// Fragment shader of the ID pass (after sphere_fragment_shader's prelude): exact
+// ray-sphere hit, particle index + 1 and the view depth of the hit; the depth test keeps
+// the nearest (gl_FragDepth = near / z, GREATER).
+const char* const kIdFS = R"(
 layout(location = 0) out uint o_id;
 layout(location = 1) out float o_depth;
 void main() {
-  vec3 dir = normalize(v_vpos);
-  float b = dot(dir, v_center);
-  float disc = b * b - (dot(v_center, v_center) - v_r * v_r);
-  if (disc < 0.0) discard;
-  float t = b - sqrt(disc);
-  float z = -(dir.z * t);
-  if (z < u_near) discard;
+  float z, disc;
+  if (!sphere_hit(z, disc)) discard;
   o_id = v_id + 1u;
   o_depth = z;
   gl_FragDepth = u_near / z;
@@ -166,7 +157,7 @@ ScreenSpaceDetector::ScreenSpaceDetector(const sph::Params& p, sph::Backend b)
     throw RenderError(fmt::format("surface detector 'screen_space' ({}): {}", p.path().empty() ? "strategies.surface" : p.path(), e.what()));
   }
   m_gl->ctx->make_current();
-  m_gl->id_prog = Program("screen_space id pass", kSphereVS, kIdFS);
+  m_gl->id_prog = Program("screen_space id pass", kSphereVS, sphere_fragment_shader(kIdFS).c_str());
   m_gl->vis_prog = Program("screen_space visible pass", kVisibleCS);
   m_gl->flags_prog = Program("screen_space flags pass", kFlagsCS);
   GLuint vao = 0;
