@@ -5,8 +5,8 @@
 #                                                                  # (graphs, row prefetch 1 and 2, gather)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh parity  # parity tests + high_res +-list (~5 min, estimated)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quick   # parity tests + timings only
-#   source .device/prelude.sh && bash bench/gpu_gather.sh minimal # parity tests + the four figures that
-#                                                                  # decide the defaults (a low device budget)
+#   source .device/prelude.sh && bash bench/gpu_gather.sh minimal # parity tests + four timings (a low
+#                                                                  # device budget; not yet timed itself)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
 #   source .device/prelude.sh && bash bench/gpu_gather.sh micro   # bench/micro_bench on the GPU (also after quick)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh scale   # the largest high_res that fits (issue 8), 3.9M to 150M
@@ -19,6 +19,10 @@ mkdir -p "$OUTD"
 B=build-gpu
 G='--set physics.density_kernel="cubic_spline" --set physics.mixed_kernel="gather"'
 CS="--set performance.sort=counting"  # the counting sort (--set takes a bare word as a string)
+YG="--set performance.cuda_graphs=true"  # graphs on (the default is off)
+SB=$B/bench/scene_bench  # the build mode points it at the row-prefetch builds in turn
+# One scene_bench run and the lines of its report that the timings need.
+run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|per particle"; }
 t0=$(date +%s)
 stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUTD/card.txt"
@@ -89,9 +93,6 @@ quick)
   grep -E "OK \]|max \|dx\||graphs:|fused|counting|heavy|neighbour list" "$OUTD/parity.log" | head -60
   grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity.log" | head -20  # never cut off by the lines above
   stamp "parity done"
-  SB=$B/bench/scene_bench
-  run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|per particle"; }
-  YG="--set performance.cuda_graphs=true"
   NF="--set performance.fuse_integrate=false"
   NL="--set performance.neighbor_list=64"
   echo "== neighbour list (performance.neighbor_list; lanes as given, else auto)"
@@ -125,10 +126,8 @@ minimal)
   build_and_check_parity
   grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity.log" | head -20
   stamp "parity done"
-  SB=$B/bench/scene_bench
-  run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|per particle"; }
   run scenes/paper/high_res.toml --backend cuda --steps 1000
-  run scenes/paper/high_res.toml --backend cuda --steps 1000 $CS --set performance.cuda_graphs=true
+  run scenes/paper/high_res.toml --backend cuda --steps 1000 $CS $YG
   run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 --memory
   stamp "done"
@@ -157,9 +156,6 @@ build)
   stamp "ctest -L gpu done"
   wait  # the row-prefetch builds: every timing below runs on a quiet host
   stamp "variants built"
-  SB=$B/bench/scene_bench
-  run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|device bytes"; }
-  YG="--set performance.cuda_graphs=true"  # graphs on (the default is off)
   for ng in "" "$YG"; do
     run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng

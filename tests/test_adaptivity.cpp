@@ -139,10 +139,10 @@ TEST(Split, ConservesMassAndMomentumAndFollowsTheBlendSchedule) {
   FrameSnapshot f1 = w->snapshot();
   Totals t1 = totals(f1);
   ASSERT_GT(t1.n[1], 0) << "nothing was split";
-  EXPECT_EQ(t1.n[1], 8 * t1.del) << "eight children per parent";
   EXPECT_EQ(t1.insert, t1.n[1]);
-  // Children carry exactly the mass of their parents and their momentum; ids stay unique.
-  EXPECT_EQ(test::expect_split_conserves(f1), t1.del);
+  // Eight children per parent, with exactly the mass of their parents and their
+  // momentum; ids stay unique.
+  test::expect_split_conserves(f1);
   EXPECT_NEAR(t1.blended_mass, t0.blended_mass, 1e-9 * t0.blended_mass);
 
   // Eq. 7: Lambda goes 0 -> 1 in 1/dLambda = 50 steps; the blended mass stays constant.
