@@ -734,6 +734,121 @@ TEST(StepLaunches, NoHostRoundTripOnStepsThatDoNotDecide) {
   }
 }
 
+// performance.cuda_graphs on the CPU backend, where CpuExec emulates CUDA graphs (a
+// recorded step's launches are closures holding their arguments by value, run when the
+// graph is launched; a replayed step's host code runs with launches suppressed). The host
+// logic of World::step is the CUDA backend's: keys from the reorder's buffers, the launch
+// bound and the lanes; a key's first step direct, its second recorded; decisions direct.
+// Steps from graphs must compute what direct steps compute, bit for bit, and submit the
+// same work: a single-scale dam break (the reorder's buffers alternate, so two keys), and
+// split-and-merge with both blending schemes (splits and merges move the bound).
+TEST(CudaGraphs, EmulatedOnTheCpuTheyComputeWhatDirectStepsCompute) {
+  register_builtin_strategies(StrategyRegistry::global());
+  struct Case {
+    const char* rel;
+    const char* blending;
+  };
+  for (Case c : {Case{kSingleAndAdaptive[0], ""}, Case{kSingleAndAdaptive[1], "cfl_simplified"},
+                 Case{kSingleAndAdaptive[1], "orthmann_kolb_2012"}}) {
+    SCOPED_TRACE(std::string(c.rel) + " " + c.blending);
+    const bool adaptive = *c.blending != 0;
+    std::vector<std::string> sets;
+    if (adaptive)
+      sets = {"resolution.target_count=4000", "adaptivity.decide_interval=5", "strategies.split.type=surface_only",
+              std::string("strategies.blending={type=\"") + c.blending + "\"}"};
+    SceneConfig base = load_scene(scene_path(c.rel), sets);
+    const int steps = 60;
+    FrameSnapshot f[2];
+    WorldStats st[2];
+    std::map<std::string, int> launches[2];
+    World::GraphCounts gc[2];
+    for (int graphs = 0; graphs < 2; ++graphs) {
+      SceneConfig s = base;
+      s.cuda_graphs = graphs == 1;
+      auto w = World::create(s, Backend::Cpu);
+      launches[graphs] = launches_of(*w, steps);
+      f[graphs] = w->snapshot();
+      st[graphs] = w->stats();
+      gc[graphs] = w->graph_counts();
+    }
+    EXPECT_EQ(gc[0].recorded + gc[0].replayed, 0);
+    if (adaptive) {
+      EXPECT_GT(st[1].per_level[1], 0);  // splits happened, and blending with them
+      // 12 deciding steps run directly; of the other 48, each key's first runs directly.
+      EXPECT_GE(gc[1].recorded, 2);
+      EXPECT_GT(gc[1].replayed, 24);
+      EXPECT_LE(gc[1].recorded * 2 + gc[1].replayed, 48);
+    } else {  // two keys (the reorder's buffers alternate): direct, direct, record, record
+      EXPECT_EQ(gc[1].recorded, 2);
+      EXPECT_EQ(gc[1].replayed, steps - 4);
+    }
+    EXPECT_EQ(launches[0], launches[1]);  // replayed steps' host code takes the same path
+    ASSERT_NO_FATAL_FAILURE(expect_same_state(f[0], f[1]));
+    EXPECT_EQ(st[0].per_level[0], st[1].per_level[0]);
+    EXPECT_EQ(st[0].per_level[1], st[1].per_level[1]);
+  }
+}
+
+// The emulated graphs themselves: recorded work runs only when the graph is launched, as
+// often as it is launched, with the arguments it was recorded with; a replayed step's
+// launches do nothing; a host copy or synchronisation inside either is the internal error
+// that names performance.cuda_graphs, and leaves the backend launching directly again.
+TEST(CudaGraphs, CpuEmulationRecordsArgumentsAndRefusesHostCopies) {
+  Buffer<int, CpuExec> a, b;
+  a.reserve(8, "a");
+  b.reserve(8, "b");
+  a.fill_zero(8);
+  b.fill_zero(8);
+  struct Add {
+    int* out;
+    int v;
+    void operator()(int i) const { out[i] += v + i; }
+  };
+  int count = 8;  // a launch over a "device" count reads it when it runs
+  CpuExec::graph_begin();
+  CpuExec::for_each_dev("add", &count, 8, Add{a.data(), 10});
+  CpuExec::copy(b.data(), a.data(), 8 * sizeof(int));
+  CpuExec::fill_bytes(a.data() + 7, 0, sizeof(int));
+  void* g = CpuExec::graph_end();
+  EXPECT_EQ(a.data()[3], 0);  // nothing ran while recording
+  count = 4;
+  CpuExec::graph_launch(g);
+  EXPECT_EQ(a.data()[3], 13);
+  EXPECT_EQ(a.data()[4], 0);  // the count as it was at the launch
+  EXPECT_EQ(b.data()[3], 13);
+  CpuExec::graph_launch(g);
+  EXPECT_EQ(a.data()[3], 26);
+  EXPECT_EQ(b.data()[3], 26);
+  CpuExec::set_replaying(true);
+  CpuExec::for_each("add", 8, Add{a.data(), 1});  // suppressed: the graph does this work
+  CpuExec::set_replaying(false);
+  EXPECT_EQ(a.data()[3], 26);
+  CpuExec::for_each("add", 8, Add{a.data(), 1});  // direct again
+  EXPECT_EQ(a.data()[3], 30);
+  CpuExec::graph_destroy(g);
+
+  int h = 0;
+  auto expect_internal_error = [&](auto&& what) {
+    try {
+      what();
+      ADD_FAILURE() << "no error";
+    } catch (const DeviceError& e) {
+      EXPECT_NE(std::string(e.what()).find("performance.cuda_graphs = false"), std::string::npos) << e.what();
+    }
+    CpuExec::for_each("add", 1, Add{a.data(), 5});  // runs at once: neither recording nor replaying
+  };
+  const int before = a.data()[0];
+  CpuExec::graph_begin();
+  expect_internal_error([&] { CpuExec::to_host(&h, a.data(), sizeof(int)); });
+  EXPECT_EQ(a.data()[0], before + 5);
+  CpuExec::set_replaying(true);
+  expect_internal_error([&] { CpuExec::sync(); });
+  EXPECT_EQ(a.data()[0], before + 10);
+  CpuExec::set_replaying(true);
+  expect_internal_error([&] { CpuExec::event_wait(nullptr); });
+  EXPECT_EQ(a.data()[0], before + 15);
+}
+
 // The allocation tally behind World::device_bytes() (core/memory/buffer.h): a buffer
 // joins the tally in scope when it first allocates and keeps it; growth, swaps, moves
 // and destruction follow the allocation, and the named parts add up to the total.

@@ -1,5 +1,6 @@
 // Sort and scan facade (CUB on the GPU, see sort_scan_cuda.cuh; the standard library's
-// OpenMP-parallel algorithms on the CPU). Storage is sized once at capacity.
+// OpenMP-parallel algorithms on the CPU, submitted through CpuExec so that an emulated
+// CUDA graph records them). Storage is sized once at capacity.
 #pragma once
 #include <parallel/algorithm>
 #include <cstdint>
@@ -26,16 +27,18 @@ class RadixSorter<CpuExec> {
   void sort_pairs(uint32_t* keys_in, uint32_t* vals_in, uint32_t* keys_out, uint32_t* vals_out, int n,
                   int /*end_bit*/) {
     tally_launch("radix sort (CUB)");  // the name the GPU's sort has
-    m_pairs.resize(n);
+    CpuExec::submit([this, keys_in, vals_in, keys_out, vals_out, n] {
+      m_pairs.resize(n);
 #pragma omp parallel for schedule(static)
-    for (int i = 0; i < n; ++i) m_pairs[i] = {keys_in[i], vals_in[i]};
-    // libstdc++ parallel mode (OpenMP); pairs compare by (key, original index) -> stable.
-    __gnu_parallel::sort(m_pairs.begin(), m_pairs.end());
+      for (int i = 0; i < n; ++i) m_pairs[i] = {keys_in[i], vals_in[i]};
+      // libstdc++ parallel mode (OpenMP); pairs compare by (key, original index) -> stable.
+      __gnu_parallel::sort(m_pairs.begin(), m_pairs.end());
 #pragma omp parallel for schedule(static)
-    for (int i = 0; i < n; ++i) {
-      keys_out[i] = m_pairs[i].first;
-      vals_out[i] = m_pairs[i].second;
-    }
+      for (int i = 0; i < n; ++i) {
+        keys_out[i] = m_pairs[i].first;
+        vals_out[i] = m_pairs[i].second;
+      }
+    });
   }
 
  private:
@@ -50,23 +53,28 @@ class Scanner<CpuExec> {
   void exclusive_sum(const int* in, int* out, int n, int* total) {
     tally_launch(n == 0 ? "memset" : "exclusive scan (CUB)");  // as the GPU's scan
     if (n) tally_launch("scan total");
-    int acc = 0;
-    for (int i = 0; i < n; ++i) {
-      int v = in[i];
-      out[i] = acc;
-      acc += v;
-    }
-    *total = acc;
+    CpuExec::submit([in, out, n, total] {
+      int acc = 0;
+      for (int i = 0; i < n; ++i) {
+        int v = in[i];
+        out[i] = acc;
+        acc += v;
+      }
+      *total = acc;
+    });
   }
   // data[i] = sum of the old data[0..i-1], in place (n <= the reserved capacity + 1).
   void exclusive_sum_in_place(int* data, int n) {
-    if (n) tally_launch("exclusive scan (CUB)");
-    int acc = 0;
-    for (int i = 0; i < n; ++i) {
-      const int v = data[i];
-      data[i] = acc;
-      acc += v;
-    }
+    if (!n) return;
+    tally_launch("exclusive scan (CUB)");
+    CpuExec::submit([data, n] {
+      int acc = 0;
+      for (int i = 0; i < n; ++i) {
+        const int v = data[i];
+        data[i] = acc;
+        acc += v;
+      }
+    });
   }
 };
 

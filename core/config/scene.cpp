@@ -170,7 +170,8 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // 0 keeps one launch for every particle.
   sc.heavy_lanes = lanes_in(p, "heavy_lanes", sc.heavy_lanes, 0, "0 (off)");
   // cuda_graphs: on the CUDA backend, record a step once as a CUDA graph and replay it on
-  // the steps that make no split/merge decision (World::step). No effect on the CPU.
+  // the steps that make no split/merge decision (World::step). The CPU backend emulates
+  // the graphs (CpuExec: recorded closures), the same results without a speed-up.
   sc.cuda_graphs = p.get_bool("cuda_graphs", sc.cuda_graphs);
   // fuse_integrate: on steps where nothing runs between the forces and the integration,
   // integrate each particle at the end of its forces pass (the same arithmetic, one pass

@@ -133,8 +133,8 @@ struct SceneConfig {
   // "counting" (each particle to its cell's offset plus its atomic rank, then ordered by
   // index within the cell: the same order, two launches instead of the radix passes).
   bool counting_sort = false;
-  bool cuda_graphs = false;  // replay steps from CUDA graphs on the CUDA backend ([performance]);
-                            // off until measured on a GPU (docs/ARCHITECTURE.md)
+  bool cuda_graphs = false;  // replay steps from CUDA graphs on the CUDA backend ([performance];
+                            // emulated on the CPU); off until measured on a GPU (docs/ARCHITECTURE.md)
   // [performance] neighbor_list: slots per particle for the neighbours the density pass
   // found, which the force pass then reads instead of searching again (0 = off). A
   // particle's T lanes get slots / T each; a lane with more neighbours than fit searches

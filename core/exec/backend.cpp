@@ -1,6 +1,7 @@
 #include "core/exec/backend.h"
 
 #include "core/base/error.h"
+#include "core/exec/cpu_exec.h"
 
 namespace sph {
 
@@ -9,6 +10,26 @@ bool cuda_compiled() { return false; }
 bool cuda_available() { return false; }
 std::string cuda_device_name() { return {}; }
 #endif
+
+namespace detail {
+CpuGraph*& cpu_recording() {
+  thread_local CpuGraph* g = nullptr;
+  return g;
+}
+bool& cpu_replaying() {
+  thread_local bool on = false;
+  return on;
+}
+void cpu_replay_violation(const char* what) {
+  delete cpu_recording();
+  cpu_recording() = nullptr;
+  cpu_replaying() = false;
+  throw DeviceError(std::string("internal error: ") + what +
+                    " inside a step recorded into or replayed from a CUDA graph (emulated on the CPU backend); a "
+                    "strategy's per-step hook reads or writes the host. Set performance.cuda_graphs = false, or make "
+                    "the strategy's graph_safe() return false");
+}
+}  // namespace detail
 
 const char* backend_name(Backend b) { return b == Backend::Cuda ? "cuda" : "cpu"; }
 

@@ -42,7 +42,7 @@
 // after them (fuse_integrate, cuda_graphs) without changing the size.
 // 5: SceneConfig::neighbor_list (SceneConfig grows) and NeighborPack's list fields; also
 // SceneConfig::background_writes, in padding after write_frames.
-#define SPINDRIFT_PLUGIN_ABI_VERSION 5u
+#define SPINDRIFT_PLUGIN_ABI_VERSION 6u
 // The entry point's name, looked up with dlsym.
 #define SPINDRIFT_PLUGIN_ENTRY_NAME "spindrift_plugin_entry"
 
