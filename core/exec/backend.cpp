@@ -20,14 +20,17 @@ bool& cpu_replaying() {
   thread_local bool on = false;
   return on;
 }
+void throw_graph_violation(const char* what, const char* where) {
+  throw DeviceError(std::string("internal error: ") + what + " inside a step recorded into or replayed from a CUDA graph" +
+                    where +
+                    "; a strategy's per-step hook reads or writes the host. Set performance.cuda_graphs = false, or "
+                    "make the strategy's graph_safe() return false");
+}
 void cpu_replay_violation(const char* what) {
   delete cpu_recording();
   cpu_recording() = nullptr;
   cpu_replaying() = false;
-  throw DeviceError(std::string("internal error: ") + what +
-                    " inside a step recorded into or replayed from a CUDA graph (emulated on the CPU backend); a "
-                    "strategy's per-step hook reads or writes the host. Set performance.cuda_graphs = false, or make "
-                    "the strategy's graph_safe() return false");
+  throw_graph_violation(what, " (emulated on the CPU backend)");
 }
 }  // namespace detail
 

@@ -14,4 +14,10 @@ std::string cuda_device_name();  // "" when none
 // "cpu" | "cuda" | "auto"; throws ConfigError for anything else or for "cuda" without a GPU.
 Backend resolve_backend(const std::string& choice);
 
+namespace detail {
+// The internal error of a host copy, event or synchronisation inside a step recorded
+// into or replayed from a CUDA graph (both backends; where: "" or the CPU's note).
+[[noreturn]] void throw_graph_violation(const char* what, const char* where);
+}  // namespace detail
+
 }  // namespace sph

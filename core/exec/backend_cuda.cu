@@ -59,10 +59,7 @@ bool& replaying() {
 void replay_violation(const char* what) {
   replaying() = false;
   stream() = nullptr;
-  throw DeviceError(std::string("internal error: ") + what +
-                    " inside a step recorded into or replayed from a CUDA graph; a strategy's per-step hook reads or "
-                    "writes the host. Set performance.cuda_graphs = false, or make the strategy's graph_safe() return "
-                    "false");
+  throw_graph_violation(what, "");
 }
 }  // namespace detail
 
