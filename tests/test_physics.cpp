@@ -789,6 +789,46 @@ TEST(CudaGraphs, EmulatedOnTheCpuTheyComputeWhatDirectStepsCompute) {
   }
 }
 
+// Recorded steps hold the constants and launch bound of the step they were recorded on:
+// a live parameter change (the embedding API) and a restored state must not replay old
+// graphs. With graphs emulated on the CPU, a run that changes gravity and viscosity after
+// 20 steps, then after 20 more goes back to a state saved at step 20, computes what the
+// same run without graphs computes, bit for bit; the new gravity took effect.
+TEST(CudaGraphs, LiveParameterChangesAndRestoredStatesReachRecordedSteps) {
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* rel : kSingleAndAdaptive) {
+    SCOPED_TRACE(rel);
+    SceneConfig base = load_small(rel);
+    base.adaptivity.decide_interval = 5;
+    SceneConfig changed = base;
+    changed.gravity = {2.0, -4.0, 0.0};
+    changed.viscosity = 2 * base.viscosity + 1e-3;
+    FrameSnapshot at[2][3];
+    World::GraphCounts gc;
+    for (int graphs = 0; graphs < 2; ++graphs) {
+      SceneConfig s = base;
+      s.cuda_graphs = graphs == 1;
+      auto w = World::create(s, Backend::Cpu);
+      for (int k = 0; k < 20; ++k) w->step();
+      WorldState saved = w->save_state();
+      w->apply_live_parameters(changed);
+      for (int k = 0; k < 20; ++k) w->step();
+      at[graphs][0] = w->snapshot();
+      w->restore_state(saved);
+      for (int k = 0; k < 20; ++k) w->step();
+      at[graphs][1] = w->snapshot();
+      if (graphs) gc = w->graph_counts();
+    }
+    EXPECT_GT(gc.replayed, 20);
+    ASSERT_NO_FATAL_FAILURE(expect_same_state(at[0][0], at[1][0]));
+    ASSERT_NO_FATAL_FAILURE(expect_same_state(at[0][1], at[1][1]));
+    // The sideways gravity moved the fluid in +x on average.
+    double mean_vx = 0;
+    for (size_t i = 0; i < at[1][0].count(); ++i) mean_vx += at[1][0].velocity[3 * i];
+    EXPECT_GT(mean_vx / double(at[1][0].count()), 0.1 * 20 * base.dt);
+  }
+}
+
 // The emulated graphs themselves: recorded work runs only when the graph is launched, as
 // often as it is launched, with the arguments it was recorded with; a replayed step's
 // launches do nothing; a host copy or synchronisation inside either is the internal error
