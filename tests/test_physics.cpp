@@ -201,10 +201,11 @@ TEST(DamBreak, MassConservedFrontMonotoneBehindRitterAndNearMartinMoyce) {
 // A single-scale dam break and a small split-and-merge scene that splits from the first
 // steps (surface-only criterion, a decision every step).
 const char* const kSingleAndAdaptive[] = {"scenes/tests/dam_break_small.toml", "scenes/paper/split_merge.toml"};
-static SceneConfig load_small(const std::string& rel) {
+static SceneConfig load_small(const std::string& rel, const std::vector<std::string>& extra = {}) {
   std::vector<std::string> sets;
   if (rel.find("split") != std::string::npos)
     sets = {"resolution.target_count=4000", "adaptivity.decide_interval=1", "strategies.split.type=surface_only"};
+  sets.insert(sets.end(), extra.begin(), extra.end());
   return load_scene(scene_path(rel), sets);
 }
 
@@ -752,11 +753,10 @@ TEST(CudaGraphs, EmulatedOnTheCpuTheyComputeWhatDirectStepsCompute) {
                  Case{kSingleAndAdaptive[1], "orthmann_kolb_2012"}}) {
     SCOPED_TRACE(std::string(c.rel) + " " + c.blending);
     const bool adaptive = *c.blending != 0;
-    std::vector<std::string> sets;
-    if (adaptive)
-      sets = {"resolution.target_count=4000", "adaptivity.decide_interval=5", "strategies.split.type=surface_only",
-              std::string("strategies.blending={type=\"") + c.blending + "\"}"};
-    SceneConfig base = load_scene(scene_path(c.rel), sets);
+    std::vector<std::string> blending;
+    if (adaptive) blending = {std::string("strategies.blending={type=\"") + c.blending + "\"}"};
+    SceneConfig base = load_small(c.rel, blending);
+    base.adaptivity.decide_interval = 5;
     const int steps = 60;
     FrameSnapshot f[2];
     WorldStats st[2];
@@ -789,11 +789,12 @@ TEST(CudaGraphs, EmulatedOnTheCpuTheyComputeWhatDirectStepsCompute) {
   }
 }
 
-// Recorded steps hold the constants and launch bound of the step they were recorded on:
-// a live parameter change (the embedding API) and a restored state must not replay old
-// graphs. With graphs emulated on the CPU, a run that changes gravity and viscosity after
-// 20 steps, then after 20 more goes back to a state saved at step 20, computes what the
-// same run without graphs computes, bit for bit; the new gravity took effect.
+// Recorded steps hold the constants of the step they were recorded on: a live parameter
+// change (the embedding API) must not replay old graphs, and a restored state (its own
+// counts and launch bound) must step on from there. With graphs emulated on the CPU, a
+// run that changes gravity and viscosity after 20 steps, then after 20 more goes back to
+// a state saved at step 20, computes what the same run without graphs computes, bit for
+// bit; the new gravity took effect.
 TEST(CudaGraphs, LiveParameterChangesAndRestoredStatesReachRecordedSteps) {
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* rel : kSingleAndAdaptive) {
@@ -803,7 +804,7 @@ TEST(CudaGraphs, LiveParameterChangesAndRestoredStatesReachRecordedSteps) {
     SceneConfig changed = base;
     changed.gravity = {2.0, -4.0, 0.0};
     changed.viscosity = 2 * base.viscosity + 1e-3;
-    FrameSnapshot at[2][3];
+    FrameSnapshot at[2][2];
     World::GraphCounts gc;
     for (int graphs = 0; graphs < 2; ++graphs) {
       SceneConfig s = base;
