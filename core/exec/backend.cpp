@@ -2,6 +2,7 @@
 
 #include "core/base/error.h"
 #include "core/exec/cpu_exec.h"
+#include "core/exec/launch_tally.h"
 
 namespace sph {
 
@@ -10,6 +11,11 @@ bool cuda_compiled() { return false; }
 bool cuda_available() { return false; }
 std::string cuda_device_name() { return {}; }
 #endif
+
+LaunchHook& launch_hook() {
+  static LaunchHook h = nullptr;
+  return h;
+}
 
 namespace detail {
 CpuGraph*& cpu_recording() {
