@@ -1,28 +1,18 @@
 // The command-line program on bad input: exit code 2 and a message naming the key,
 // never a crash; --version and a good run exit 0.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
 
+#include "tests/run_shell.h"
+
 namespace {
-struct Result {
-  int code;
-  std::string out;
-};
-Result run_shell(const std::string& cmd) {
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  char buf[4096];
-  size_t k;
-  while ((k = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, k);
-  int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st), out};
-}
-Result run(const std::string& args) { return run_shell(std::string(SPINDRIFT_BIN) + " " + args + " 2>&1"); }
+using spindrift_test::Result;
+using spindrift_test::run;
+using spindrift_test::run_shell;
 std::string scene(const std::string& rel) { return std::string(SPINDRIFT_SOURCE_DIR) + "/" + rel; }
 std::string write_tmp(const std::string& name, const std::string& text) {
   auto p = std::filesystem::temp_directory_path() / ("spindrift_cli_" + name + ".toml");

@@ -60,38 +60,46 @@ TEST(GpuParity, DamBreakSmallSameStateAfterSteps) {
 }
 
 namespace {
-// The paper's split_merge scene reduced to about 4,000 starting particles, with extra
-// overrides, stepped 400 times on both backends; the statistics of each.
+// The paper's split_merge scene reduced to about `count` starting particles, with extra
+// overrides, stepped `steps` times on both backends; the statistics of each.
 struct BothBackends {
   WorldStats cpu, gpu;
 };
-BothBackends split_merge_on_both(std::vector<std::string> sets) {
+BothBackends split_merge_on_both(std::vector<std::string> sets, int count = 4000, int steps = 400) {
   register_builtin_strategies(StrategyRegistry::global());
-  sets.insert(sets.begin(), "resolution.target_count=4000");
+  sets.insert(sets.begin(), "resolution.target_count=" + std::to_string(count));
   SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml", sets);
   auto cpu = World::create(s, Backend::Cpu);
   auto gpu = World::create(s, Backend::Cuda);
-  for (int k = 0; k < 400; ++k) {
+  s.root.finish();  // every override was read
+  for (int k = 0; k < steps; ++k) {
     cpu->step();
     gpu->step();
   }
   return {cpu->stats(), gpu->stats()};
 }
+// The stated tolerance of every count comparison: 5% of the CPU's count per level (+8
+// high, +1 low), since split decisions near the threshold may flip on rounding
+// differences; something must have split, or nothing was compared.
+void expect_counts_agree(const BothBackends& r, const std::string& what) {
+  const WorldStats &a = r.cpu, &b = r.gpu;
+  std::printf("%s: cpu %lld low / %lld high (%lld splits, %lld merges), gpu %lld low / %lld high (%lld splits, "
+              "%lld merges)\n",
+              what.c_str(), (long long)a.per_level[0], (long long)a.per_level[1], (long long)a.splits,
+              (long long)a.merges, (long long)b.per_level[0], (long long)b.per_level[1], (long long)b.splits,
+              (long long)b.merges);
+  EXPECT_GT(a.per_level[1], 0) << what << ": nothing split, so nothing was compared";
+  EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8) << what;
+  EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1) << what;
+  EXPECT_TRUE(std::isfinite(b.max_speed)) << what;
+}
 }  // namespace
 
 // The paper's split-and-merge scenario, reduced to about 4,000 starting particles: the
-// CPU and CUDA runs agree on particle counts per level. Tolerance: 5% of the high-level
-// count (split decisions near the energy threshold may flip on rounding differences).
+// CPU and CUDA runs agree on particle counts per level (expect_counts_agree).
 TEST(GpuParity, SplitMergeCountsPerLevelAgree) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
-  const auto [a, b] = split_merge_on_both({});
-  std::printf("split_merge after 400 steps: cpu %lld low / %lld high (%lld splits, %lld merges), "
-              "gpu %lld low / %lld high (%lld splits, %lld merges)\n",
-              (long long)a.per_level[0], (long long)a.per_level[1], (long long)a.splits, (long long)a.merges,
-              (long long)b.per_level[0], (long long)b.per_level[1], (long long)b.splits, (long long)b.merges);
-  EXPECT_GT(a.per_level[1], 0);
-  EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8);
-  EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1);
+  expect_counts_agree(split_merge_on_both({}), "split_merge after 400 steps");
 }
 
 // The same with the cubic spline density kernel and each alternative for mixed-scale
@@ -99,15 +107,11 @@ TEST(GpuParity, SplitMergeCountsPerLevelAgree) {
 // with its GatherSupportPass): the kernel choice reaches the CUDA passes as it reaches
 // the CPU ones (same tolerances, plus the mean density error).
 void expect_cubic_mode_agrees(const char* mode) {
-  const auto [a, b] = split_merge_on_both(
+  const BothBackends r = split_merge_on_both(
       {"physics.density_kernel=\"cubic_spline\"", std::string("physics.mixed_kernel=\"") + mode + "\""});
-  std::printf("split_merge, cubic spline + %s, after 400 steps: cpu %lld low / %lld high, "
-              "gpu %lld low / %lld high; mean density error cpu %.4f gpu %.4f\n",
-              mode, (long long)a.per_level[0], (long long)a.per_level[1], (long long)b.per_level[0],
-              (long long)b.per_level[1], a.mean_density_error, b.mean_density_error);
-  EXPECT_GT(a.per_level[1], 0);
-  EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8);
-  EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1);
+  expect_counts_agree(r, std::string("split_merge, cubic spline + ") + mode + ", after 400 steps");
+  const WorldStats &a = r.cpu, &b = r.gpu;
+  std::printf("mean density error cpu %.4f gpu %.4f\n", a.mean_density_error, b.mean_density_error);
   EXPECT_NEAR(a.mean_density_error, b.mean_density_error, 0.1 * a.mean_density_error + 1e-4);
 }
 TEST(GpuParity, SplitMergeWithCubicSplineAndLargerSupportAgrees) {
@@ -134,29 +138,14 @@ TEST(GpuParity, EveryStrategyIdRunsOnCudaLikeOnCpu) {
       // The scene's 5 J/kg splits nothing in 300 steps of this small scene (CPU: 0 high-
       // resolution particles with turbulence_energy and combined), so the energy criteria
       // get 0.2 J/kg (CPU: 7,008 and 3,448 at step 300).
-      std::vector<std::string> sets = {"resolution.target_count=3000", "strategies.split.type=\"" + split + "\"",
+      std::vector<std::string> sets = {"strategies.split.type=\"" + split + "\"",
                                        "strategies.split.threshold=0.2",
                                        "strategies.surface.type=\"" + surface + "\""};
       // Only the energy criteria read a threshold: drop it for the others by overriding
       // the whole table.
-      if (split == "surface_only") sets = {"resolution.target_count=3000", "strategies.split={type=\"surface_only\"}",
+      if (split == "surface_only") sets = {"strategies.split={type=\"surface_only\"}",
                                            "strategies.surface.type=\"" + surface + "\""};
-      SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml", sets);
-      auto cpu = World::create(s, Backend::Cpu);
-      auto gpu = World::create(s, Backend::Cuda);
-      s.root.finish();
-      for (int k = 0; k < 300; ++k) {
-        cpu->step();
-        gpu->step();
-      }
-      WorldStats a = cpu->stats(), b = gpu->stats();
-      std::printf("%s + %s: cpu %lld/%lld, gpu %lld/%lld\n", split.c_str(), surface.c_str(),
-                  (long long)a.per_level[0], (long long)a.per_level[1], (long long)b.per_level[0],
-                  (long long)b.per_level[1]);
-      EXPECT_GT(a.per_level[1], 0) << split << "/" << surface << ": nothing split, so nothing was compared";
-      EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8) << split << "/" << surface;
-      EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1) << split << "/" << surface;
-      EXPECT_TRUE(std::isfinite(b.max_speed));
+      expect_counts_agree(split_merge_on_both(sets, 3000, 300), split + " + " + surface + ", after 300 steps");
       ++pairs;
     }
   }
@@ -174,23 +163,9 @@ TEST(GpuParity, EveryBlendingIdRunsOnCudaLikeOnCpu) {
     if (!reg.has(StrategyKind::Blending, id, Backend::Cuda)) continue;
     // 0.2 J/kg, as above, so that something splits (CPU at step 300: 3,448 high-resolution
     // particles with cfl_simplified, 2,888 with orthmann_kolb_2012).
-    SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml",
-                               {"resolution.target_count=3000", "strategies.split.threshold=0.2",
-                                "strategies.blending={type=\"" + id + "\"}"});
-    auto cpu = World::create(s, Backend::Cpu);
-    auto gpu = World::create(s, Backend::Cuda);
-    s.root.finish();
-    for (int k = 0; k < 300; ++k) {
-      cpu->step();
-      gpu->step();
-    }
-    WorldStats a = cpu->stats(), b = gpu->stats();
-    std::printf("blending %s: cpu %lld/%lld, gpu %lld/%lld\n", id.c_str(), (long long)a.per_level[0],
-                (long long)a.per_level[1], (long long)b.per_level[0], (long long)b.per_level[1]);
-    EXPECT_GT(a.per_level[1], 0) << id << ": nothing split, so nothing was compared";
-    EXPECT_NEAR(double(a.per_level[1]), double(b.per_level[1]), 0.05 * a.per_level[1] + 8) << id;
-    EXPECT_NEAR(double(a.per_level[0]), double(b.per_level[0]), 0.05 * a.per_level[0] + 1) << id;
-    EXPECT_TRUE(std::isfinite(b.max_speed)) << id;
+    expect_counts_agree(split_merge_on_both({"strategies.split.threshold=0.2", "strategies.blending={type=\"" + id + "\"}"},
+                                            3000, 300),
+                        "blending " + id + ", after 300 steps");
     ++ids;
   }
   EXPECT_GE(ids, 2) << "cfl_simplified and orthmann_kolb_2012 did not both run";
@@ -311,41 +286,15 @@ TEST(GpuParity, CudaGraphStepsMatchDirectLaunches) {
   }
 }
 
-// performance.fuse_integrate on the GPU: the fused forces-and-integration pass does the
-// arithmetic of the two passes (the CPU test FusedIntegration.SameStateBitForBitAsTheTwoPasses
-// shows it bit for bit there); on the GPU the compiler may contract differently inside
-// one kernel, so after 100 steps positions must agree within a thousandth of a spacing,
-// with and without CUDA graphs.
-TEST(GpuParity, FusedIntegrationMatchesTwoPasses) {
-  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
-  register_builtin_strategies(StrategyRegistry::global());
-  for (const char* scene : {"/scenes/tests/dam_break_small.toml", "/scenes/paper/split_merge.toml"}) {
-    for (const char* graphs : {"false", "true"}) {
-      SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs);
-      auto run = [&](bool fused, double* spacing) {
-        std::vector<std::string> sets = {std::string("performance.fuse_integrate=") + (fused ? "true" : "false"),
-                                         std::string("performance.cuda_graphs=") + graphs};
-        if (std::string(scene).find("split") != std::string::npos) sets.push_back("resolution.target_count=4000");
-        SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + scene, sets);
-        *spacing = s.spacing;
-        auto w = World::create(s, Backend::Cuda);
-        for (int k = 0; k < 100; ++k) w->step();
-        return w->snapshot();
-      };
-      double spacing = 0;
-      FrameSnapshot two = run(false, &spacing), fused = run(true, &spacing);
-      expect_close_allowing_flips(std::string("fused vs two passes (cuda_graphs ") + graphs + ")", two, fused, spacing);
-    }
-  }
-}
-
 // Two runs of a scene that differ only in speed options (sets_a against sets_b), 100
 // steps on the GPU each: a single-scale run must be the same bit for bit (no float
 // atomics feed back); the split-and-merge scene, whose merge elects owners and allocates
 // particles by atomics, is held to a thousandth of a spacing, or to 1% of the count when
-// a decision flipped on rounding. `what` names the comparison in the printed line.
+// a decision flipped on rounding. `what` names the comparison in the printed line. With
+// exact = false a single-scale run is held to the adaptive run's tolerance too (options
+// that may change the compiler's contraction, not only the order of work).
 static void expect_same_run(const std::string& what, const std::string& scene, std::vector<std::string> sets_a,
-                     std::vector<std::string> sets_b) {
+                            std::vector<std::string> sets_b, bool exact = true) {
   const bool adaptive = scene.find("split") != std::string::npos;
   double spacing = 0;
   auto run = [&](std::vector<std::string> sets) {
@@ -357,7 +306,7 @@ static void expect_same_run(const std::string& what, const std::string& scene, s
     return w->snapshot();
   };
   FrameSnapshot a = run(std::move(sets_a)), b = run(std::move(sets_b));
-  if (adaptive) {
+  if (adaptive || !exact) {
     expect_close_allowing_flips(what, a, b, spacing);
   } else {
     ASSERT_EQ(a.count(), b.count());
@@ -368,20 +317,38 @@ static void expect_same_run(const std::string& what, const std::string& scene, s
   }
 }
 
+// expect_same_run of option_a against option_b on the single-scale dam break and on the
+// reduced split_merge scene, each with and without CUDA graphs.
+static void expect_same_in_both_scenes(const std::string& what, const std::string& option_a,
+                                       const std::string& option_b, bool exact = true) {
+  for (const char* scene : {"/scenes/tests/dam_break_small.toml", "/scenes/paper/split_merge.toml"}) {
+    for (const char* graphs : {"false", "true"}) {
+      SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs);
+      const std::string g = std::string("performance.cuda_graphs=") + graphs;
+      expect_same_run(what + " (cuda_graphs " + graphs + ")", scene, {option_a, g}, {option_b, g}, exact);
+    }
+  }
+}
+
+// performance.fuse_integrate on the GPU: the fused forces-and-integration pass does the
+// arithmetic of the two passes (the CPU test FusedIntegration.SameStateBitForBitAsTheTwoPasses
+// shows it bit for bit there); on the GPU the compiler may contract differently inside
+// one kernel, so after 100 steps positions must agree within a thousandth of a spacing,
+// with and without CUDA graphs.
+TEST(GpuParity, FusedIntegrationMatchesTwoPasses) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  expect_same_in_both_scenes("fused vs two passes", "performance.fuse_integrate=false",
+                             "performance.fuse_integrate=true", /*exact=*/false);
+}
+
 // performance.sort = "counting" on the GPU: the atomic ranks arrive in any order, and
 // CountingStablePass orders each cell by index, so the particle order is the radix
 // sort's and a single-scale run is the same bit for bit. With and without graphs.
 TEST(GpuParity, CountingSortMatchesRadixSort) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());
-  for (const char* scene : {"/scenes/tests/dam_break_small.toml", "/scenes/paper/split_merge.toml"}) {
-    for (const char* graphs : {"false", "true"}) {
-      SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs);
-      const std::string g = std::string("performance.cuda_graphs=") + graphs;
-      expect_same_run(std::string("counting vs radix sort (cuda_graphs ") + graphs + ")", scene,
-                      {"performance.sort=\"radix\"", g}, {"performance.sort=\"counting\"", g});
-    }
-  }
+  expect_same_in_both_scenes("counting vs radix sort", "performance.sort=\"radix\"", "performance.sort=\"counting\"");
 }
 
 // performance.neighbor_list on the GPU: each lane of the force pass reads the neighbours
@@ -426,17 +393,8 @@ TEST(GpuParity, HeavyLanesChangeOnlyRounding) {
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* graphs : {"false", "true"}) {
     SCOPED_TRACE(std::string("cuda_graphs ") + graphs);
-    auto run = [&](int heavy, double* spacing) {
-      SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml",
-                                 {"resolution.target_count=4000", "performance.heavy_lanes=" + std::to_string(heavy),
-                                  std::string("performance.cuda_graphs=") + graphs});
-      *spacing = s.spacing;
-      auto w = World::create(s, Backend::Cuda);
-      for (int k = 0; k < 100; ++k) w->step();
-      return w->snapshot();
-    };
-    double spacing = 0;
-    FrameSnapshot off = run(0, &spacing), heavy = run(16, &spacing);
-    expect_close_allowing_flips(std::string("heavy lanes 16 vs off (cuda_graphs ") + graphs + ")", off, heavy, spacing);
+    const std::string g = std::string("performance.cuda_graphs=") + graphs;
+    expect_same_run(std::string("heavy lanes 16 vs off (cuda_graphs ") + graphs + ")", "/scenes/paper/split_merge.toml",
+                    {"performance.heavy_lanes=0", g}, {"performance.heavy_lanes=16", g});
   }
 }

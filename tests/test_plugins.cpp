@@ -5,8 +5,6 @@
 // strict [plugins] keys, and the example camera_lod criterion splitting where it says.
 #include <gtest/gtest.h>
 
-#include <sys/wait.h>
-
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -15,12 +13,16 @@
 
 #include "core/base/error.h"
 #include "core/config/scene.h"
+#include "core/exec/launch_tally.h"
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
 #include "plugins/host/plugin_loader.h"
 #include "strategies/builtin.h"
+#include "tests/camera_lod_pool.h"
+#include "tests/run_shell.h"
 
 using namespace sph;
+using spindrift_test::pool_scene;
 
 namespace {
 
@@ -38,31 +40,6 @@ std::string load_error(const std::string& path, StrategyRegistry& reg) {
 }
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
-
-// A shallow pool 0.8 m long seen from beyond its x = 0 end: the camera eye is 0.2 m
-// outside the tank, so particles within split_distance = 0.45 m of it are x < ~0.25.
-std::string pool_scene(const std::string& split_table, const std::string& extra = "") {
-  return R"(
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.8, 0.3, 0.2]
-[resolution]
-spacing = 0.025
-[[fluid]]
-min = [0.0, 0.0, 0.0]
-max = [0.8, 0.1, 0.2]
-[physics]
-sound_speed = 20.0
-viscosity = 0.01
-artificial_viscosity = 0.05
-[adaptivity]
-enabled = true
-[camera]
-eye = [-0.2, 0.05, 0.1]
-target = [0.4, 0.05, 0.1]
-[strategies.split]
-)" + split_table + "\n" + extra;
-}
 
 double dist(const FrameSnapshot& f, size_t i, const Vec3d& e) {
   double s = 0;
@@ -274,6 +251,19 @@ TEST(Plugins, CameraLodSplitsNearTheCameraOnly) {
   EXPECT_EQ(near_lo_default, 0);     // and no near low-res particle was left out
   EXPECT_GT(w->stats().splits, 50);
 
+  // The plugin's own launches reach the engine's launch tally (scene_bench --launches):
+  // the hook lives in the engine, not in a copy inside the plugin.
+  static int lod_launches = 0, all_launches = 0;
+  lod_launches = all_launches = 0;
+  launch_hook() = [](const char* what) {
+    ++all_launches;
+    if (std::string(what) == "split_camera_lod") ++lod_launches;
+  };
+  w->step();
+  launch_hook() = nullptr;
+  EXPECT_GT(all_launches, 10);
+  EXPECT_GE(lod_launches, 1);
+
   // Control: surface_only refines the whole free surface, also far from the camera.
   SceneConfig sc2 = load_scene_from_string(pool_scene("type = \"surface_only\""), "pool.toml");
   auto w2 = World::create(sc2, Backend::Cpu);
@@ -322,19 +312,6 @@ TEST(Plugins, CameraLodHysteresisAndMergeWhenTheCameraLeaves) {
 
 // spindrift run --plugin-path: a directory is searched for the scene's names, a broken
 // plugin is a bad-input error (exit 2) naming the file.
-namespace {
-int run_cli(const std::string& args, std::string& out) {
-  std::string cmd = std::string(SPINDRIFT_BIN) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return -1;
-  char buf[4096];
-  out.clear();
-  while (size_t n = fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-  int st = pclose(p);
-  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
-}  // namespace
-
 TEST(Plugins, CommandLinePluginPath) {
   namespace fs = std::filesystem;
   fs::path dir = fs::temp_directory_path() / "spindrift_plugin_cli";
@@ -349,19 +326,15 @@ TEST(Plugins, CommandLinePluginPath) {
     std::fputs(text.c_str(), f);
     std::fclose(f);
   }
-  std::string out;
-  int rc = run_cli("run " + scene + " --backend cpu --progress none --out " + (dir / "out").string() +
-                       " --plugin-path " + lod_dir(),
-                   out);
-  EXPECT_EQ(rc, 0) << out;
-  EXPECT_TRUE(contains(out, "spindrift: plugin camera_lod 1.0.0 from ")) << out;
-  EXPECT_TRUE(contains(out, "level1")) << out;
-  rc = run_cli("run " + scene + " --backend cpu --progress none --out " + (dir / "out").string(), out);
-  EXPECT_EQ(rc, 2) << out;  // not on any search path
-  EXPECT_TRUE(contains(out, "plugin 'camera_lod': not found")) << out;
-  rc = run_cli("run " + scene + " --backend cpu --progress none --out " + (dir / "out").string() +
-                   " --plugin-path " + bad("abi_mismatch") + " --plugin-path " + lod_dir(),
-               out);
-  EXPECT_EQ(rc, 2) << out;
-  EXPECT_TRUE(contains(out, "libspindrift_bad_abi_mismatch.so': ABI mismatch")) << out;
+  const std::string base = "run " + scene + " --backend cpu --progress none --out " + (dir / "out").string();
+  spindrift_test::Result r = spindrift_test::run(base + " --plugin-path " + lod_dir());
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out, "spindrift: plugin camera_lod 1.0.0 from ")) << r.out;
+  EXPECT_TRUE(contains(r.out, "level1")) << r.out;
+  r = spindrift_test::run(base);
+  EXPECT_EQ(r.code, 2) << r.out;  // not on any search path
+  EXPECT_TRUE(contains(r.out, "plugin 'camera_lod': not found")) << r.out;
+  r = spindrift_test::run(base + " --plugin-path " + bad("abi_mismatch") + " --plugin-path " + lod_dir());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "libspindrift_bad_abi_mismatch.so': ABI mismatch")) << r.out;
 }

@@ -11,33 +11,13 @@
 #include "core/sim/world.h"
 #include "plugins/host/plugin_loader.h"
 #include "strategies/builtin.h"
+#include "tests/camera_lod_pool.h"
 
 using namespace sph;
 
 namespace {
-const char* kPool = R"(
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.8, 0.3, 0.2]
-[resolution]
-spacing = 0.025
-[[fluid]]
-min = [0.0, 0.0, 0.0]
-max = [0.8, 0.1, 0.2]
-[physics]
-sound_speed = 20.0
-viscosity = 0.01
-artificial_viscosity = 0.05
-[adaptivity]
-enabled = true
-[camera]
-eye = [-0.2, 0.05, 0.1]
-target = [0.4, 0.05, 0.1]
-[strategies.split]
-type = "camera_lod"
-split_distance = 0.45
-merge_distance = 0.6
-)";
+const std::string kPool =
+    spindrift_test::pool_scene("type = \"camera_lod\"\nsplit_distance = 0.45\nmerge_distance = 0.6");
 
 struct Counts {
   int64_t near_hi = 0, far_hi = 0, near_lo_default = 0, splits = 0;

@@ -26,26 +26,16 @@
 #include "core/base/error.h"
 #include "core/config/scene.h"
 #include "core/io/output.h"
+#include "tests/run_shell.h"
 
 extern char** environ;
 
 namespace {
 namespace fs = std::filesystem;
 
-struct Result {
-  int code;
-  std::string out;
-};
-Result run_shell(const std::string& cmd) {
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  char buf[4096];
-  size_t k;
-  while ((k = fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, k);
-  int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st), out};
-}
-Result run(const std::string& args) { return run_shell(std::string(SPINDRIFT_BIN) + " " + args + " 2>&1"); }
+using spindrift_test::Result;
+using spindrift_test::run;
+using spindrift_test::run_shell;
 std::string src(const std::string& rel) { return std::string(SPINDRIFT_SOURCE_DIR) + "/" + rel; }
 const std::string kDam = src("scenes/tests/dam_break_small.toml");
 std::string tmp(const std::string& name) {

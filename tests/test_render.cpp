@@ -7,7 +7,6 @@
 // machine where no EGL context can be created fails these tests with the library's
 // message (EglContext.Creates) instead of skipping them.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 #define STB_IMAGE_IMPLEMENTATION
 #define STB_IMAGE_STATIC
@@ -33,6 +32,7 @@
 #include "render/render_output.h"
 #include "render/screen_space_detector.h"
 #include "strategies/builtin.h"
+#include "tests/run_shell.h"
 
 using namespace sph;
 namespace fs = std::filesystem;
@@ -133,14 +133,9 @@ TEST(EglMissing, DetectorAndRendererFailWithAClearMessage) {
   // A child process whose EGL (libglvnd) finds no vendor library at all.
   const std::string cmd = std::string("__EGL_VENDOR_LIBRARY_FILENAMES=/nonexistent/egl_vendor.json ") +
                           "__EGL_VENDOR_LIBRARY_DIRS=/nonexistent " + RENDER_EGL_PROBE + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  ASSERT_NE(p, nullptr);
-  std::string out;
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, p)) out += buf;
-  int rc = pclose(p);
-  ASSERT_TRUE(WIFEXITED(rc)) << out;
-  EXPECT_EQ(WEXITSTATUS(rc), 3) << out;
+  const spindrift_test::Result r = spindrift_test::run_shell(cmd);
+  const std::string& out = r.out;
+  EXPECT_EQ(r.code, 3) << out;  // the probe exits with the number of the three that failed
   EXPECT_NE(out.find("context: render: no headless OpenGL 4.3+ context could be created through EGL"), std::string::npos) << out;
   EXPECT_NE(out.find("detector: surface detector 'screen_space'"), std::string::npos) << out;
   EXPECT_NE(out.find("renderer: fluid renderer: render: no headless OpenGL"), std::string::npos) << out;
