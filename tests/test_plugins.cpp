@@ -2,7 +2,8 @@
 // SPINDRIFT_PLUGIN_PATH), every rejection the loader promises (missing file, no entry
 // point, ABI and layout mismatch, duplicate id against a built-in and against another
 // plugin, a throwing registration, an unresolved engine symbol, partial registration),
-// strict [plugins] keys, and the example camera_lod criterion splitting where it says.
+// strict [plugins] keys, and the example camera_lod criterion splitting where it says
+// (its launches counted in the engine's launch tally).
 #include <gtest/gtest.h>
 
 #include <cmath>
