@@ -30,5 +30,4 @@ target = [0.4, 0.05, 0.1]
 )" + split_table + "\n" + extra;
 }
 
-
 }  // namespace spindrift_test

@@ -12,7 +12,6 @@
 #include <vector>
 
 #include "core/config/scene.h"
-#include "core/exec/launch_tally.h"
 #include "core/exec/cpu_exec.h"
 #include "core/memory/buffer.h"
 #include "core/physics/sph_passes.h"
@@ -20,6 +19,7 @@
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
 #include "strategies/builtin.h"
+#include "tests/launches_of.h"
 #include "tests/neighbor_list_exact.h"
 
 using namespace sph;
@@ -279,22 +279,7 @@ TEST(SearchTuning, CellsPerHAndLanesChangeOnlyRounding) {
   }
 }
 
-// What `steps` steps of w submit, by name (the launch tally behind scene_bench --launches):
-// shows which path an option took without timing anything.
-static std::map<std::string, int> launches_of(World& w, int steps) {
-  static std::map<std::string, int>* seen = nullptr;
-  std::map<std::string, int> tally;
-  seen = &tally;
-  launch_hook() = [](const char* what) { ++(*seen)[what]; };
-  try {
-    for (int k = 0; k < steps; ++k) w.step();
-  } catch (...) {
-    launch_hook() = nullptr;
-    throw;
-  }
-  launch_hook() = nullptr;
-  return tally;
-}
+using spindrift_test::launches_of;
 
 // Two runs that must agree bit for bit: the same particles in the same order, with the
 // same positions, velocities, densities, blend weights and states.

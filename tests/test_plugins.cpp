@@ -10,16 +10,17 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <string>
 
 #include "core/base/error.h"
 #include "core/config/scene.h"
-#include "core/exec/launch_tally.h"
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
 #include "plugins/host/plugin_loader.h"
 #include "strategies/builtin.h"
 #include "tests/camera_lod_pool.h"
+#include "tests/launches_of.h"
 #include "tests/run_shell.h"
 
 using namespace sph;
@@ -254,16 +255,11 @@ TEST(Plugins, CameraLodSplitsNearTheCameraOnly) {
 
   // The plugin's own launches reach the engine's launch tally (scene_bench --launches):
   // the hook lives in the engine, not in a copy inside the plugin.
-  static int lod_launches = 0, all_launches = 0;
-  lod_launches = all_launches = 0;
-  launch_hook() = [](const char* what) {
-    ++all_launches;
-    if (std::string(what) == "split_camera_lod") ++lod_launches;
-  };
-  w->step();
-  launch_hook() = nullptr;
+  std::map<std::string, int> tally = spindrift_test::launches_of(*w, 1);
+  int all_launches = 0;
+  for (const auto& [name, n] : tally) all_launches += n;
   EXPECT_GT(all_launches, 10);
-  EXPECT_GE(lod_launches, 1);
+  EXPECT_GE(tally["split_camera_lod"], 1);
 
   // Control: surface_only refines the whole free surface, also far from the camera.
   SceneConfig sc2 = load_scene_from_string(pool_scene("type = \"surface_only\""), "pool.toml");
