@@ -129,6 +129,17 @@ std::vector<std::string> column_split(double y_split, int64_t merge_after = 1 <<
 
 }  // namespace
 
+// The world's default strategies read the keys of [strategies.X] tables that name no type
+// (the scene has no [strategies] table; --set makes them).
+TEST(Strategies, TablesWithoutTypeTuneTheWorldsDefaults) {
+  register_builtin_strategies(StrategyRegistry::global());
+  SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"),
+                             {"resolution.spacing=0.02", "adaptivity.enabled=true", "strategies.split.threshold=5",
+                              "strategies.blending.alpha=0.25", "strategies.surface.min_neighbors=7"});
+  auto w = World::create(s, Backend::Cpu);
+  EXPECT_NO_THROW(s.root.finish());  // all three keys were read
+}
+
 TEST(Split, ConservesMassAndMomentumAndFollowsTheBlendSchedule) {
   register_test_strategy();
   SceneConfig s = load_scene(scene_path("scenes/tests/resting_column.toml"), column_split(0.15));

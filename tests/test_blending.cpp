@@ -122,6 +122,8 @@ TEST(OrthmannKolb, BlendIntervalInStepsOrSecondsAndStrictParameters) {
   expect_error("blend_time = 0.0\n", "blend_time");
   expect_error("blend_time = -1.0\n", "blend_time");
   expect_error("blend_time = 0.0001\n", "blend_time");  // shorter than one step
+  expect_error("blend_time = 0.0001\n", "blend_time = 0.0001 s");  // the numbers as written, not "0.000100"
+  expect_error("blend_time = 0.0001\n", "or give the blend as blend_steps");  // and what to change
   expect_error("blend_steps = 10\nblend_time = 0.1\n", "blend_time");
   expect_error("velocity_blend = 1.5\n", "velocity_blend");
   expect_error("alpha = -0.1\n", "alpha");

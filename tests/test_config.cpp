@@ -351,7 +351,7 @@ TEST(SceneConfig, EnumErrorListsChoices) {
 
 TEST(SceneConfig, RequiredKeyMissing) {
   std::string msg = load_error(replaced(kBase, "min = [0.0, 0.0, 0.0]\nmax = [1.0, 1.0, 0.5]", "max = [1, 1, 1]"));
-  EXPECT_EQ(msg, kFile + ": key 'domain.min' is required (a [x, y, z] array in metres)");
+  EXPECT_EQ(msg, kFile + ":4:2: key 'domain.min' is required (a [x, y, z] array in metres)");  // at [domain]
   msg = load_error(replaced(kBase, "[domain]", "[domian]"));
   EXPECT_NE(msg.find("key 'domain' is required"), npos) << msg;
 }

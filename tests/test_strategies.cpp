@@ -699,6 +699,36 @@ TEST(StrategyContract, EveryIdWritesOnlyValidValues) {
     }
 }
 
+// A [strategies.X] table without `type` tunes the default strategy of its kind (what
+// World passes as default_id): `--set strategies.split.threshold=5` on a scene without
+// that table. Without a default, `type` is required and the message lists the ids.
+TEST(StrategyContract, ATableWithoutTypeIsTheDefaultOrListsTheIds) {
+  register_builtin_strategies(StrategyRegistry::global());
+  const StrategyRegistry& r = StrategyRegistry::global();
+  Params root(parse_toml("[strategies.blending]\nalpha = 0.25\n[strategies.split]\nthreshold = 5.0\n"
+                         "[strategies.surface]\nmin_neighbors = 7\n",
+                         "test.toml"),
+              "", "test.toml");
+  Params st = root.table("strategies");
+  auto b = r.make_blending(st.table("blending"), Backend::Cpu, "cfl_simplified");
+  EXPECT_STREQ(b->id(), "cfl_simplified");
+  ASSERT_NE(dynamic_cast<CflSimplified<CpuExec>*>(b.get()), nullptr);
+  EXPECT_FLOAT_EQ(dynamic_cast<CflSimplified<CpuExec>*>(b.get())->alpha(), 0.25f);
+  EXPECT_STREQ(r.make_split(st.table("split"), Backend::Cpu, "combined")->id(), "combined");
+  EXPECT_STREQ(r.make_surface(st.table("surface"), Backend::Cpu, "center_of_mass")->id(), "center_of_mass");
+  EXPECT_NO_THROW(root.finish());  // every key was read by the default strategies
+  for (StrategyKind k : kKinds) {
+    try {
+      make(k, st.table(strategy_kind_name(k)));
+      ADD_FAILURE() << "no error for a " << strategy_kind_name(k) << " table without type or default";
+    } catch (const ConfigError& e) {
+      std::string msg = e.what();
+      EXPECT_NE(msg.find("strategies." + std::string(strategy_kind_name(k)) + ".type"), std::string::npos) << msg;
+      for (const auto& id : r.ids(k)) EXPECT_NE(msg.find(id), std::string::npos) << msg;
+    }
+  }
+}
+
 TEST(StrategyContract, UnknownIdListsTheAvailableOnes) {
   register_builtin_strategies(StrategyRegistry::global());
   const StrategyRegistry& r = StrategyRegistry::global();

@@ -428,7 +428,8 @@ namespace {
 
 // Free helpers rather than members: params.h stays as the owner wrote it.
 [[noreturn]] void fail_required(const Params& p, const std::string& key, const std::string& what) {
-  throw ConfigError(p.file() + ": key '" + p.key_path(key) + "' is required (" + what + ")");
+  // At the table that lacks it (its file:line:column where the file gives one).
+  throw ConfigError(p.loc().str() + ": key '" + p.key_path(key) + "' is required (" + what + ")");
 }
 
 std::string range_text(const std::string& lo, const std::string& hi, bool has_lo, bool has_hi, bool min_open,

@@ -47,7 +47,7 @@ Vec3d vec3(const Params& p, const std::string& key, const Vec3d& def) {
 
 Vec3d vec3_required(const Params& p, const std::string& key) {
   if (!p.has(key))
-    throw ConfigError(p.file() + ": key '" + p.key_path(key) + "' is required (a [x, y, z] array in metres)");
+    throw ConfigError(p.loc().str() + ": key '" + p.key_path(key) + "' is required (a [x, y, z] array in metres)");
   return to_vec3(p.get_vec(key, 3));
 }
 
@@ -343,7 +343,7 @@ void read_resolution(const Params& root, SceneConfig& sc) {
   if (!has_spacing && !has_count) {
     r.get_double("spacing", 0.0);  // register both names for finish()'s suggestions
     r.get_int("target_count", 0);
-    throw ConfigError(r.file() + ": key '" + r.key_path("spacing") +
+    throw ConfigError(r.loc().str() + ": key '" + r.key_path("spacing") +
                       "' is required (the particle spacing in metres; or give resolution.target_count)");
   }
   std::string res_key = has_spacing ? "spacing" : "target_count";
@@ -366,8 +366,10 @@ void read_resolution(const Params& root, SceneConfig& sc) {
   double smallest = kInf;
   for (int a = 0; a < 3; ++a) smallest = std::min(smallest, sc.domain_max[a] - sc.domain_min[a]);
   if (!(sc.spacing < smallest))
-    r.fail(res_key, "spacing " + num(sc.spacing) + " m is not smaller than the smallest domain extent " +
-                        num(smallest) + " m");
+    r.fail(res_key, std::string(res_key == "spacing" ? "spacing " : "the spacing this target_count gives, ") +
+                        num(sc.spacing) + " m, is not smaller than the smallest domain extent " + num(smallest) +
+                        " m; " + (res_key == "spacing" ? "lower resolution.spacing" : "raise resolution.target_count") +
+                        " or enlarge [domain]");
 }
 
 void check_fluid_geometry(const Params& root, SceneConfig& sc, const std::vector<Params>& fluid_tables,
@@ -450,11 +452,14 @@ void read_time(const Params& root, SceneConfig& sc) {
     t.fail("dt", std::string("expected a step in seconds or \"auto\", got ") + dt->type_name());
   }
   if (sc.end_time < sc.dt)
-    t.fail("end", "end = " + num(sc.end_time) + " s is shorter than one step dt = " + num(sc.dt) + " s");
+    t.fail("end", "end = " + num(sc.end_time) + " s is shorter than one step dt = " + num(sc.dt) +
+                      " s; raise time.end (or --end) to at least dt, or lower time.dt");
 }
 
 void check_camera_pair(const Params& p, const Vec3d& eye, const Vec3d& target) {
-  if (eye == target) p.fail("target", "camera target " + vec_str(target) + " coincides with the eye");
+  if (eye == target)
+    p.fail("target", "camera target " + vec_str(target) +
+                         " coincides with the eye: move target (or eye) to the point the camera looks at");
 }
 
 void read_camera(const Params& root, SceneConfig& sc) {

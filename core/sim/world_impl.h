@@ -805,6 +805,14 @@ class WorldImpl final : public World {
     return GridView{m_geom[l], nullptr, nullptr, cell_first()};
   }
 
+  // What to change when the grids would need too many cells (the key that sets the
+  // particle size, and performance.cells_per_h, which multiplies the level-0 cells).
+  static std::string fewer_cells_hint(const SceneConfig& s) {
+    std::string h = "shrink [domain], ";
+    h += s.target_count > 0 ? "lower resolution.target_count" : "raise resolution.spacing";
+    if (s.cells_per_h > 1) h += ", or lower performance.cells_per_h (" + std::to_string(s.cells_per_h) + " now)";
+    return h;
+  }
   static GridGeom make_geom(const SceneConfig& s, float cell, float margin, uint32_t offset) {
     GridGeom g;
     g.origin = Vec3{float(s.domain_min[0] - margin), float(s.domain_min[1] - margin), float(s.domain_min[2] - margin)};
@@ -816,8 +824,8 @@ class WorldImpl final : public World {
       if (a == s.up_axis && s.open_top) ext += 2.0 * margin;  // room for splashes above the walls
       const double cells = std::ceil(ext / cell);
       if (!(cells < double(1 << 30)))  // before the conversion to int; the total is checked later
-        throw ConfigError(s.file + ": the domain needs " + std::to_string(cells) + " grid cells along " +
-                          "xyz"[a] + "; shrink [domain] or raise resolution.spacing");
+        throw ConfigError(s.file + ": the domain needs " + std::to_string(uint64_t(cells)) + " grid cells along " +
+                          "xyz"[a] + "; " + fewer_cells_hint(s));
       *n[a] = std::max(1, int(cells));
     }
     g.key_offset = offset;
@@ -869,8 +877,8 @@ class WorldImpl final : public World {
       auto cells64 = [](const GridGeom& g) { return uint64_t(g.nx) * uint64_t(g.ny) * uint64_t(g.nz); };
       uint64_t nkeys = cells64(m_geom[0]) + (levels > 1 ? cells64(m_geom[1]) : 0);
       if (nkeys >= 0x7fffffffull)
-        throw ConfigError(s.file + ": the domain needs " + std::to_string(nkeys) +
-                          " grid cells; shrink [domain] or raise resolution.spacing");
+        throw ConfigError(s.file + ": the domain needs " + std::to_string(nkeys) + " grid cells; " +
+                          fewer_cells_hint(s));
       m_num_keys = uint32_t(nkeys);
       m_invalid_key = m_num_keys;
       m_key_bits = bits_for(m_invalid_key);
@@ -996,7 +1004,7 @@ class WorldImpl final : public World {
     auto table = [&](const char* kind, const char* def) {
       std::optional<Params> st = root.opt_table("strategies");
       std::optional<Params> t = st ? st->opt_table(kind) : std::nullopt;
-      if (t) return *t;
+      if (t) return *t;  // without `type`: the default strategy (make_* below)
       // A missing table means the default strategy with its default parameters.
       auto node = std::make_shared<ParamNode>();
       ParamTable tt;
@@ -1010,9 +1018,10 @@ class WorldImpl final : public World {
     };
     if (reg.ids(StrategyKind::Blending).empty())
       throw ConfigError("no strategies are registered: the program must call register_builtin_strategies()");
-    m_detector = reg.make_surface(table("surface", "center_of_mass"), Exec::backend);
-    m_criterion = reg.make_split(table("split", "combined"), Exec::backend);
-    m_blending = reg.make_blending(table("blending", "cfl_simplified"), Exec::backend);
+    const char *surface = "center_of_mass", *split = "combined", *blending = "cfl_simplified";  // the paper's
+    m_detector = reg.make_surface(table("surface", surface), Exec::backend, surface);
+    m_criterion = reg.make_split(table("split", split), Exec::backend, split);
+    m_blending = reg.make_blending(table("blending", blending), Exec::backend, blending);
     struct Registrar final : FieldRegistrar {
       ParticleStore<Exec>& store;
       explicit Registrar(ParticleStore<Exec>& s) : store(s) {}

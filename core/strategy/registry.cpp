@@ -36,8 +36,10 @@ std::string list(const T& table) {
 }
 
 template <class I, class T>
-std::unique_ptr<I> make(const T& table, const char* kind, const Params& p, Backend b) {
-  std::string id = p.get_string("type");
+std::unique_ptr<I> make(const T& table, const char* kind, const Params& p, Backend b, const std::string& def) {
+  if (def.empty() && !p.has("type"))
+    p.fail("type", "a [strategies." + std::string(kind) + "] table needs `type = \"id\"`, one of " + list(table));
+  std::string id = def.empty() ? p.get_string("type") : p.get_string("type", def);
   auto it = table.find(id);
   if (it == table.end()) {
     std::vector<std::string> names;
@@ -64,14 +66,14 @@ void StrategyRegistry::add_split(const std::string& id, Backend b, Factory<Split
 void StrategyRegistry::add_blending(const std::string& id, Backend b, Factory<BlendingScheme> f) {
   add(m_blending, "blending", id, b, std::move(f));
 }
-std::unique_ptr<SurfaceDetector> StrategyRegistry::make_surface(const Params& p, Backend b) const {
-  return make<SurfaceDetector>(m_surface, "surface", p, b);
+std::unique_ptr<SurfaceDetector> StrategyRegistry::make_surface(const Params& p, Backend b, const std::string& def) const {
+  return make<SurfaceDetector>(m_surface, "surface", p, b, def);
 }
-std::unique_ptr<SplitCriterion> StrategyRegistry::make_split(const Params& p, Backend b) const {
-  return make<SplitCriterion>(m_split, "split", p, b);
+std::unique_ptr<SplitCriterion> StrategyRegistry::make_split(const Params& p, Backend b, const std::string& def) const {
+  return make<SplitCriterion>(m_split, "split", p, b, def);
 }
-std::unique_ptr<BlendingScheme> StrategyRegistry::make_blending(const Params& p, Backend b) const {
-  return make<BlendingScheme>(m_blending, "blending", p, b);
+std::unique_ptr<BlendingScheme> StrategyRegistry::make_blending(const Params& p, Backend b, const std::string& def) const {
+  return make<BlendingScheme>(m_blending, "blending", p, b, def);
 }
 
 std::vector<std::string> StrategyRegistry::ids(StrategyKind k) const {

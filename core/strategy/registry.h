@@ -29,10 +29,12 @@ class StrategyRegistry {
   void add_blending(const std::string& id, Backend b, Factory<BlendingScheme> f);
 
   // Build from a table with `type = "id"`; the table's other keys are the strategy's own
-  // parameters (it must read all of them; unread keys fail in Params::finish()).
-  std::unique_ptr<SurfaceDetector> make_surface(const Params& table, Backend b) const;
-  std::unique_ptr<SplitCriterion> make_split(const Params& table, Backend b) const;
-  std::unique_ptr<BlendingScheme> make_blending(const Params& table, Backend b) const;
+  // parameters (it must read all of them; unread keys fail in Params::finish()). A table
+  // without `type` means default_id (so that `[strategies.split] threshold = 5` tunes the
+  // default criterion); with no default_id, `type` is required.
+  std::unique_ptr<SurfaceDetector> make_surface(const Params& table, Backend b, const std::string& default_id = {}) const;
+  std::unique_ptr<SplitCriterion> make_split(const Params& table, Backend b, const std::string& default_id = {}) const;
+  std::unique_ptr<BlendingScheme> make_blending(const Params& table, Backend b, const std::string& default_id = {}) const;
 
   std::vector<std::string> ids(StrategyKind k) const;
   bool has(StrategyKind k, const std::string& id, Backend b) const;

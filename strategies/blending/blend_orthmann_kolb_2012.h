@@ -56,6 +56,7 @@
 // Cost: two extra passes per step over the live particles; only particles in transition
 // do a neighbour loop (one loop for OK1, OK2, OK4 and OK5 together).
 #pragma once
+#include <cstdio>
 #include <cstdint>
 #include <string>
 
@@ -185,8 +186,12 @@ class OrthmannKolb2012 final : public BlendingScheme {
     if (m_time > 0.0) {
       double dl = double(C.dt) / m_time;
       if (!(dl <= 1.0))
-        throw ConfigError(m_time_loc + ": key '" + m_time_key + "': blend_time = " + std::to_string(m_time) +
-                          " s is shorter than one step (dt = " + std::to_string(C.dt) + " s)");
+      {
+        char buf[160];
+        std::snprintf(buf, sizeof(buf), "blend_time = %g s is shorter than one step (dt = %g s)", m_time, double(C.dt));
+        throw ConfigError(m_time_loc + ": key '" + m_time_key + "': " + buf +
+                          "; raise blend_time to at least dt, or give the blend as blend_steps instead");
+      }
       delta_lambda = float(dl);
     }
     C.vel_alpha = m_alpha;
