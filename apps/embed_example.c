@@ -1,11 +1,11 @@
 /* embed_example: drives a Spindrift world the way a game does, through the C API only.
  *
- *   embed_example [--scene FILE.toml] [--frames N] [--fps HZ] [--plugin FILE_OR_DIR]
+ *   embed_example [--scene FILE.toml] [--frames N] [--fps HZ] [--plugin FILE.so]
  *                 [--backend cpu|cuda|auto]
  *
  * Fixed frame rate (the game's frame time goes into spd_world_advance, which takes
  * whole fixed steps and carries the rest), a camera orbiting the tank, and every frame
- * a readout of the particles (count per level, centre of mass, nearest particle to the
+ * a readout of the particles (count per level, x of the centre of mass, nearest particle to the
  * camera) printed with the frame's statistics. Without --scene it builds a small dam
  * break from a string; with --plugin pointing at libspindrift_camera_lod.so (and no
  * --scene) the dam break runs on two scales and the resolution follows the camera.
@@ -73,7 +73,7 @@ int main(int argc, char** argv) {
       opt.backend = !strcmp(b, "cpu") ? SPD_BACKEND_CPU : !strcmp(b, "cuda") ? SPD_BACKEND_CUDA : SPD_BACKEND_AUTO;
     } else {
       fprintf(stderr,
-              "usage: %s [--scene FILE.toml] [--frames N] [--fps HZ] [--plugin FILE_OR_DIR] "
+              "usage: %s [--scene FILE.toml] [--frames N] [--fps HZ] [--plugin FILE.so] "
               "[--backend cpu|cuda|auto]\n", argv[0]);
       return 2;
     }

@@ -113,6 +113,18 @@ static void test_errors(void) {
   CHECK(spd_world_create_from_string(kScene, NULL, NULL, NULL) == SPD_ERR_INVALID_ARGUMENT, "create(out NULL)");
   CHECK(spd_load_plugin("/nonexistent/libx.so") == SPD_ERR_CONFIG &&
             CONTAINS(spd_last_error(), "/nonexistent/libx.so"), "missing plugin: %s", spd_last_error());
+  /* Options with fields set but no struct_size would lose the fields: refused, naming the fix. */
+  {
+    spd_create_options zeroed;
+    memset(&zeroed, 0, sizeof zeroed);
+    CHECK(spd_world_create_from_string(kScene, NULL, &zeroed, &w) == SPD_OK && w, "all-zero options are the defaults");
+    spd_world_destroy(w);
+    w = NULL;
+    zeroed.backend = SPD_BACKEND_CPU;
+    CHECK(spd_world_create_from_string(kScene, NULL, &zeroed, &w) == SPD_ERR_INVALID_ARGUMENT && !w &&
+              CONTAINS(spd_last_error(), "spd_create_options_init"),
+          "struct_size 0 with a field set: %s", spd_last_error());
+  }
   spd_world_destroy(NULL); /* ignored */
   CHECK(!strcmp(spd_status_name(SPD_ERR_BUFFER_TOO_SMALL), "SPD_ERR_BUFFER_TOO_SMALL"), "status name");
 }
@@ -231,6 +243,16 @@ static void test_world(const char* scene_file) {
   s = spd_world_get_param(a, "time.dt", tiny, sizeof tiny, &need);
   CHECK(s == SPD_ERR_BUFFER_TOO_SMALL && need > sizeof tiny, "get into a tiny buffer: %s need %zu",
         spd_status_name(s), need);
+  /* A size query (buf NULL, size 0) is not an error: nothing logged, the last error kept. */
+  size_t asked = 0;
+  const int errors_before = log.errors;
+  char last_before[256];
+  snprintf(last_before, sizeof last_before, "%s", spd_last_error());
+  s = spd_world_get_param(a, "time.dt", NULL, 0, &asked);
+  CHECK(s == SPD_OK && asked == need, "size query: %s, %zu against %zu", spd_status_name(s), asked, need);
+  CHECK(log.errors == errors_before && !strcmp(spd_last_error(), last_before), "a size query logged an error: %s",
+        spd_last_error());
+  CHECK(spd_world_get_param(a, "time.dt", NULL, 0, NULL) == SPD_ERR_INVALID_ARGUMENT, "size query without needed");
   s = spd_world_get_param(a, "scene.name", g, sizeof g, NULL);
   CHECK(s == SPD_OK && !strcmp(g, "\"api_box\""), "name %s", g);
   s = spd_world_get_param(a, "fluid[0].max", g, sizeof g, NULL);

@@ -63,7 +63,9 @@ typedef void (*spd_log_fn)(void* user, spd_log_level level, const char* message)
 typedef struct spd_world spd_world; /* opaque */
 
 typedef struct spd_create_options {
-  uint32_t struct_size;            /* sizeof(spd_create_options); 0 = use the defaults below */
+  uint32_t struct_size;            /* sizeof(spd_create_options); 0 with every other field
+                                      zero = the defaults below (0 with a field set is
+                                      SPD_ERR_INVALID_ARGUMENT: call spd_create_options_init) */
   spd_backend backend;             /* default SPD_BACKEND_AUTO: CUDA when a GPU is present */
   spd_log_fn log;                  /* default: none (silent) */
   void* log_user;
@@ -137,7 +139,8 @@ SPD_API void spd_world_destroy(spd_world* w); /* NULL is ignored */
  * new world). */
 SPD_API spd_status spd_world_set_param(spd_world* w, const char* key_path, const char* value);
 /* Writes the value as TOML text into buf (NUL-terminated). *needed (may be NULL) gets
- * the size including the NUL; with a too small buffer: SPD_ERR_BUFFER_TOO_SMALL. The
+ * the size including the NUL; with a too small buffer: SPD_ERR_BUFFER_TOO_SMALL. A size
+ * query (buf NULL, buf_size 0, needed not NULL) returns SPD_OK with only *needed set. The
  * value is the one in effect: derived defaults (time.dt, physics.sound_speed, ...)
  * are reported even when the scene does not set them. */
 SPD_API spd_status spd_world_get_param(spd_world* w, const char* key_path, char* buf, size_t buf_size, size_t* needed);

@@ -93,8 +93,7 @@ class World {
   }
   std::string get_param(const std::string& key) const {
     size_t need = 0;
-    spd_status s = spd_world_get_param(m_w, key.c_str(), nullptr, 0, &need);
-    if (s != SPD_ERR_BUFFER_TOO_SMALL) check(s);
+    check(spd_world_get_param(m_w, key.c_str(), nullptr, 0, &need));  // the size query
     std::string v(need, '\0');
     check(spd_world_get_param(m_w, key.c_str(), v.data(), v.size(), &need));
     v.resize(need ? need - 1 : 0);

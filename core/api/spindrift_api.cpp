@@ -112,7 +112,17 @@ void need(const void* p, const char* fn, const char* what) {
 spd_create_options options_or_default(const spd_create_options* o) {
   spd_create_options d;
   spd_create_options_init(&d);
-  if (!o || o->struct_size == 0) return d;
+  if (!o) return d;
+  if (o->struct_size == 0) {
+    // "0 = the defaults" holds for an all-zero struct; one with fields set but no size
+    // would lose them silently (a host that forgot spd_create_options_init).
+    int backend = 0;
+    std::memcpy(&backend, &o->backend, sizeof backend);
+    if (backend != 0 || o->log || o->log_user || o->plugin_paths || o->num_plugin_paths || o->max_frame_time != 0)
+      throw ArgumentError("spd_create_options.struct_size is 0 but other fields are set, so they would be ignored; "
+                          "call spd_create_options_init() first (or set struct_size = sizeof(spd_create_options))");
+    return d;
+  }
   if (o->struct_size < sizeof(spd_create_options))
     throw ArgumentError("spd_create_options.struct_size is " + std::to_string(o->struct_size) + ", expected " +
                         std::to_string(sizeof(spd_create_options)) + "; call spd_create_options_init()");
@@ -503,6 +513,10 @@ spd_status spd_world_get_param(spd_world* w, const char* key_path, char* buf, si
                                                (near.empty() ? "" : "; did you mean '" + near + "'?"));
     }
     if (needed) *needed = v.size() + 1;
+    if (!buf && buf_size == 0) {  // a size query (the documented form): not an error, nothing logged
+      if (!needed) throw ArgumentError("spd_world_get_param: a size query (buf NULL, buf_size 0) needs `needed`");
+      return;
+    }
     if (!buf || buf_size < v.size() + 1)
       throw StatusError(SPD_ERR_BUFFER_TOO_SMALL, "spd_world_get_param: '" + key + "' needs a buffer of " +
                                                       std::to_string(v.size() + 1) + " bytes, got " +

@@ -227,7 +227,8 @@ std::vector<LoadedPlugin> load_plugins_for_scene(const SceneConfig& scene, const
     if (fs::is_directory(e, ec)) dirs.push_back(e);
     else if (fs::exists(e, ec)) out.push_back(load_plugin(e, reg));
     else if (i < explicit_entries)  // SPINDRIFT_PLUGIN_PATH may name absent directories, like PATH
-      throw ConfigError("plugin path entry '" + e + "': no such file or directory");
+      throw ConfigError("plugin path entry '" + e + "': no such file or directory (fix or drop that --plugin-path, "
+                        "or that entry of spd_create_options.plugin_paths)");
   }
   std::string base = scene.file.empty() ? std::string() : fs::path(scene.file).parent_path().string();
   if (!base.empty() && !fs::is_directory(base, ec)) base.clear();  // scene from a string
