@@ -1001,27 +1001,23 @@ class WorldImpl final : public World {
   void make_strategies() {
     const StrategyRegistry& reg = StrategyRegistry::global();
     Params root = m_scene.root;
-    auto table = [&](const char* kind, const char* def) {
+    // A table without `type`, or no table at all, is the default strategy of its kind
+    // (make_*'s default id); a missing table also means that strategy's default parameters.
+    auto table = [&](const char* kind) {
       std::optional<Params> st = root.opt_table("strategies");
       std::optional<Params> t = st ? st->opt_table(kind) : std::nullopt;
-      if (t) return *t;  // without `type`: the default strategy (make_* below)
-      // A missing table means the default strategy with its default parameters.
+      if (t) return *t;
       auto node = std::make_shared<ParamNode>();
-      ParamTable tt;
-      auto v = std::make_shared<ParamNode>();
-      v->value = std::string(def);
-      v->loc = SourceLoc{m_scene.file + " (default)", 0, 0};
-      tt["type"] = v;
-      node->value = tt;
-      node->loc = v->loc;
+      node->value = ParamTable{};
+      node->loc = SourceLoc{m_scene.file + " (default)", 0, 0};
       return Params(node, std::string("strategies.") + kind, m_scene.file);
     };
     if (reg.ids(StrategyKind::Blending).empty())
       throw ConfigError("no strategies are registered: the program must call register_builtin_strategies()");
     const char *surface = "center_of_mass", *split = "combined", *blending = "cfl_simplified";  // the paper's
-    m_detector = reg.make_surface(table("surface", surface), Exec::backend, surface);
-    m_criterion = reg.make_split(table("split", split), Exec::backend, split);
-    m_blending = reg.make_blending(table("blending", blending), Exec::backend, blending);
+    m_detector = reg.make_surface(table("surface"), Exec::backend, surface);
+    m_criterion = reg.make_split(table("split"), Exec::backend, split);
+    m_blending = reg.make_blending(table("blending"), Exec::backend, blending);
     struct Registrar final : FieldRegistrar {
       ParticleStore<Exec>& store;
       explicit Registrar(ParticleStore<Exec>& s) : store(s) {}
