@@ -774,6 +774,65 @@ TEST(CudaGraphs, EmulatedOnTheCpuTheyComputeWhatDirectStepsCompute) {
   }
 }
 
+// Every [performance] option at once, on a small split-and-merge scene with the gather
+// densities and Orthmann-Kolb blending: finer search cells, two lanes, heavy lanes, a
+// neighbour list with too few slots for some lanes, the counting sort and emulated CUDA
+// graphs. The long bit-for-bit tests above check each option alone; this one is short
+// enough to run under ASan and UBSan in CI (.ci/run leaves the long ones out there), so
+// every option's code runs under the sanitizers. At t = 0 the neighbours are the same and
+// the densities agree to rounding; each option took effect (graphs replayed, the list's
+// memory, counting placement instead of the radix sort); after 20 steps the splits and
+// merges happened, every value is finite and the counts per level stay close to those of
+// the run with the default options.
+TEST(PerformanceOptions, AllAtOnceOnASmallAdaptiveScene) {
+  register_builtin_strategies(StrategyRegistry::global());
+  SceneConfig base = load_small(kSingleAndAdaptive[1],
+                                {"resolution.target_count=1500", "physics.density_kernel=\"cubic_spline\"",
+                                 "physics.mixed_kernel=\"gather\"",
+                                 "strategies.blending={type=\"orthmann_kolb_2012\"}"});
+  base.adaptivity.decide_interval = 5;
+  base.neighbor_list = 0;
+  SceneConfig all = base;
+  all.cells_per_h = 2;
+  all.lanes_per_particle = 2;
+  all.heavy_lanes = 4;
+  all.neighbor_list = 16;
+  all.counting_sort = true;
+  all.cuda_graphs = true;
+  auto ref = World::create(base, Backend::Cpu);
+  auto w = World::create(all, Backend::Cpu);
+  FrameSnapshot r0 = ref->snapshot(), a0 = w->snapshot();
+  ASSERT_EQ(a0.count(), r0.count());
+  std::map<int64_t, size_t> by_id;
+  for (size_t i = 0; i < r0.count(); ++i) by_id[r0.id[i]] = i;
+  for (size_t i = 0; i < a0.count(); ++i) {
+    const size_t j = by_id.at(a0.id[i]);
+    ASSERT_EQ(a0.neighbors[i], r0.neighbors[j]) << "particle id " << a0.id[i];
+    ASSERT_NEAR(a0.density[i], r0.density[j], 1e-5 * base.rho0) << "particle id " << a0.id[i];
+  }
+  EXPECT_GE(w->device_bytes(), ref->device_bytes() + size_t(16) * 4 * a0.count());
+  const int steps = 20;
+  for (int k = 0; k < steps; ++k) ref->step();
+  std::map<std::string, int> launches = launches_of(*w, steps);
+  EXPECT_EQ(launches["radix sort (CUB)"], 0);
+  EXPECT_GT(launches["counting place"], 0);
+  EXPECT_GT(w->graph_counts().replayed, 0);
+  const WorldStats sa = w->stats(), sr = ref->stats();
+  EXPECT_GT(sr.splits, 0);
+  EXPECT_GT(sa.splits, 0);
+  EXPECT_GT(sa.per_level[1], 0);
+  for (int l = 0; l < 2; ++l)
+    EXPECT_NEAR(double(sa.per_level[l]), double(sr.per_level[l]), 0.05 * sr.per_level[l] + 16) << "level " << l;
+  const FrameSnapshot a1 = w->snapshot();
+  for (size_t i = 0; i < a1.count(); ++i) {
+    for (int a = 0; a < 3; ++a) {
+      ASSERT_TRUE(std::isfinite(a1.position[3 * i + a])) << "particle id " << a1.id[i];
+      ASSERT_TRUE(std::isfinite(a1.velocity[3 * i + a])) << "particle id " << a1.id[i];
+    }
+    ASSERT_TRUE(std::isfinite(a1.density[i])) << "particle id " << a1.id[i];
+  }
+}
+
 // Recorded steps hold the constants of the step they were recorded on: a live parameter
 // change (the embedding API) must not replay old graphs, and a restored state (its own
 // counts and launch bound) must step on from there. With graphs emulated on the CPU, a
