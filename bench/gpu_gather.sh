@@ -18,8 +18,13 @@ OUTD=${OUT:-/tmp/out}
 mkdir -p "$OUTD"
 B=build-gpu
 G='--set physics.density_kernel="cubic_spline" --set physics.mixed_kernel="gather"'
-CS="--set performance.sort=counting"  # the counting sort (--set takes a bare word as a string)
-YG="--set performance.cuda_graphs=true"  # graphs on (the default is off)
+CS="--set performance.sort=counting"  # the counting sort (the CUDA default since the 21st session; --set takes a bare word as a string)
+YG="--set performance.cuda_graphs=true"  # graphs on (the CUDA default since the 21st session)
+# The CUDA defaults before the 21st session (radix sort, no graphs): the baseline that the
+# loops below compare the defaults with ("" is the current defaults, counting + graphs).
+R0="--set performance.sort=radix --set performance.cuda_graphs=false"
+RS="--set performance.sort=radix"             # graphs without the counting sort
+NG="--set performance.cuda_graphs=false"      # the counting sort without graphs
 SB=$B/bench/scene_bench  # the build mode points it at the row-prefetch builds in turn
 # One scene_bench run and the lines of its report that the timings need.
 run() { echo "-- $*"; $SB "$@" 2>&1 | grep -E "particles|levels|ms/step|phases|graphs|per particle"; }
@@ -102,7 +107,7 @@ quick)
   run scenes/dam_break_pillar.toml --backend cuda --steps 500 --set performance.lanes_per_particle=1 $NL
   run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $NL
   run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $NL --set performance.heavy_lanes=16
-  for ng in "" "$YG" "$NF" "$CS" "$CS $YG"; do
+  for ng in "$R0" "$RS" "$NF" "$NG" ""; do
     run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
     run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
@@ -110,7 +115,7 @@ quick)
   echo "== heavy lanes: the coarse particles next to fine ones in launches of their own (performance.heavy_lanes)"
   for hl in 8 16 32; do
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set performance.heavy_lanes=$hl
-    run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set performance.heavy_lanes=$hl $YG
+    run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set performance.heavy_lanes=$hl $R0
     eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set performance.heavy_lanes=$hl $G
   done
   eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $G
@@ -156,7 +161,7 @@ build)
   stamp "ctest -L gpu done"
   wait  # the row-prefetch builds: every timing below runs on a quiet host
   stamp "variants built"
-  for ng in "" "$YG"; do
+  for ng in "$R0" ""; do
     run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
     run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
@@ -165,8 +170,8 @@ build)
   NF="--set performance.fuse_integrate=false"
   run scenes/paper/high_res.toml --backend cuda --steps 1000 $NF
   run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $NF
-  echo "== the counting sort (performance.sort=counting), without and with graphs"
-  for ng in "$CS" "$CS $YG"; do
+  echo "== each of the two defaults alone: graphs with the radix sort, the counting sort without graphs"
+  for ng in "$RS" "$NG"; do
     run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
     run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
@@ -175,7 +180,7 @@ build)
     [ -x $B-p$p/bench/scene_bench ] || continue
     echo "== row prefetch $p (SPH_ROW_PREFETCH=$p), without and with graphs"
     SB=$B-p$p/bench/scene_bench
-    for ng in "" "$YG"; do
+    for ng in "$R0" ""; do
       run scenes/paper/high_res.toml --backend cuda --steps 1000 $ng
       run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $ng
       run scenes/dam_break_pillar.toml --backend cuda --steps 500 $ng
@@ -190,12 +195,12 @@ build)
   eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $G
   run scenes/paper/high_res.toml --backend cuda --steps 1000 --set physics.density_kernel=\"cubic_spline\"
   echo "== per-step floor: the same scenes at 2,000 particles (launch and gap overhead)"
-  for ng in "" "$YG"; do
+  for ng in "$R0" ""; do
     run scenes/paper/high_res.toml --backend cuda --steps 1000 --set resolution.target_count=2000 $ng
     run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 --set resolution.target_count=2000 $ng
   done
   stamp "scene_bench done"
-  for extra in "" "$G" "$YG"; do
+  for extra in "$R0" "" "$G"; do
     echo "== split_merge through the CLI, 2 s, frames off ${extra}"
     eval $B/apps/spindrift run scenes/paper/split_merge.toml --backend cuda --out /tmp/sm --progress none \
       --set output.write_frames=false $extra 2>&1 | grep -E "^wall"

@@ -403,14 +403,34 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("one of"), npos) << msg;
   msg = load_error(kBase, {"performance.heavy_lanes=64"});
   EXPECT_NE(msg.find("performance.heavy_lanes"), npos) << msg;
-  EXPECT_FALSE(load_scene_from_string(kBase, kFile).counting_sort);  // radix until measured on a GPU
-  EXPECT_TRUE(load_scene_from_string(kBase, kFile, {"performance.sort=\"counting\""}).counting_sort);
-  EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.sort=\"radix\""}).counting_sort);
+  // sort and cuda_graphs: "auto" by default (-1), resolved per backend by the world
+  // (counting sort and graphs on the CUDA backend, measured faster on an H200; radix and no
+  // graphs on the CPU backend); explicit values are kept as given.
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).counting_sort, -1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.sort=\"auto\""}).counting_sort, -1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.sort=\"counting\""}).counting_sort, 1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.sort=\"radix\""}).counting_sort, 0);
   msg = load_error(kBase, {"performance.sort=\"bitonic\""});
   EXPECT_NE(msg.find("performance.sort"), npos) << msg;
   EXPECT_NE(msg.find("counting"), npos) << msg;
-  EXPECT_FALSE(load_scene_from_string(kBase, kFile).cuda_graphs);  // off until measured on a GPU
-  EXPECT_TRUE(load_scene_from_string(kBase, kFile, {"performance.cuda_graphs=true"}).cuda_graphs);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).cuda_graphs, -1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.cuda_graphs=\"auto\""}).cuda_graphs, -1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.cuda_graphs=true"}).cuda_graphs, 1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.cuda_graphs=false"}).cuda_graphs, 0);
+  msg = load_error(kBase, {"performance.cuda_graphs=\"yes\""});
+  EXPECT_NE(msg.find("performance.cuda_graphs"), npos) << msg;
+  EXPECT_NE(msg.find("\"auto\""), npos) << msg;
+  {
+    const SceneConfig d = load_scene_from_string(kBase, kFile);
+    const SceneConfig cuda = d.resolved_for(true), cpu = d.resolved_for(false);
+    EXPECT_EQ(cuda.counting_sort, 1);
+    EXPECT_EQ(cuda.cuda_graphs, 1);
+    EXPECT_EQ(cpu.counting_sort, 0);
+    EXPECT_EQ(cpu.cuda_graphs, 0);
+    SceneConfig set = load_scene_from_string(kBase, kFile, {"performance.sort=\"radix\"", "performance.cuda_graphs=false"});
+    EXPECT_EQ(set.resolved_for(true).counting_sort, 0);
+    EXPECT_EQ(set.resolved_for(true).cuda_graphs, 0);
+  }
   msg = load_error(kBase, {"performance.cuda_graphs=2"});
   EXPECT_NE(msg.find("performance.cuda_graphs"), npos) << msg;
   EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.neighbor_list=48"}).neighbor_list, 48);

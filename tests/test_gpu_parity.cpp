@@ -239,6 +239,14 @@ void expect_close_allowing_flips(const std::string& what, const FrameSnapshot& a
 TEST(GpuParity, CudaGraphStepsMatchDirectLaunches) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());
+  {  // the defaults ("auto") are graphs and the counting sort on this backend
+    auto w = World::create(load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/tests/dam_break_small.toml"),
+                           Backend::Cuda);
+    EXPECT_EQ(w->scene().cuda_graphs, 1);
+    EXPECT_EQ(w->scene().counting_sort, 1);
+    for (int k = 0; k < 8; ++k) w->step();
+    EXPECT_GT(w->graph_counts().replayed, 0);
+  }
   struct Case {
     const char* scene;
     std::vector<std::string> sets;

@@ -801,6 +801,11 @@ TEST(PerformanceOptions, AllAtOnceOnASmallAdaptiveScene) {
   all.cuda_graphs = true;
   auto ref = World::create(base, Backend::Cpu);
   auto w = World::create(all, Backend::Cpu);
+  // The defaults ("auto") resolved for this backend: the radix sort and no graphs.
+  EXPECT_EQ(base.counting_sort, -1);
+  EXPECT_EQ(ref->scene().counting_sort, 0);
+  EXPECT_EQ(ref->scene().cuda_graphs, 0);
+  EXPECT_EQ(w->scene().cuda_graphs, 1);
   FrameSnapshot r0 = ref->snapshot(), a0 = w->snapshot();
   ASSERT_EQ(a0.count(), r0.count());
   std::map<int64_t, size_t> by_id;

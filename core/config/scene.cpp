@@ -172,7 +172,14 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // cuda_graphs: on the CUDA backend, record a step once as a CUDA graph and replay it on
   // the steps that make no split/merge decision (World::step). The CPU backend emulates
   // the graphs (CpuExec: recorded closures), the same results without a speed-up.
-  sc.cuda_graphs = p.get_bool("cuda_graphs", sc.cuda_graphs);
+  // "auto" (the default, -1 here): on for the CUDA backend, off on the CPU backend.
+  if (p.has("cuda_graphs") && p.is_string("cuda_graphs")) {
+    const std::string v = p.get_string("cuda_graphs");
+    if (v != "auto") p.fail("cuda_graphs", "must be true, false or \"auto\", not \"" + v + "\"");
+    sc.cuda_graphs = -1;
+  } else if (p.has("cuda_graphs")) {
+    sc.cuda_graphs = p.get_bool("cuda_graphs", false) ? 1 : 0;
+  }
   // fuse_integrate: on steps where nothing runs between the forces and the integration,
   // integrate each particle at the end of its forces pass (the same arithmetic, one pass
   // fewer). false keeps the two passes (for timing them apart).
@@ -181,13 +188,17 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // with CUB's radix sort; "counting" places each particle at its cell's offset plus the
   // rank its atomic count returned, then orders each cell by index (CountingPlacePass,
   // core/physics/sph_passes.h). Both give the same order, so the same results bit for bit.
-  if (p.has("sort"))
-    sc.counting_sort = p.get_enum("sort", {"radix", "counting"}) == "counting";
+  // "auto" (the default): counting on the CUDA backend, radix on the CPU backend.
+  if (p.has("sort")) {
+    const std::string v = p.get_enum("sort", {"auto", "radix", "counting"});
+    sc.counting_sort = v == "auto" ? -1 : v == "counting" ? 1 : 0;
+  }
   // neighbor_list: the density pass keeps up to this many neighbours per particle for the
   // force pass (0 = off). Same neighbours in the same order, so the same results bit for
   // bit; 4 bytes per slot and particle of capacity.
   // "auto" (the default, -1 here): 64 slots on the CPU backend, off on the CUDA backend
-  // until a GPU has timed it (SceneConfig::neighbor_list_slots).
+  // (48 slots: high_res -19 % on an H200, split_merge unchanged, +192 B per particle;
+  // bench/RESULTS.md, 21st session) (SceneConfig::neighbor_list_slots).
   if (!p.has("neighbor_list")) {
     // the default (SceneConfig::neighbor_list)
   } else if (p.is_string("neighbor_list")) {

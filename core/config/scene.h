@@ -126,15 +126,20 @@ struct SceneConfig {
   int cells_per_h = 1;  // level-0 search cells of h_L / cells_per_h ([performance])
   // [performance] heavy_lanes: in adaptive worlds, threads per particle (1-32, a power of
   // two) for the particles whose search widens next to fine ones (CrossingTest), in
-  // launches of their own; 0 (the default until timed on a GPU): one launch for all.
+  // launches of their own; 0 (the default; 8 lost on an H200, bench/RESULTS.md): one launch for all.
   int heavy_lanes = 0;
   bool fuse_integrate = true;  // integrate in the forces pass where nothing runs between ([performance])
-  // [performance] sort: "radix" (CUB's radix sort of the cell keys, the default) or
-  // "counting" (each particle to its cell's offset plus its atomic rank, then ordered by
-  // index within the cell: the same order, two launches instead of the radix passes).
-  bool counting_sort = false;
-  bool cuda_graphs = false;  // replay steps from CUDA graphs on the CUDA backend ([performance];
-                            // emulated on the CPU); off until measured on a GPU (docs/ARCHITECTURE.md)
+  // [performance] sort: 0 "radix" (CUB's radix sort of the cell keys), 1 "counting" (each
+  // particle to its cell's offset plus its atomic rank, then ordered by index within the
+  // cell: the same order, two launches instead of the radix passes), or -1 "auto" (the
+  // default): counting on the CUDA backend, where it halves keys+sort (bench/RESULTS.md,
+  // 21st session), radix on the CPU backend. World resolves "auto" (resolved_for()).
+  signed char counting_sort = -1;
+  // [performance] cuda_graphs: replay steps from CUDA graphs on the CUDA backend (emulated
+  // on the CPU backend, the same results without a speed-up): 1 on, 0 off, -1 "auto" (the
+  // default): on for the CUDA backend, off on the CPU backend (docs/ARCHITECTURE.md).
+  // bool-sized like the bools they were, so SceneConfig's layout is unchanged.
+  signed char cuda_graphs = -1;
   // [performance] neighbor_list: slots per particle for the neighbours the density pass
   // found, which the force pass then reads instead of searching again (0 = off). A
   // particle's T lanes get slots / T each; a lane with more neighbours than fit searches
@@ -178,6 +183,14 @@ struct SceneConfig {
   // The neighbour-list slots a world on this backend uses (neighbor_list, "auto" resolved).
   int neighbor_list_slots(bool cuda_backend) const {
     return neighbor_list >= 0 ? neighbor_list : (cuda_backend ? 0 : kAutoNeighborListCpu);
+  }
+  // This scene with the "auto" performance settings that World resolves when it is made
+  // (sort, cuda_graphs) set for a backend; neighbor_list stays as given (neighbor_list_slots()).
+  SceneConfig resolved_for(bool cuda_backend) const {
+    SceneConfig s = *this;
+    if (s.counting_sort < 0) s.counting_sort = cuda_backend ? 1 : 0;
+    if (s.cuda_graphs < 0) s.cuda_graphs = cuda_backend ? 1 : 0;
+    return s;
   }
   // "auto" on the CPU backend: 64 slots (bench/RESULTS.md, ninth session: the force pass
   // 1.8-1.9 times faster on the dam break, split_merge and high_res; 256 B per particle).

@@ -56,7 +56,9 @@ class WorldImpl final : public World {
   AllocTally m_tally;
 
  public:
-  explicit WorldImpl(const SceneConfig& scene) : m_scene(scene) {
+  // The "auto" performance settings are resolved for this backend here, so scene() and
+  // the strategies see what the world does.
+  explicit WorldImpl(const SceneConfig& scene) : m_scene(scene.resolved_for(Exec::backend == Backend::Cuda)) {
     ScopedAllocTally scope(m_tally);  // every buffer made here joins the world's tally
     init();
   }
@@ -431,7 +433,7 @@ class WorldImpl final : public World {
                   m_store.template get<int8_t>(F_STATE), m_store.template get<float>(F_BLEND),
                   m_keys_in.data(), m_vals_in.data(), {m_geom[0], m_geom[1]}, d_total(), m_invalid_key,
                   m_cell_off.data(), m_adaptive ? m_level1_near.data() : nullptr, m_scene.cells_per_h,
-                  m_scene.counting_sort};
+                  m_scene.counting_sort > 0};
     const int nb = int(m_bound);  // >= the total count on the device
     Exec::for_each("cell keys", nb, keys);
     // The radix sort orders the keys here; the counting sort (performance.sort) places the
