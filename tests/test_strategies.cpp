@@ -383,6 +383,7 @@ TEST(TurbulenceEnergy, ParametersAreRangeChecked) {
     ADD_FAILURE() << "a misspelt preset was accepted";
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("nor \"paper\""), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("carried over as 1 J/kg"), std::string::npos) << e.what();
   }
   EXPECT_THROW(TurbulenceEnergy<CpuExec>(params("scale_factor = 0.05\n")), ConfigError);
   EXPECT_THROW(TurbulenceEnergy<CpuExec>(params("scale_factor = 2.5\n")), ConfigError);

@@ -35,6 +35,7 @@
 // whether it is high or low resolution, so a split child does not jump over E^theta
 // just because it is smaller.
 #pragma once
+#include <cstdio>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -158,10 +159,12 @@ struct EnergyParams {
   static float read_threshold(const Params& p) {
     if (p.is_string("threshold")) {
       const std::string v = p.get_string("threshold");
-      if (v != "paper")
+      if (v != "paper") {
+        char paper[32];  // as written (1, not 1.000000)
+        std::snprintf(paper, sizeof paper, "%g", kPaperEnergyThreshold);
         p.fail("threshold", "'" + v + "' is neither an energy E^theta in J/kg (a number above 0) nor \"paper\" (the "
-                            "paper's E^theta = 300, carried over as " + std::to_string(kPaperEnergyThreshold) +
-                            " J/kg; docs/physics.md)");
+                            "paper's E^theta = 300, carried over as " + paper + " J/kg; docs/physics.md)");
+      }
       return float(kPaperEnergyThreshold);
     }
     return float(p.get_double_in("threshold", 0.02, 0.0, 1e6, true, true));
