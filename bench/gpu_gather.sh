@@ -18,8 +18,6 @@ OUTD=${OUT:-/tmp/out}
 mkdir -p "$OUTD"
 B=build-gpu
 G='--set physics.density_kernel="cubic_spline" --set physics.mixed_kernel="gather"'
-CS="--set performance.sort=counting"  # the counting sort (the CUDA default since the 21st session; --set takes a bare word as a string)
-YG="--set performance.cuda_graphs=true"  # graphs on (the CUDA default since the 21st session)
 # The CUDA defaults before the 21st session (radix sort, no graphs): the baseline that the
 # loops below compare the defaults with ("" is the current defaults, counting + graphs).
 R0="--set performance.sort=radix --set performance.cuda_graphs=false"
@@ -102,7 +100,7 @@ quick)
   NL="--set performance.neighbor_list=64"
   echo "== neighbour list (performance.neighbor_list; lanes as given, else auto)"
   run scenes/paper/high_res.toml --backend cuda --steps 1000 $NL
-  run scenes/paper/high_res.toml --backend cuda --steps 1000 $NL $CS $YG
+  run scenes/paper/high_res.toml --backend cuda --steps 1000 $NL $R0
   run scenes/dam_break_pillar.toml --backend cuda --steps 500 --set performance.lanes_per_particle=1
   run scenes/dam_break_pillar.toml --backend cuda --steps 500 --set performance.lanes_per_particle=1 $NL
   run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $NL
@@ -120,19 +118,19 @@ quick)
   done
   eval run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200 $G
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 --memory
-  run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $CS
+  run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $R0
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 $NL
   stamp "timings done"
   micro
   ;;
 minimal)
   # What is left when the session's device budget is low: correctness, then high_res with
-  # the defaults and with counting sort + graphs, split_merge, and device bytes at 3.9M.
+  # the defaults (counting sort + graphs) and the old ones, split_merge, and device bytes at 3.9M.
   build_and_check_parity
   grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity.log" | head -20
   stamp "parity done"
   run scenes/paper/high_res.toml --backend cuda --steps 1000
-  run scenes/paper/high_res.toml --backend cuda --steps 1000 $CS $YG
+  run scenes/paper/high_res.toml --backend cuda --steps 1000 $R0
   run scenes/paper/split_merge.toml --backend cuda --warmup 600 --steps 200
   run scenes/paper/high_res.toml --backend cuda --steps 50 --set resolution.target_count=4000000 --set time.dt=0.0004 --memory
   stamp "done"

@@ -781,8 +781,8 @@ TEST(CudaGraphs, EmulatedOnTheCpuTheyComputeWhatDirectStepsCompute) {
 // enough to run under ASan and UBSan in CI (.ci/run leaves the long ones out there), so
 // every option's code runs under the sanitizers. At t = 0 the neighbours are the same and
 // the densities agree to rounding; each option took effect (graphs replayed, the list's
-// memory, counting placement instead of the radix sort); after 20 steps the splits and
-// merges happened, every value is finite and the counts per level stay close to those of
+// memory, counting placement instead of the radix sort); after 20 steps splits have
+// happened in both runs, every value is finite and the counts per level stay close to those of
 // the run with the default options.
 TEST(PerformanceOptions, AllAtOnceOnASmallAdaptiveScene) {
   register_builtin_strategies(StrategyRegistry::global());

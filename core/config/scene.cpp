@@ -147,21 +147,24 @@ int lanes_in(const Params& p, const std::string& key, std::optional<int64_t> def
   return int(lanes);
 }
 
+// Whether `key` holds the string "auto"; any other string fails with "must be <allowed>,
+// not ...". Absent or not a string: false, and the caller reads the value (or keeps its default).
+bool is_auto(const Params& p, const std::string& key, const std::string& allowed) {
+  if (!p.has(key) || !p.is_string(key)) return false;
+  const std::string v = p.get_string(key);
+  if (v != "auto") p.fail(key, "must be " + allowed + ", not \"" + v + "\"");
+  return true;
+}
+
 // Tuning that changes speed, not results beyond rounding (docs/ARCHITECTURE.md).
 void read_performance(const Params& root, SceneConfig& sc) {
   Params p = section(root, "performance");
   // lanes_per_particle: 1, 2, 4, 8, 16 or 32 threads per particle, or "auto" (0 here):
   // as many as keep the live particles times lanes within what the GPU holds at once.
-  if (!p.has("lanes_per_particle")) {
-    // the default (SceneConfig::lanes_per_particle)
-  } else if (p.is_string("lanes_per_particle")) {
-    std::string v = p.get_string("lanes_per_particle");
-    if (v != "auto")
-      p.fail("lanes_per_particle", "must be \"auto\" or one of 1, 2, 4, 8, 16, 32, not \"" + v + "\"");
+  if (is_auto(p, "lanes_per_particle", "\"auto\" or one of 1, 2, 4, 8, 16, 32"))
     sc.lanes_per_particle = 0;
-  } else {
+  else if (p.has("lanes_per_particle"))
     sc.lanes_per_particle = lanes_in(p, "lanes_per_particle", std::nullopt, 1, "\"auto\"");
-  }
   // Level-0 search cells of h_L / cells_per_h: 1 is the classic 27-cell search, 2 and 3
   // visit fewer candidates per neighbour in more rows (docs/benchmarks.md has the timings).
   sc.cells_per_h = int(p.get_int_in("cells_per_h", sc.cells_per_h, 1, 3));
@@ -173,13 +176,10 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // the steps that make no split/merge decision (World::step). The CPU backend emulates
   // the graphs (CpuExec: recorded closures), the same results without a speed-up.
   // "auto" (the default, -1 here): on for the CUDA backend, off on the CPU backend.
-  if (p.has("cuda_graphs") && p.is_string("cuda_graphs")) {
-    const std::string v = p.get_string("cuda_graphs");
-    if (v != "auto") p.fail("cuda_graphs", "must be true, false or \"auto\", not \"" + v + "\"");
+  if (is_auto(p, "cuda_graphs", "true, false or \"auto\""))
     sc.cuda_graphs = -1;
-  } else if (p.has("cuda_graphs")) {
+  else if (p.has("cuda_graphs"))
     sc.cuda_graphs = p.get_bool("cuda_graphs", false) ? 1 : 0;
-  }
   // fuse_integrate: on steps where nothing runs between the forces and the integration,
   // integrate each particle at the end of its forces pass (the same arithmetic, one pass
   // fewer). false keeps the two passes (for timing them apart).
@@ -199,14 +199,9 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // "auto" (the default, -1 here): 64 slots on the CPU backend, off on the CUDA backend
   // (48 slots: high_res -19 % on an H200, split_merge unchanged, +192 B per particle;
   // bench/RESULTS.md, 21st session) (SceneConfig::neighbor_list_slots).
-  if (!p.has("neighbor_list")) {
-    // the default (SceneConfig::neighbor_list)
-  } else if (p.is_string("neighbor_list")) {
-    const std::string v = p.get_string("neighbor_list");
-    if (v != "auto")
-      p.fail("neighbor_list", "must be \"auto\", 0 (off) or a number of slots in [8, 1024], not \"" + v + "\"");
+  if (is_auto(p, "neighbor_list", "\"auto\", 0 (off) or a number of slots in [8, 1024]")) {
     sc.neighbor_list = -1;
-  } else {
+  } else if (p.has("neighbor_list")) {
     sc.neighbor_list = int(p.get_int_in("neighbor_list", 0, 0, 1024));
     if (sc.neighbor_list > 0 && sc.neighbor_list < 8)
       p.fail("neighbor_list", "must be \"auto\", 0 (off) or at least 8 slots (a settled particle has about 30 "
