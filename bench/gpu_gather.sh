@@ -10,6 +10,9 @@
 #   source .device/prelude.sh && bash bench/gpu_gather.sh quality # quality sweep + paper ablation
 #   source .device/prelude.sh && bash bench/gpu_gather.sh micro   # bench/micro_bench on the GPU (also after quick)
 #   source .device/prelude.sh && bash bench/gpu_gather.sh scale   # the largest high_res that fits (issue 8), 3.9M to 150M
+#   source .device/prelude.sh && bash bench/gpu_gather.sh ratio   # parity, whole 2 s runs with the defaults
+#                                                                  # (issue 3's ratio), the copy ceiling, ncu per
+#                                                                  # kernel, decide_interval
 #   source .device/prelude.sh && bash bench/gpu_gather.sh all     # build, then bench/configs/gather_gpu.txt
 #                                                                  # in what is left of ALL_S (default 560) s
 # Outputs under $OUT (else /tmp/out).
@@ -220,6 +223,47 @@ build)
     [ -d "$d/configs" ] && { find "$d/configs" -name '*.h5' -delete; tar czf "$d/configs.tgz" -C "$d" configs; rm -rf "$d/configs"; }
     stamp "all done"
   fi
+  ;;
+ratio)
+  # Issue 3's ratio with the current defaults: the parity tests, whole 2000-step runs of
+  # high_res and split_merge (twice each), the card's copy ceiling, where split_merge's
+  # and high_res's steps go kernel by kernel (ncu: duration and DRAM bytes of every
+  # kernel of the timed steps; graphs off so that each launch is seen), decide_interval.
+  configure
+  cmake --build $B -j 16 --target test_gpu_parity scene_bench spindrift bandwidth -- -k 0 > "$OUTD/build.log" 2>&1 ||
+    { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
+  stamp "built"
+  timeout 170 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
+  grep -E "FAILED|PASSED|SKIPPED|graphs:" "$OUTD/parity.log" | head -30
+  stamp "parity done"
+  W="--warmup 0 --steps 2000"
+  for rep in 1 2; do
+    run scenes/paper/high_res.toml --backend cuda $W
+    run scenes/paper/split_merge.toml --backend cuda $W
+  done
+  run scenes/paper/high_res.toml --backend cuda $W --set performance.neighbor_list=48
+  run scenes/paper/high_res.toml --backend cuda $W $R0
+  run scenes/paper/split_merge.toml --backend cuda $W $R0
+  for di in 1 5 20 50; do
+    run scenes/paper/split_merge.toml --backend cuda $W --set adaptivity.decide_interval=$di
+  done
+  stamp "whole runs done"
+  $B/bench/bandwidth 2048 2>&1 | tee "$OUTD/bandwidth.txt"
+  NCU="ncu --profile-from-start off --clock-control none --cache-control none --print-summary per-kernel"
+  NCU="$NCU --metrics gpu__time_duration.sum,dram__bytes_read.sum,dram__bytes_write.sum"
+  timeout 150 $NCU $SB scenes/paper/split_merge.toml --backend cuda --warmup 800 --steps 20 --profile $NG \
+    > "$OUTD/ncu_split_merge.txt" 2>&1
+  echo "ncu split_merge exit $?"
+  timeout 120 $NCU $SB scenes/paper/high_res.toml --backend cuda --warmup 20 --steps 10 --profile $NG \
+    > "$OUTD/ncu_high_res.txt" 2>&1
+  echo "ncu high_res exit $?"
+  stamp "ncu done"
+  for sc in high_res split_merge; do
+    echo "== $sc through the CLI, 2 s, frames off"
+    $B/apps/spindrift run scenes/paper/$sc.toml --backend cuda --out /tmp/$sc --progress none \
+      --set output.write_frames=false 2>&1 | grep -E "^wall"
+  done
+  stamp "done"
   ;;
 quality)
   $B/bench/ablation --configs bench/configs/quality_sweep.txt --backend cuda --end 1.0 --out "$OUTD/quality_sweep" \

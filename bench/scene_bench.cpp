@@ -1,7 +1,8 @@
 // Scene benchmark: ms/step, particle-steps/s and per-phase times for a scene on one
 // backend. Usage: scene_bench SCENE.toml [--backend cpu|cuda] [--steps N] [--set k=v]...
 // [--memory] (the device bytes by buffer) [--launches] (the launches, copies and fills of a step,
-// by name, counted as core/exec/launch_tally.h does).
+// by name, counted as core/exec/launch_tally.h does) [--profile] (only the timed steps inside
+// cudaProfilerStart/Stop, for `ncu --profile-from-start off`).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -23,12 +24,12 @@ using namespace sph;
 int main(int argc, char** argv) {
   register_builtin_strategies(StrategyRegistry::global());
   if (argc < 2) {
-    std::fprintf(stderr, "usage: scene_bench SCENE.toml [--backend cpu|cuda|auto] [--steps N] [--warmup N] [--set k=v]... [--memory] [--launches]\n");
+    std::fprintf(stderr, "usage: scene_bench SCENE.toml [--backend cpu|cuda|auto] [--steps N] [--warmup N] [--set k=v]... [--memory] [--launches] [--profile]\n");
     return 2;
   }
   std::string scene_path = argv[1], backend = "auto";
   int steps = 200, warmup = 20;
-  bool memory = false, launches = false;
+  bool memory = false, launches = false, profile = false;
   std::vector<std::string> sets;
   for (int a = 2; a < argc; ++a) {
     std::string s = argv[a];
@@ -38,6 +39,7 @@ int main(int argc, char** argv) {
     else if (s == "--set" && a + 1 < argc) sets.push_back(argv[++a]);
     else if (s == "--memory") memory = true;
     else if (s == "--launches") launches = true;
+    else if (s == "--profile") profile = true;
     else { std::fprintf(stderr, "unknown argument %s\n", s.c_str()); return 2; }
   }
   if (steps < 1 || warmup < 0) {
@@ -53,9 +55,11 @@ int main(int argc, char** argv) {
     for (int k = 0; k < warmup; ++k) w->step();  // warm-up (and, for adaptive scenes, time to split)
     w->sync();
     // Whole steps, no per-phase synchronisation.
+    if (profile) cuda_profiler_range(true);
     auto t0 = std::chrono::steady_clock::now();
     for (int k = 0; k < steps; ++k) w->step();
     w->sync();
+    if (profile) cuda_profiler_range(false);
     double total = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     WorldStats st = w->stats();
     const World::GraphCounts gc = w->graph_counts();

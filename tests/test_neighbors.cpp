@@ -86,7 +86,7 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
 // Every search variant: start/end walked or dense offsets, level-0 cells of h0, h0 / 2
 // and h0 / 3 (with the level-1 occupancy skip marked to match), and teams of lanes that
 // share a particle's candidates (performance.lanes_per_particle): together the lanes
-// must visit every neighbour exactly once.
+// must visit every neighbour, and no candidate twice.
 void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin,
                                int ncell) {
   struct Variant {
@@ -121,10 +121,11 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
   int64_t pairs = 0;
   for (int i = 0; i < n; ++i) {
     float hi = C.level_h[b.level_sorted[i]];
-    std::set<uint32_t> found, expect;
+    std::set<uint32_t> found, expect, candidates;
     for (int lane = 0; lane < lanes; ++lane) {
       RowSplit rows{lane, lanes - 1};
       for_each_fluid_candidate(grids, C, b.sorted[i], hi, rows, [&](uint32_t j) {
+        EXPECT_TRUE(candidates.insert(j).second) << "candidate " << j << " visited twice";
         float hj = C.level_h[b.level_sorted[j]];
         float hm = std::max(hi, hj);
         if (length2(b.sorted[i] - b.sorted[j]) <= hm * hm) EXPECT_TRUE(found.insert(j).second) << "duplicate " << j;

@@ -10,6 +10,7 @@ namespace sph {
 bool cuda_compiled() { return false; }
 bool cuda_available() { return false; }
 std::string cuda_device_name() { return {}; }
+void cuda_profiler_range(bool) {}
 #endif
 
 LaunchHook& launch_hook() {

@@ -11,6 +11,9 @@ const char* backend_name(Backend b);
 bool cuda_compiled();     // this build contains the CUDA backend
 bool cuda_available();    // ...and at least one CUDA device is usable
 std::string cuda_device_name();  // "" when none
+// Marks the steps a profiler (ncu --profile-from-start off) should see: cudaProfilerStart
+// / cudaProfilerStop on a CUDA build, nothing otherwise (scene_bench --profile).
+void cuda_profiler_range(bool on);
 // "cpu" | "cuda" | "auto"; throws ConfigError for anything else or for "cuda" without a GPU.
 Backend resolve_backend(const std::string& choice);
 

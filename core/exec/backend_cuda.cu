@@ -1,3 +1,4 @@
+#include <cuda_profiler_api.h>
 #include <cuda_runtime.h>
 
 #include "core/exec/backend.h"
@@ -19,6 +20,10 @@ std::string cuda_device_name() {
   cudaDeviceProp p{};
   if (cudaGetDeviceProperties(&p, 0) != cudaSuccess) return {};
   return p.name;
+}
+void cuda_profiler_range(bool on) {
+  if (on) cudaProfilerStart();
+  else cudaProfilerStop();
 }
 namespace detail {
 int sm_count() {
