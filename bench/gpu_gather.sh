@@ -13,6 +13,8 @@
 #   source .device/prelude.sh && bash bench/gpu_gather.sh ratio   # parity, whole 2 s runs with the defaults
 #                                                                  # (issue 3's ratio), the copy ceiling, ncu per
 #                                                                  # kernel, decide_interval
+#   source .device/prelude.sh && bash bench/gpu_gather.sh pretest # the distance pretest (SPH_PRETEST=1) against
+#                                                                  # the default build: whole runs, team-pass divergence
 #   source .device/prelude.sh && bash bench/gpu_gather.sh all     # build, then bench/configs/gather_gpu.txt
 #                                                                  # in what is left of ALL_S (default 560) s
 # Outputs under $OUT (else /tmp/out).
@@ -223,6 +225,41 @@ build)
     [ -d "$d/configs" ] && { find "$d/configs" -name '*.h5' -delete; tar czf "$d/configs.tgz" -C "$d" configs; rm -rf "$d/configs"; }
     stamp "all done"
   fi
+  ;;
+pretest)
+  # The distance pretest of the neighbour search (build-time SPH_PRETEST=1, core/base/
+  # macros.h; the same sums bit for bit) against the default build: the parity tests in
+  # the pretest build, whole 2 s runs of both, the CLI runs, and the team passes' active
+  # threads per warp (ncu) with the pretest.
+  configure
+  (cmake -S . -B $B-pt $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=1" > "$OUTD/cmake_pt.log" 2>&1 &&
+     cmake --build $B-pt -j 8 --target scene_bench test_gpu_parity spindrift > "$OUTD/build_pt.log" 2>&1 ||
+     { echo "pretest build failed"; grep -E "error" -A3 "$OUTD/build_pt.log" | head -20; }) &
+  cmake --build $B -j 8 --target scene_bench > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
+  wait
+  stamp "built"
+  timeout 170 $B-pt/tests/test_gpu_parity > "$OUTD/parity_pt.log" 2>&1
+  grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity_pt.log" | head -20
+  stamp "parity done"
+  for sb in $B-pt $B; do
+    SB=$sb/bench/scene_bench
+    echo "== $sb"
+    run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000
+    run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000
+    run scenes/dam_break_pillar.toml --backend cuda --steps 500
+    run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.neighbor_list=48
+  done
+  for sc in high_res split_merge; do
+    echo "== $sc through the CLI with the pretest, 2 s, frames off"
+    $B-pt/apps/spindrift run scenes/paper/$sc.toml --backend cuda --out /tmp/$sc --progress none \
+      --set output.write_frames=false 2>&1 | grep -E "^wall"
+  done
+  SB=$B-pt/bench/scene_bench
+  timeout 60 ncu --profile-from-start off --clock-control none --cache-control none --section WarpStateStats \
+    --section SpeedOfLight --section LaunchStats --kernel-name regex:team_kernel --launch-count 2 $SB \
+    scenes/paper/split_merge.toml --backend cuda --warmup 1000 --steps 1 --profile $NG 2>&1 |
+    grep -E "team_kernel_dev|Duration  |Avg. Active Threads|Registers Per|Compute \(SM\)"
+  stamp "done"
   ;;
 ratio)
   # Issue 3's ratio with the current defaults: the parity tests, whole 2000-step runs of

@@ -9,13 +9,17 @@ endfunction()
 foreach(t test_kernels test_neighbors test_config test_output)
   spindrift_test(${t})
 endforeach()
+# The distance pretest of the search (SPH_PRETEST, core/base/macros.h; off by default)
+# compiled in, so that test_neighbors checks it: the same neighbours in the same order
+# as the plain search, for every lane, and fewer calls of the pair body.
+target_compile_definitions(test_neighbors PRIVATE SPH_PRETEST=1)
 # The neighbour-search tests again with each row prefetch of the search compiled in
 # (SPH_ROW_PREFETCH = 1 or 2, core/base/macros.h): every variant is checked against
-# brute force.
+# brute force (with the pretest too).
 foreach(p 1 2)
   add_executable(test_neighbors_prefetch${p} test_neighbors.cpp)
   target_link_libraries(test_neighbors_prefetch${p} PRIVATE spindrift_strategies spindrift_core GTest::gtest_main)
-  target_compile_definitions(test_neighbors_prefetch${p} PRIVATE SPH_ROW_PREFETCH=${p})
+  target_compile_definitions(test_neighbors_prefetch${p} PRIVATE SPH_ROW_PREFETCH=${p} SPH_PRETEST=1)
   gtest_discover_tests(test_neighbors_prefetch${p} TEST_PREFIX "row_prefetch${p}." DISCOVERY_TIMEOUT 60
     PROPERTIES LABELS "cpu")
 endforeach()

@@ -118,18 +118,36 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
   C.num_levels = 2;
   C.level1_near = b.near.data();
   C.level0_geom = b.geom[0];
-  int64_t pairs = 0;
+  // The candidates' positions as the passes read them (NeighborPack::posh), for the
+  // distance-pretested search (for_each_fluid_near).
+  std::vector<Vec4> posh(static_cast<size_t>(n));
+  for (int j = 0; j < n; ++j) posh[size_t(j)] = Vec4{b.sorted[j].x, b.sorted[j].y, b.sorted[j].z, C.level_h[b.level_sorted[j]]};
+  int64_t pairs = 0, visited = 0, pretested = 0;
   for (int i = 0; i < n; ++i) {
     float hi = C.level_h[b.level_sorted[i]];
     std::set<uint32_t> found, expect, candidates;
     for (int lane = 0; lane < lanes; ++lane) {
       RowSplit rows{lane, lanes - 1};
+      std::vector<uint32_t> lane_pairs, near_pairs;  // this lane's neighbours in visiting order
       for_each_fluid_candidate(grids, C, b.sorted[i], hi, rows, [&](uint32_t j) {
         EXPECT_TRUE(candidates.insert(j).second) << "candidate " << j << " visited twice";
+        ++visited;
         float hj = C.level_h[b.level_sorted[j]];
         float hm = std::max(hi, hj);
-        if (length2(b.sorted[i] - b.sorted[j]) <= hm * hm) EXPECT_TRUE(found.insert(j).second) << "duplicate " << j;
+        if (length2(b.sorted[i] - b.sorted[j]) <= hm * hm) {
+          EXPECT_TRUE(found.insert(j).second) << "duplicate " << j;
+          lane_pairs.push_back(j);
+        }
       });
+      // The pretested search calls the body for fewer candidates but for every neighbour,
+      // in the same order (so the passes' sums are the same bit for bit).
+      for_each_fluid_near(grids, C, b.sorted[i], hi, rows, posh.data(), [&](uint32_t j) {
+        ++pretested;
+        float hj = C.level_h[b.level_sorted[j]];
+        float hm = std::max(hi, hj);
+        if (length2(b.sorted[i] - b.sorted[j]) <= hm * hm) near_pairs.push_back(j);
+      });
+      ASSERT_EQ(near_pairs, lane_pairs) << "particle " << i << ", lane " << lane;
     }
     for (int j = 0; j < n; ++j) {
       float hj = C.level_h[b.level_sorted[j]];
@@ -140,6 +158,11 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
     pairs += int64_t(found.size());
   }
   EXPECT_GT(pairs, n);  // the sets are not trivially just "self"
+#if SPH_PRETEST
+  EXPECT_LT(pretested, visited);  // the pretest drops candidates beyond the radius
+#else
+#error "test_neighbors checks the distance pretest: build it with SPH_PRETEST=1 (tests/CMakeLists.txt)"
+#endif
 }
 
 }  // namespace

@@ -26,6 +26,18 @@
 #if SPH_ROW_PREFETCH != 0 && SPH_ROW_PREFETCH != 1 && SPH_ROW_PREFETCH != 2
 #error "SPH_ROW_PREFETCH must be 0, 1 or 2"
 #endif
+// Distance pretest in the neighbour search (GridView::for_each_near): 1 tests a lane's
+// candidates of a row against the search sphere first and calls the pair body only for
+// the hits, so that a warp runs the body about as often as its busiest lane has pairs
+// instead of whenever any lane has one (a team pass runs 12-14 of 32 threads of a warp
+// on the H200, bench/RESULTS.md, 22nd session); 0 calls the body for every candidate
+// (which tests the distance itself). Both give the same sums bit for bit: the same
+// pairs in the same order (test_neighbors, built with 1, checks it). On the CPU backend
+// 1 only costs (Split.ChildrenKeepTheWallMargin 27.5 s -> 34.9 s); on the GPU it is a
+// build-time knob, off until a GPU has timed it (bench/gpu_gather.sh pretest).
+#ifndef SPH_PRETEST
+#define SPH_PRETEST 0
+#endif
 #define SPH_STR2(x) #x
 #define SPH_STR(x) SPH_STR2(x)
 #if defined(__CUDA_ARCH__)

@@ -79,6 +79,32 @@ struct GridView {
   // candidates beyond r are dropped, which contribute nothing: results are unchanged.
   template <class F>
   SPH_HD SPH_INLINE void for_each_candidate(Vec3 x, float r, RowSplit& rows, F&& f) const {
+    walk(x, r, [&](uint32_t s, uint32_t e) { visit_row(s, e, rows, f); });
+  }
+  // The same candidates, but f(j) is called only for those with |x - pos(j)|^2 below the
+  // search radius (slightly inflated): every candidate within r, in the same order, so a
+  // body that tests its own (smaller or equal) radius sums exactly what it would sum over
+  // for_each_candidate. pos(j) gives candidate j's position. A lane first tests up to 32
+  // of its candidates of a row and keeps the hits as bits, then runs the body for each
+  // hit: the body's instructions then run at the hits of the busiest lane of the warp,
+  // not at every candidate where any lane hits (SPH_PRETEST, core/base/macros.h; 0, the
+  // default, is for_each_candidate).
+  template <class Pos, class F>
+  SPH_HD SPH_INLINE void for_each_near(Vec3 x, float r, RowSplit& rows, const Pos& pos, F&& f) const {
+#if SPH_PRETEST
+    const float rr2 = inflated2(r);
+    walk(x, r, [&](uint32_t s, uint32_t e) { visit_row_near(s, e, rows, x, rr2, pos, f); });
+#else
+    (void)pos;
+    for_each_candidate(x, r, rows, f);
+#endif
+  }
+
+ private:
+  // Calls visit(s, e) with the candidate range [s, e) of every row of cells of the cube
+  // [x - r, x + r] that the sphere of radius r reaches (see for_each_candidate).
+  template <class V>
+  SPH_HD SPH_INLINE void walk(Vec3 x, float r, V&& visit) const {
     RowWalk w = row_walk(x, r);
     uint32_t k0, k1;
     if (!off) {
@@ -91,7 +117,7 @@ struct GridView {
             e = end[k];
           }
         }
-        if (s != kEmptyCell) visit_row(s, e, rows, f);
+        if (s != kEmptyCell) visit(s, e);
       }
       return;
     }
@@ -108,7 +134,7 @@ struct GridView {
         ns = off[n0];
         ne = off[n1 + 1];
       }
-      visit_row(s, e, rows, f);
+      visit(s, e);
       s = ns;
       e = ne;
       have = more;
@@ -123,14 +149,12 @@ struct GridView {
       const uint32_t p0 = k0 + uint32_t(g.nx), p1 = k1 + 1u + uint32_t(g.nx);
       prefetch_l1(off + (p0 < last ? p0 : last));
       prefetch_l1(off + (p1 < last ? p1 : last));
-      visit_row(s, e, rows, f);
+      visit(s, e);
     }
 #else
-    while (next_row(w, k0, k1)) visit_row(off[k0], off[k1 + 1], rows, f);
+    while (next_row(w, k0, k1)) visit(off[k0], off[k1 + 1]);
 #endif
   }
-
- private:
   // The rows of cells (cy, cz) of the cube [x - r, x + r], walked in key order.
   struct RowWalk {
     Vec3 x;
@@ -138,11 +162,15 @@ struct GridView {
     Int3 lo, hi;
     int cy, cz;
   };
+  // r^2 slightly inflated, so that rounding never drops a candidate within r.
+  SPH_HD SPH_INLINE static float inflated2(float r) {
+    const float rr = r * 1.0001f + 1e-7f;
+    return rr * rr;
+  }
   SPH_HD SPH_INLINE RowWalk row_walk(Vec3 x, float r) const {
     RowWalk w;
     w.x = x;
-    const float rr = r * 1.0001f + 1e-7f;
-    w.rr2 = rr * rr;
+    w.rr2 = inflated2(r);
     w.lo = g.cell_of(Vec3{x.x - r, x.y - r, x.z - r});
     w.hi = g.cell_of(Vec3{x.x + r, x.y + r, x.z + r});
     w.cy = w.lo.y;
@@ -193,6 +221,34 @@ struct GridView {
   SPH_HD SPH_INLINE static void visit_row(uint32_t s, uint32_t e, const RowSplit& rows, F& f) {
     SPH_UNROLL_CANDIDATES
     for (uint32_t j = s + uint32_t(rows.lane); j < e; j += uint32_t(rows.mask) + 1u) f(j);
+  }
+  // This lane's candidates of [s, e) (as visit_row), 32 at a time: the distances first,
+  // the hits as bits, then f for each hit in candidate order.
+  template <class Pos, class F>
+  SPH_HD SPH_INLINE static void visit_row_near(uint32_t s, uint32_t e, const RowSplit& rows, Vec3 x, float rr2,
+                                               const Pos& pos, F& f) {
+    const uint32_t step = uint32_t(rows.mask) + 1u;
+    for (uint32_t j0 = s + uint32_t(rows.lane); j0 < e; j0 += 32u * step) {
+      uint32_t hits = 0u;
+      SPH_UNROLL_CANDIDATES
+      for (uint32_t k = 0; k < 32u; ++k) {
+        const uint32_t j = j0 + k * step;
+        if (j >= e) break;
+        if (length2(x - pos(j)) < rr2) hits |= 1u << k;
+      }
+      while (hits) {
+        const uint32_t k = lowest_bit(hits);
+        hits &= hits - 1u;
+        f(j0 + k * step);
+      }
+    }
+  }
+  SPH_HD SPH_INLINE static uint32_t lowest_bit(uint32_t v) {  // v != 0
+#if defined(__CUDA_ARCH__)
+    return uint32_t(__ffs(int(v)) - 1);
+#else
+    return uint32_t(__builtin_ctz(v));
+#endif
   }
 };
 

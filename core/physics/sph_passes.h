@@ -137,18 +137,36 @@ SPH_HD SPH_INLINE float blend_weight(int8_t /*si*/, int8_t /*sj*/, float lambda_
 // Visit every fluid neighbour candidate j of a particle at x with support hi, across
 // both scale grids, each searched with the radius max(hi, h_level) that can contain a
 // neighbour (Section 4.1: j is a neighbour when |xi - xj| <= max(hi, hj)).
+// The radius that grid l is searched with for a particle at x with support hi, or a
+// negative value where the search of that grid is skipped (no level-1 particle near).
+SPH_HD SPH_INLINE float fluid_search_radius(const SphConsts& C, int l, Vec3 x, float hi) {
+  float r = hi > C.level_h[l] ? hi : C.level_h[l];
+  if (C.gather_reach > r) r = C.gather_reach;
+  // (CrossingTest, performance.heavy_lanes, restates when this search widens: keep both.)
+  if (l == 1 && C.level1_near && hi > C.level_h[1]) {
+    Int3 c = C.level0_geom.cell_of(x);
+    if (!C.level1_near[C.level0_geom.linear(c.x, c.y, c.z)]) return -1.f;
+  }
+  return r;
+}
 template <class F>
 SPH_HD SPH_INLINE void for_each_fluid_candidate(const GridView* grids, const SphConsts& C, Vec3 x, float hi,
                                                 RowSplit& rows, F&& f) {
   for (int l = 0; l < C.num_levels; ++l) {
-    float r = hi > C.level_h[l] ? hi : C.level_h[l];
-    if (C.gather_reach > r) r = C.gather_reach;
-    // (CrossingTest, performance.heavy_lanes, restates when this search widens: keep both.)
-    if (l == 1 && C.level1_near && hi > C.level_h[1]) {
-      Int3 c = C.level0_geom.cell_of(x);
-      if (!C.level1_near[C.level0_geom.linear(c.x, c.y, c.z)]) continue;
-    }
-    grids[l].for_each_candidate(x, r, rows, f);
+    const float r = fluid_search_radius(C, l, x, hi);
+    if (r >= 0.f) grids[l].for_each_candidate(x, r, rows, f);
+  }
+}
+// The same candidates, f called only for those within the search radius of their grid
+// (GridView::for_each_near; posh: the candidates' positions, NeighborPack::posh). Every
+// neighbour (|x - xj| < max(hi, hj)) is among them, in the same order.
+template <class F>
+SPH_HD SPH_INLINE void for_each_fluid_near(const GridView* grids, const SphConsts& C, Vec3 x, float hi,
+                                           RowSplit& rows, const Vec4* posh, F&& f) {
+  const auto pos = [posh](uint32_t j) { return xyz(load4(posh, j)); };
+  for (int l = 0; l < C.num_levels; ++l) {
+    const float r = fluid_search_radius(C, l, x, hi);
+    if (r >= 0.f) grids[l].for_each_near(x, r, rows, pos, f);
   }
 }
 template <class F>
@@ -403,7 +421,7 @@ struct DensityPassT {
     const float hi = load4(K.posh, i).w;  // P.h[i], or the "gather" support (GatherSupportPass)
     float rho = 0.f, tr = 0.f;
     int nb = 0;
-    for_each_fluid_candidate(grids, C, xi, hi, rows, [&](uint32_t j) {
+    for_each_fluid_near(grids, C, xi, hi, rows, K.posh, [&](uint32_t j) {
       const Vec4 pj = load4(K.posh, j);
       Vec3 d = xi - xyz(pj);
       float r2 = length2(d);
@@ -430,7 +448,8 @@ struct DensityPassT {
     const BoundaryLevel& B = bnd.level[P.level[i]];
     const float psi = B.psi;
     float trb = 0.f;
-    B.grid.for_each_candidate(xi, hi, rows, [&](uint32_t b) {
+    const Vec3* bpos = B.pos;
+    B.grid.for_each_near(xi, hi, rows, [bpos](uint32_t b) { return bpos[b]; }, [&](uint32_t b) {
       Vec3 d = xi - B.pos[b];
       float r2 = length2(d);
       if (r2 < hi * hi) {
@@ -529,7 +548,7 @@ struct ForcesPassT {
         listed = true;
       }
     }
-    if (!listed) for_each_fluid_candidate(grids, C, xi, hi, rows, pair);
+    if (!listed) for_each_fluid_near(grids, C, xi, hi, rows, K.posh, pair);
     // Gravity once per particle, by lane 0.
     if (rows.lane == 0) a += C.g;
     // Akinci et al. 2012, Eq. 10: boundary pressure force; wall friction as Eq. 3
@@ -538,7 +557,8 @@ struct ForcesPassT {
     const float psi = B.psi;
     Vec3 ab{};
     float visc_b = 0.f;
-    B.grid.for_each_candidate(xi, hi, rows, [&](uint32_t b) {
+    const Vec3* bpos = B.pos;
+    B.grid.for_each_near(xi, hi, rows, [bpos](uint32_t b) { return bpos[b]; }, [&](uint32_t b) {
       Vec3 d = xi - B.pos[b];
       float r2 = length2(d);
       if (r2 >= hi * hi || r2 <= 0.f) return;
