@@ -134,9 +134,6 @@ struct SphConsts {
 // Weight of neighbour j's contribution to particle i: Lambda_j (Eq. 8), for every pair.
 SPH_HD SPH_INLINE float blend_weight(int8_t /*si*/, int8_t /*sj*/, float lambda_j) { return lambda_j; }
 
-// Visit every fluid neighbour candidate j of a particle at x with support hi, across
-// both scale grids, each searched with the radius max(hi, h_level) that can contain a
-// neighbour (Section 4.1: j is a neighbour when |xi - xj| <= max(hi, hj)).
 // The radius that grid l is searched with for a particle at x with support hi, or a
 // negative value where the search of that grid is skipped (no level-1 particle near).
 SPH_HD SPH_INLINE float fluid_search_radius(const SphConsts& C, int l, Vec3 x, float hi) {
@@ -149,6 +146,9 @@ SPH_HD SPH_INLINE float fluid_search_radius(const SphConsts& C, int l, Vec3 x, f
   }
   return r;
 }
+// Visit every fluid neighbour candidate j of a particle at x with support hi, across
+// both scale grids, each searched with the radius max(hi, h_level) that can contain a
+// neighbour (Section 4.1: j is a neighbour when |xi - xj| <= max(hi, hj)).
 template <class F>
 SPH_HD SPH_INLINE void for_each_fluid_candidate(const GridView* grids, const SphConsts& C, Vec3 x, float hi,
                                                 RowSplit& rows, F&& f) {
