@@ -77,6 +77,15 @@ scale() {
   done
   stamp "scale done"
 }
+# The two whole 2 s runs through the CLI (statistics and probes every frame, no frames
+# written) with the spindrift binary of build tree $1.
+cli_runs() {
+  for sc in high_res split_merge; do
+    echo "== $sc through the CLI ($1), 2 s, frames off"
+    $1/apps/spindrift run scenes/paper/$sc.toml --backend cuda --out /tmp/$sc --progress none \
+      --set output.write_frames=false 2>&1 | grep -E "^wall"
+  done
+}
 MODE=${1:-build}
 [ "$MODE" = all ] && MODE=build && ALL=1
 case "$MODE" in
@@ -249,11 +258,7 @@ pretest)
     run scenes/dam_break_pillar.toml --backend cuda --steps 500
     run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.neighbor_list=48
   done
-  for sc in high_res split_merge; do
-    echo "== $sc through the CLI with the pretest, 2 s, frames off"
-    $B-pt/apps/spindrift run scenes/paper/$sc.toml --backend cuda --out /tmp/$sc --progress none \
-      --set output.write_frames=false 2>&1 | grep -E "^wall"
-  done
+  cli_runs $B-pt
   SB=$B-pt/bench/scene_bench
   timeout 60 ncu --profile-from-start off --clock-control none --cache-control none --section WarpStateStats \
     --section SpeedOfLight --section LaunchStats --kernel-name regex:team_kernel --launch-count 2 $SB \
@@ -295,11 +300,7 @@ ratio)
     > "$OUTD/ncu_high_res.txt" 2>&1
   echo "ncu high_res exit $?"
   stamp "ncu done"
-  for sc in high_res split_merge; do
-    echo "== $sc through the CLI, 2 s, frames off"
-    $B/apps/spindrift run scenes/paper/$sc.toml --backend cuda --out /tmp/$sc --progress none \
-      --set output.write_frames=false 2>&1 | grep -E "^wall"
-  done
+  cli_runs $B
   stamp "done"
   ;;
 quality)

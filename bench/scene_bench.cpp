@@ -55,6 +55,7 @@ int main(int argc, char** argv) {
     for (int k = 0; k < warmup; ++k) w->step();  // warm-up (and, for adaptive scenes, time to split)
     w->sync();
     // Whole steps, no per-phase synchronisation.
+    profile = profile && b == Backend::Cuda;  // a CPU run has nothing for ncu to see
     if (profile) cuda_profiler_range(true);
     auto t0 = std::chrono::steady_clock::now();
     for (int k = 0; k < steps; ++k) w->step();

@@ -125,6 +125,11 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
   int64_t pairs = 0, visited = 0, pretested = 0;
   for (int i = 0; i < n; ++i) {
     float hi = C.level_h[b.level_sorted[i]];
+    // Whether j is a neighbour of i: within max(h_i, h_j) (Section 4.1).
+    const auto is_pair = [&](int j) {
+      const float hm = std::max(hi, C.level_h[b.level_sorted[j]]);
+      return length2(b.sorted[i] - b.sorted[j]) <= hm * hm;
+    };
     std::set<uint32_t> found, expect, candidates;
     for (int lane = 0; lane < lanes; ++lane) {
       RowSplit rows{lane, lanes - 1};
@@ -132,9 +137,7 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
       for_each_fluid_candidate(grids, C, b.sorted[i], hi, rows, [&](uint32_t j) {
         EXPECT_TRUE(candidates.insert(j).second) << "candidate " << j << " visited twice";
         ++visited;
-        float hj = C.level_h[b.level_sorted[j]];
-        float hm = std::max(hi, hj);
-        if (length2(b.sorted[i] - b.sorted[j]) <= hm * hm) {
+        if (is_pair(int(j))) {
           EXPECT_TRUE(found.insert(j).second) << "duplicate " << j;
           lane_pairs.push_back(j);
         }
@@ -143,17 +146,12 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
       // in the same order (so the passes' sums are the same bit for bit).
       for_each_fluid_near(grids, C, b.sorted[i], hi, rows, posh.data(), [&](uint32_t j) {
         ++pretested;
-        float hj = C.level_h[b.level_sorted[j]];
-        float hm = std::max(hi, hj);
-        if (length2(b.sorted[i] - b.sorted[j]) <= hm * hm) near_pairs.push_back(j);
+        if (is_pair(int(j))) near_pairs.push_back(j);
       });
       ASSERT_EQ(near_pairs, lane_pairs) << "particle " << i << ", lane " << lane;
     }
-    for (int j = 0; j < n; ++j) {
-      float hj = C.level_h[b.level_sorted[j]];
-      float hm = std::max(hi, hj);
-      if (length2(b.sorted[i] - b.sorted[j]) <= hm * hm) expect.insert(uint32_t(j));
-    }
+    for (int j = 0; j < n; ++j)
+      if (is_pair(j)) expect.insert(uint32_t(j));
     ASSERT_EQ(found, expect) << "particle " << i;
     pairs += int64_t(found.size());
   }

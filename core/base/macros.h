@@ -33,7 +33,8 @@
 // on the H200, bench/RESULTS.md, 22nd session); 0 calls the body for every candidate
 // (which tests the distance itself). Both give the same sums bit for bit: the same
 // pairs in the same order (test_neighbors, built with 1, checks it). On the CPU backend
-// 1 only costs (Split.ChildrenKeepTheWallMargin 27.5 s -> 34.9 s); on the GPU it is a
+// 1 only costs (Split.ChildrenKeepTheWallMargin about 25 % slower, bench/RESULTS.md,
+// 22nd session); on the GPU it is a
 // build-time knob, off until a GPU has timed it (bench/gpu_gather.sh pretest).
 #ifndef SPH_PRETEST
 #define SPH_PRETEST 0

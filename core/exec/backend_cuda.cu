@@ -22,8 +22,9 @@ std::string cuda_device_name() {
   return p.name;
 }
 void cuda_profiler_range(bool on) {
-  if (on) cudaProfilerStart();
-  else cudaProfilerStop();
+  // Without a profiler attached both succeed and do nothing; a failure must not stay
+  // behind as the last error, which the next launch check would report as its own.
+  if ((on ? cudaProfilerStart() : cudaProfilerStop()) != cudaSuccess) cudaGetLastError();
 }
 namespace detail {
 int sm_count() {
