@@ -260,6 +260,15 @@ pretest)
   done
   cli_runs $B-pt
   SB=$B-pt/bench/scene_bench
+  # With the pretest a lane's share of pairs, not of candidates, sets its loop count,
+  # so the best number of lanes may move away from "auto" (4 on these scenes).
+  for l in 2 8 16; do
+    run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000 --set performance.lanes_per_particle=$l
+  done
+  for l in 1 2 8; do
+    run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.lanes_per_particle=$l
+  done
+  stamp "lanes done"
   timeout 60 ncu --profile-from-start off --clock-control none --cache-control none --section WarpStateStats \
     --section SpeedOfLight --section LaunchStats --kernel-name regex:team_kernel --launch-count 2 $SB \
     scenes/paper/split_merge.toml --backend cuda --warmup 1000 --steps 1 --profile $NG 2>&1 |
@@ -304,6 +313,11 @@ ratio)
   stamp "done"
   ;;
 quality)
+  # Builds what it needs, so that it also runs first on a bare machine.
+  configure
+  cmake --build $B -j 16 --target ablation spindrift > "$OUTD/build_quality.log" 2>&1 ||
+    { echo "build errors:"; grep -E "error" -A3 "$OUTD/build_quality.log" | head -20; }
+  stamp "built"
   $B/bench/ablation --configs bench/configs/quality_sweep.txt --backend cuda --end 1.0 --out "$OUTD/quality_sweep" \
     > "$OUTD/quality_sweep.log" 2>&1
   tail -25 "$OUTD/quality_sweep.log"
