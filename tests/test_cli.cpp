@@ -96,7 +96,7 @@ TEST(Cli, HugeDomainsAreRefusedBeforeTheirWallsAreSampled) {
   auto r = run("run " + write_tmp("huge_cells", huge(65.0, 1.0)) +
                " --backend cpu --out /tmp/spindrift_cli_out --progress none");
   EXPECT_EQ(r.code, 2) << r.out;
-  EXPECT_NE(r.out.find("grid cells; shrink [domain], raise resolution.spacing"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("grid cells; shrink [domain] or raise resolution.spacing"), std::string::npos) << r.out;
   // with finer search cells the advice names them too
   r = run("run " + write_tmp("huge_cells", huge(65.0, 1.0)) +
           " --backend cpu --out /tmp/spindrift_cli_out --progress none --set performance.cells_per_h=2");

@@ -810,10 +810,11 @@ class WorldImpl final : public World {
   // What to change when the grids would need too many cells (the key that sets the
   // particle size, and performance.cells_per_h, which multiplies the level-0 cells).
   static std::string fewer_cells_hint(const SceneConfig& s) {
-    std::string h = "shrink [domain], ";
-    h += s.target_count > 0 ? "lower resolution.target_count" : "raise resolution.spacing";
-    if (s.cells_per_h > 1) h += ", or lower performance.cells_per_h (" + std::to_string(s.cells_per_h) + " now)";
-    return h;
+    std::string h = "shrink [domain]";
+    const std::string size = s.target_count > 0 ? "lower resolution.target_count" : "raise resolution.spacing";
+    if (s.cells_per_h > 1)
+      return h + ", " + size + ", or lower performance.cells_per_h (" + std::to_string(s.cells_per_h) + " now)";
+    return h + " or " + size;
   }
   static GridGeom make_geom(const SceneConfig& s, float cell, float margin, uint32_t offset) {
     GridGeom g;
