@@ -247,14 +247,20 @@ pretest)
   cmake --build $B -j 8 --target scene_bench > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
   wait
   stamp "built"
+  # The timings first (the figure this mode is for), then the parity tests of the pretest build.
+  for sb in $B-pt $B; do
+    SB=$sb/bench/scene_bench
+    echo "== $sb"
+    run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000
+    run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000
+  done
+  stamp "whole runs done"
   timeout 170 $B-pt/tests/test_gpu_parity > "$OUTD/parity_pt.log" 2>&1
   grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity_pt.log" | head -20
   stamp "parity done"
   for sb in $B-pt $B; do
     SB=$sb/bench/scene_bench
     echo "== $sb"
-    run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000
-    run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000
     run scenes/dam_break_pillar.toml --backend cuda --steps 500
     run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.neighbor_list=48
   done
