@@ -242,7 +242,7 @@ pretest)
   # threads per warp (ncu) with the pretest.
   configure
   (cmake -S . -B $B-pt $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=1" > "$OUTD/cmake_pt.log" 2>&1 &&
-     cmake --build $B-pt -j 8 --target scene_bench test_gpu_parity spindrift > "$OUTD/build_pt.log" 2>&1 ||
+     cmake --build $B-pt -j 8 --target scene_bench > "$OUTD/build_pt.log" 2>&1 ||
      { echo "pretest build failed"; grep -E "error" -A3 "$OUTD/build_pt.log" | head -20; }) &
   cmake --build $B -j 8 --target scene_bench > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
   wait
@@ -255,6 +255,9 @@ pretest)
     run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000
   done
   stamp "whole runs done"
+  cmake --build $B-pt -j 16 --target test_gpu_parity spindrift > "$OUTD/build_pt2.log" 2>&1 ||
+    { echo "pretest build failed"; grep -E "error" -A3 "$OUTD/build_pt2.log" | head -20; }
+  stamp "built the parity tests"
   timeout 170 $B-pt/tests/test_gpu_parity > "$OUTD/parity_pt.log" 2>&1
   grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity_pt.log" | head -20
   stamp "parity done"
