@@ -237,9 +237,9 @@ build)
   ;;
 pretest)
   # The distance pretest of the neighbour search (build-time SPH_PRETEST=1, core/base/
-  # macros.h; the same sums bit for bit) against the default build: the parity tests in
-  # the pretest build, whole 2 s runs of both, the CLI runs, and the team passes' active
-  # threads per warp (ncu) with the pretest.
+  # macros.h; the same sums bit for bit) against the default build: whole 2 s runs of
+  # both first, then the parity tests of the pretest build, more scenes, the CLI runs,
+  # other lane counts, and the team passes' active threads per warp (ncu).
   configure
   (cmake -S . -B $B-pt $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=1" > "$OUTD/cmake_pt.log" 2>&1 &&
      cmake --build $B-pt -j 8 --target scene_bench > "$OUTD/build_pt.log" 2>&1 ||
@@ -270,11 +270,11 @@ pretest)
   cli_runs $B-pt
   SB=$B-pt/bench/scene_bench
   # With the pretest a lane's share of pairs, not of candidates, sets its loop count,
-  # so the best number of lanes may move away from "auto" (4 on these scenes).
+  # so the best number of lanes may move away from "auto" (4 on split_merge, 1 on high_res).
   for l in 2 8 16; do
     run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000 --set performance.lanes_per_particle=$l
   done
-  for l in 1 2 8; do
+  for l in 2 4 8; do
     run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.lanes_per_particle=$l
   done
   stamp "lanes done"
