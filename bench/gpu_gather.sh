@@ -39,12 +39,20 @@ git rev-parse --short HEAD 2> /dev/null | tee "$OUTD/commit.txt"
 configure() {
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
 }
+# cmake --build of tree $1 into log $OUTD/$2 with $3 jobs, the targets (and any "-- -k 0")
+# after; on failure the first errors are printed and it returns 1 (the modes go on with
+# what did build).
+build_in() {
+  local dir=$1 log=$2 jobs=$3
+  shift 3
+  cmake --build "$dir" -j "$jobs" --target "$@" > "$OUTD/$log" 2>&1 ||
+    { echo "build errors ($dir):"; grep -E "error" -A3 "$OUTD/$log" | head -20; return 1; }
+}
 # The parity tests and scene_bench only, built and the tests run (parity first: if the
 # window closes during the timings, correctness is already known).
 build_and_check_parity() {
   configure
-  cmake --build $B -j 16 --target test_gpu_parity scene_bench -- -k 0 > "$OUTD/build.log" 2>&1 ||
-    { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
+  build_in $B build.log 16 test_gpu_parity scene_bench -- -k 0
   stamp "built"
   timeout 170 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
 }
@@ -242,9 +250,8 @@ pretest)
   # other lane counts, and the team passes' active threads per warp (ncu).
   configure
   (cmake -S . -B $B-pt $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=1" > "$OUTD/cmake_pt.log" 2>&1 &&
-     cmake --build $B-pt -j 8 --target scene_bench > "$OUTD/build_pt.log" 2>&1 ||
-     { echo "pretest build failed"; grep -E "error" -A3 "$OUTD/build_pt.log" | head -20; }) &
-  cmake --build $B -j 8 --target scene_bench > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
+     build_in $B-pt build_pt.log 8 scene_bench) &
+  build_in $B build.log 8 scene_bench
   wait
   stamp "built"
   # The timings first (the figure this mode is for), then the parity tests of the pretest build.
@@ -255,8 +262,7 @@ pretest)
     run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000
   done
   stamp "whole runs done"
-  cmake --build $B-pt -j 16 --target test_gpu_parity spindrift > "$OUTD/build_pt2.log" 2>&1 ||
-    { echo "pretest build failed"; grep -E "error" -A3 "$OUTD/build_pt2.log" | head -20; }
+  build_in $B-pt build_pt2.log 16 test_gpu_parity spindrift
   stamp "built the parity tests"
   timeout 170 $B-pt/tests/test_gpu_parity > "$OUTD/parity_pt.log" 2>&1
   grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity_pt.log" | head -20
@@ -290,8 +296,7 @@ ratio)
   # and high_res's steps go kernel by kernel (ncu: duration and DRAM bytes of every
   # kernel of the timed steps; graphs off so that each launch is seen), decide_interval.
   configure
-  cmake --build $B -j 16 --target test_gpu_parity scene_bench spindrift bandwidth -- -k 0 > "$OUTD/build.log" 2>&1 ||
-    { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
+  build_in $B build.log 16 test_gpu_parity scene_bench spindrift bandwidth -- -k 0
   stamp "built"
   timeout 170 $B/tests/test_gpu_parity > "$OUTD/parity.log" 2>&1
   grep -E "FAILED|PASSED|SKIPPED|graphs:" "$OUTD/parity.log" | head -30
@@ -324,8 +329,7 @@ ratio)
 quality)
   # Builds what it needs, so that it also runs first on a bare machine.
   configure
-  cmake --build $B -j 16 --target ablation spindrift > "$OUTD/build_quality.log" 2>&1 ||
-    { echo "build errors:"; grep -E "error" -A3 "$OUTD/build_quality.log" | head -20; }
+  build_in $B build_quality.log 16 ablation spindrift
   stamp "built"
   $B/bench/ablation --configs bench/configs/quality_sweep.txt --backend cuda --end 1.0 --out "$OUTD/quality_sweep" \
     > "$OUTD/quality_sweep.log" 2>&1
