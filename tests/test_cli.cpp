@@ -86,7 +86,7 @@ TEST(Cli, MissingFileBadOptionsAndMalformedToml) {
 // A domain far larger than its fluid is refused at once, naming what to change: by its
 // grid cells before any particle is made (a 65 m cube at 4 cm cells, 4.4e9 cells, which
 // wrapped to a small count in 32 bits before), or by its wall particles before the walls
-// are sampled (a 40 m cube, 1e9 cells, would need 321 million boundary particles at 1 cm).
+// are sampled (a 40 m cube, 1e9 cells, would need about 2,600 million boundary particles at 5 mm).
 TEST(Cli, HugeDomainsAreRefusedBeforeTheirWallsAreSampled) {
   auto huge = [](double edge, double ratio) {
     return "[domain]\nmin = [0.0, 0.0, 0.0]\nmax = [" + std::to_string(edge) + ", " + std::to_string(edge) + ", " +
@@ -102,7 +102,7 @@ TEST(Cli, HugeDomainsAreRefusedBeforeTheirWallsAreSampled) {
           " --backend cpu --out /tmp/spindrift_cli_out --progress none --set performance.cells_per_h=2");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("or lower performance.cells_per_h (2 now)"), std::string::npos) << r.out;
-  r = run("run " + write_tmp("huge_walls", huge(40.0, 0.5)) +
+  r = run("run " + write_tmp("huge_walls", huge(40.0, 0.25)) +
           " --backend cpu --out /tmp/spindrift_cli_out --progress none");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("million boundary particles"), std::string::npos) << r.out;

@@ -167,6 +167,21 @@ TEST(SceneConfig, AdaptivityHalvesMinimumSupportRadius) {
   EXPECT_DOUBLE_EQ(sc.dt, 0.4 * 0.02 / 20.0);
 }
 
+// A two-scale scene's particle capacity (capacity_factor times its fluid particles) must
+// stay within the 32-bit particle indices: 35.4 million particles (spacing 1.5 mm) times 64
+// is refused at load time naming the key; times 32 (1.13e9) loads.
+TEST(SceneConfig, AdaptiveCapacityBeyond32BitIndicesIsRefused) {
+  const std::string fine = replaced(kBase, "spacing = 0.02", "spacing = 0.0015");
+  std::string msg = load_error(fine + "\n[adaptivity]\nenabled = true\ncapacity_factor = 64\n");
+  EXPECT_NE(msg.find("key 'adaptivity.capacity_factor'"), npos) << msg;
+  EXPECT_NE(msg.find("32-bit indices"), npos) << msg;
+  EXPECT_NE(msg.find("raise resolution.spacing"), npos) << msg;
+  SceneConfig sc = load_scene_from_string(fine + "\n[adaptivity]\nenabled = true\ncapacity_factor = 32\n", kFile);
+  EXPECT_DOUBLE_EQ(sc.adaptivity.capacity_factor, 32.0);
+  // single-scale scenes have no capacity factor to check
+  load_scene_from_string(fine + "\n[adaptivity]\nenabled = false\ncapacity_factor = 64\n", kFile);
+}
+
 TEST(SceneConfig, ObstaclesProbesAndCameraKeys) {
   std::string text = kBase + R"(
 [[obstacle]]
@@ -528,7 +543,7 @@ TEST(SceneConfig, GeometryErrors) {
   msg = load_error(replaced(kBase, "spacing = 0.02", "spacing = 0.45"));
   EXPECT_NE(msg.find("fluid blocks hold no particle at spacing 0.45"), npos) << msg;
   msg = load_error(replaced(kBase, "spacing = 0.02", "spacing = 0.0001"));
-  EXPECT_NE(msg.find("200 million"), npos) << msg;
+  EXPECT_NE(msg.find("1000 million"), npos) << msg;
 }
 
 TEST(SceneConfig, ObstacleOverlappingFluidNamesBoth) {

@@ -61,13 +61,15 @@ TEST(GpuParity, DamBreakSmallSameStateAfterSteps) {
 
 namespace {
 // The paper's split_merge scene reduced to about `count` starting particles, with extra
-// overrides, stepped `steps` times on both backends; the statistics of each.
+// overrides, stepped `steps` times on both backends; the statistics of each. Decisions
+// every 10 steps (the scene's 25 since the 24th session), as when these tolerances were
+// set: more decisions in the short run, so that enough splits are compared.
 struct BothBackends {
   WorldStats cpu, gpu;
 };
 BothBackends split_merge_on_both(std::vector<std::string> sets, int count = 4000, int steps = 400) {
   register_builtin_strategies(StrategyRegistry::global());
-  sets.insert(sets.begin(), "resolution.target_count=" + std::to_string(count));
+  sets.insert(sets.begin(), {"resolution.target_count=" + std::to_string(count), "adaptivity.decide_interval=10"});
   SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/paper/split_merge.toml", sets);
   auto cpu = World::create(s, Backend::Cpu);
   auto gpu = World::create(s, Backend::Cuda);
@@ -253,12 +255,13 @@ TEST(GpuParity, CudaGraphStepsMatchDirectLaunches) {
   };
   const std::vector<Case> cases = {
       {"/scenes/tests/dam_break_small.toml", {}},
-      {"/scenes/paper/split_merge.toml", {"resolution.target_count=4000"}},
+      {"/scenes/paper/split_merge.toml", {"resolution.target_count=4000", "adaptivity.decide_interval=10"}},
       {"/scenes/paper/split_merge.toml",
-       {"resolution.target_count=4000", "strategies.blending={type=\"orthmann_kolb_2012\"}"}},
+       {"resolution.target_count=4000", "adaptivity.decide_interval=10",
+        "strategies.blending={type=\"orthmann_kolb_2012\"}"}},
   };
   for (const Case& c : cases) {
-    SCOPED_TRACE(std::string(c.scene) + (c.sets.size() > 1 ? " " + c.sets[1] : std::string()));
+    SCOPED_TRACE(std::string(c.scene) + (c.sets.size() > 1 ? " " + c.sets.back() : std::string()));
     auto run = [&](bool graphs, World::GraphCounts* gc) {
       std::vector<std::string> sets = c.sets;
       sets.push_back(std::string("performance.cuda_graphs=") + (graphs ? "true" : "false"));
@@ -306,7 +309,7 @@ static void expect_same_run(const std::string& what, const std::string& scene, s
   const bool adaptive = scene.find("split") != std::string::npos;
   double spacing = 0;
   auto run = [&](std::vector<std::string> sets) {
-    if (adaptive) sets.push_back("resolution.target_count=4000");
+    if (adaptive) sets.insert(sets.end(), {"resolution.target_count=4000", "adaptivity.decide_interval=10"});
     SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + scene, sets);
     spacing = s.spacing;
     auto w = World::create(s, Backend::Cuda);

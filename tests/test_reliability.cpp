@@ -477,7 +477,7 @@ TEST(SceneValidation, MalformedScenesNameFileLineAndKey) {
       {"", "", "[[obstacle]]\nname = \"rock\"\nmin = [0.3, 0.0, 0.3]\nmax = [0.5, 0.1, 0.35]\n", "max = [0.5",
        {"obstacle[0].max", "outside the domain"}},
       {"max = [0.2, 0.2, 0.2]", "max = [0.01, 0.2, 0.2]", "", "spacing", {"resolution.spacing", "no particle"}},
-      {"spacing = 0.02", "spacing = 0.0002", "", "spacing", {"resolution.spacing", "200 million"}},
+      {"spacing = 0.02", "spacing = 0.0001", "", "spacing", {"resolution.spacing", "1000 million"}},
       {"", "", "[guards]\ndensity_max = 0.5\n", "density_max", {"guards.density_max"}},
       {"", "", "[guards]\ncheck_every = 0\n", "check_every", {"guards.check_every"}},
       {"", "", "[guards]\nspeed_limit = -3.0\n", "speed_limit", {"guards.speed_limit"}},

@@ -341,6 +341,17 @@ void read_obstacles(const Params& root, SceneConfig& sc, std::vector<Params>& ta
   }
 }
 
+// Fluid particles of the scene's blocks at its spacing (the lattice initial_state fills).
+double fluid_lattice_count(const SceneConfig& sc) {
+  double count = 0.0;
+  for (const auto& f : sc.fluids) {
+    double n = 1.0;
+    for (int a = 0; a < 3; ++a) n *= std::floor((f.max[a] - f.min[a]) / sc.spacing + 1e-6);
+    count += n;
+  }
+  return count;
+}
+
 void read_resolution(const Params& root, SceneConfig& sc) {
   Params r = section(root, "resolution");
   bool has_spacing = r.has("spacing"), has_count = r.has("target_count");
@@ -392,18 +403,13 @@ void check_fluid_geometry(const Params& root, SceneConfig& sc, const std::vector
   std::string res_key = sc.target_count > 0 ? "target_count" : "spacing";
   if (sc.fluids.empty())
     throw ConfigError(root.file() + ": the scene has no [[fluid]] block (give at least one with min and max)");
-  double count = 0.0;
-  for (const auto& f : sc.fluids) {
-    double n = 1.0;
-    for (int a = 0; a < 3; ++a) n *= std::floor((f.max[a] - f.min[a]) / sc.spacing + 1e-6);
-    count += n;
-  }
+  const double count = fluid_lattice_count(sc);
   if (count < 1.0)
     r.fail(res_key, "fluid blocks hold no particle at spacing " + num(sc.spacing) +
                         " m; lower resolution.spacing or enlarge the blocks");
   if (count > kMaxParticles)
     r.fail(res_key, "about " + num3(count) + " fluid particles at spacing " + num(sc.spacing) +
-                        " m exceed the limit of 200 million; raise resolution.spacing");
+                        " m exceed the limit of " + max_particles_text() + "; raise resolution.spacing");
 }
 
 void read_adaptivity(const Params& root, SceneConfig& sc) {
@@ -416,6 +422,14 @@ void read_adaptivity(const Params& root, SceneConfig& sc) {
   a.merge = p.get_bool("merge", true);
   a.hysteresis_steps = p.get_int_in("hysteresis_steps", 0, 0, std::numeric_limits<int32_t>::max());  // an int on the device
   a.capacity_factor = p.get_double_in("capacity_factor", 4.0, 1.0, 64.0);
+  // Particle indices and the live count are 32-bit ints on both backends (World checks the
+  // exact count again once the fluid is sampled).
+  const double capacity = std::ceil(a.capacity_factor * fluid_lattice_count(sc));
+  if (a.enabled && capacity > double(std::numeric_limits<int32_t>::max()))
+    p.fail("capacity_factor", "about " + num3(fluid_lattice_count(sc)) + " fluid particles times " +
+                                  num(a.capacity_factor) + " exceed the 2147483647 particles that 32-bit indices " +
+                                  "reach; lower adaptivity.capacity_factor or " +
+                                  (sc.target_count > 0 ? "resolution.target_count" : "raise resolution.spacing"));
   a.decide_interval = p.get_int_in("decide_interval", 1, 1, std::numeric_limits<int64_t>::max());
 }
 
@@ -597,6 +611,8 @@ SceneConfig load_from_node(std::shared_ptr<ParamNode> node, const std::string& f
 }
 
 }  // namespace
+
+std::string max_particles_text() { return std::to_string(std::llround(kMaxParticles / 1e6)) + " million"; }
 
 double SceneConfig::fluid_height() const {
   double top = 0.0;

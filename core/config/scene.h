@@ -19,8 +19,12 @@ struct FluidBlock {
 };
 
 // The most fluid particles a scene may hold, and the most wall particles its tank may
-// need (per particle level): beyond any single-GPU run.
-constexpr double kMaxParticles = 200e6;
+// need (per particle level): 1,000 million, beyond what one GPU holds (about 175 B per
+// particle: 150 million took 25 GB on an H100, bench/RESULTS.md, 24th session) and within
+// the 32-bit indices of both backends (an adaptive scene's capacity is checked too).
+constexpr double kMaxParticles = 1000e6;
+// "1000 million", for the messages that name the limit.
+std::string max_particles_text();
 
 // The most [[obstacle]] entries a scene may have (the solver's solid list is fixed-size;
 // kMaxSolids in core/physics/sph_passes.h is the same number).

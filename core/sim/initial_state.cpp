@@ -210,7 +210,7 @@ InitialState build_initial_state(const SceneConfig& s) {
                         " million boundary particles at spacing " + std::to_string(db) +
                         " m (resolution.spacing times resolution.boundary_spacing_ratio" +
                         (l ? ", halved for the fine level" : "") +
-                        "); the limit is 200 million: shrink [domain], or raise resolution.spacing or "
+                        "); the limit is " + max_particles_text() + ": shrink [domain], or raise resolution.spacing or "
                         "resolution.boundary_spacing_ratio");
     sample_tank(tank, db, st.bpos[l], st.bobject[l]);
     for (size_t k = 0; k < s.obstacles.size(); ++k)
