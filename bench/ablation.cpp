@@ -462,8 +462,9 @@ int main(int argc, char** argv) {
   app.add_option("--end", o.end, "Simulated end time (s); 2 for the paper's experiment")->capture_default_str()
       ->check(CLI::PositiveNumber);
   app.add_option("--out", o.out, "Output directory")->capture_default_str();
-  app.add_option("--only", o.only, "Run only these configurations (comma separated; the reference always runs)")
-      ->delimiter(',');
+  app.add_option("--only", o.only,
+                 "Run only these configurations: names, comma separated or one per --only (a name that holds a "
+                 "comma matches whole); the reference always runs");
   app.add_option("--times", o.times, "Quality sample times (s), comma separated")->delimiter(',')
       ->capture_default_str();
   app.add_option("--set", o.sets, "Override for every configuration: key.path=value (repeatable)");
@@ -494,9 +495,30 @@ int main(int argc, char** argv) {
   try {
     const std::string list_path = resolve_path(o.list);
     ConfigList L = read_config_list(list_path);
-    for (const auto& n : o.only)
-      if (std::none_of(L.configs.begin(), L.configs.end(), [&](const Config& c) { return c.name == n; }))
-        throw ConfigError(fmt::format("--only {}: no such configuration in {}", n, list_path));
+    // Each --only value is a configuration's name as a whole (names may hold commas, as
+    // "di=20,ok"), else a comma-separated list of names.
+    const auto is_name = [&](const std::string& n) {
+      return std::any_of(L.configs.begin(), L.configs.end(), [&](const Config& c) { return c.name == n; });
+    };
+    std::vector<std::string> only;
+    for (const auto& v : o.only) {
+      if (is_name(v)) {
+        only.push_back(v);
+        continue;
+      }
+      size_t at = 0;
+      while (at <= v.size()) {
+        const size_t comma = std::min(v.find(',', at), v.size());
+        const std::string n = v.substr(at, comma - at);
+        if (!is_name(n))
+          throw ConfigError(fmt::format("--only {}: no configuration '{}' in {} (give a name that holds a comma "
+                                        "whole, in an --only of its own)",
+                                        v, n, list_path));
+        only.push_back(n);
+        at = comma + 1;
+      }
+    }
+    o.only = only;
     std::vector<Config> todo;
     for (const auto& c : L.configs)
       if (c.name == L.reference) todo.insert(todo.begin(), c);  // the reference first

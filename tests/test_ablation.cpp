@@ -8,6 +8,7 @@
 #include <fstream>
 #include <map>
 #include <sstream>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -238,5 +239,44 @@ TEST(AblationTool, ReducedListOnTheCpu) {
   EXPECT_NEAR(num(a.back(), "front"), num(b.back(), "front"), 1e-9);
   fs::remove_all(out);
   fs::remove(out.string() + ".log");
+}
+
+// --only picks configurations by name: a name that holds a comma (as the quality sweep's
+// "di=20,ok") whole, others comma separated or in --only options of their own; the
+// reference always runs; an unknown name is an error naming it.
+TEST(AblationTool, OnlyPicksNamesThatHoldCommas) {
+  const fs::path dir = fs::temp_directory_path() / ("spindrift_test_only_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string scene = std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/tests/dam_break_small.toml";
+  const fs::path list = dir / "list.txt";
+  {
+    std::ofstream f(list);
+    f << "reference ref\n";
+    for (const char* n : {"ref", "a,b", "a", "b", "c"}) f << n << "  " << scene << "  resolution.spacing=0.02\n";
+  }
+  const auto names = [&](const std::string& only, int* rc) {
+    const fs::path out = dir / "out";
+    fs::remove_all(out);
+    const std::string cmd = std::string(ABLATION_BIN) + " --configs " + list.string() +
+                            " --backend cpu --end 0.004 --times 0.004 --no-quality --out " + out.string() + " " +
+                            only + " > " + (dir / "log.txt").string() + " 2>&1";
+    *rc = std::system(cmd.c_str());
+    std::set<std::string> got;
+    if (*rc == 0)
+      for (const auto& r : read_csv(out / "ablation.csv")) got.insert(r.at("name"));
+    return got;
+  };
+  int rc = 0;
+  EXPECT_EQ(names("--only a,b", &rc), (std::set<std::string>{"ref", "a,b"}));
+  EXPECT_EQ(rc, 0);
+  EXPECT_EQ(names("--only b,c", &rc), (std::set<std::string>{"ref", "b", "c"}));
+  EXPECT_EQ(names("--only c --only a,b", &rc), (std::set<std::string>{"ref", "c", "a,b"}));
+  EXPECT_TRUE(names("--only c,nope", &rc).empty());
+  EXPECT_NE(rc, 0);
+  std::ifstream f(dir / "log.txt");
+  const std::string log((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  EXPECT_NE(log.find("no configuration 'nope'"), std::string::npos) << log;
+  fs::remove_all(dir);
 }
 #endif

@@ -54,7 +54,8 @@
 //                    Copy on split, Average on merge: the creation value of (OK1)
 //   ok_rho_new  F32  scratch: the blended density of this step (pass 1 -> pass 2)
 // Cost: two extra passes per step over the live particles; only particles in transition
-// do a neighbour loop (one loop for OK1, OK2, OK4 and OK5 together).
+// do a neighbour loop (one loop for OK1, OK2, OK4 and OK5 together), shared among the
+// lanes of a team (kOkBlendLanesCuda on the CUDA backend).
 #pragma once
 #include <cstdio>
 #include <cstdint>
@@ -81,21 +82,30 @@ struct OkBlendPass {
   float* rho_out;  // ok_rho_new
   float beta;      // velocity_blend
   const Vec4* support;  // (x, h) of the density pass: h is the "gather" support where used
-  SPH_HD void operator()(int i) const {
-    const int8_t si = P.state[i];
-    if (si == kStateDefault) return;
-    const Vec3 xi = P.pos[i];
+
+  // A team pass (Exec::for_each_team_dev): each lane sums its share of every row's
+  // candidates (RowSplit), finish() (lane 0) turns the team's sums into the blended
+  // density. Only particles in transition have a neighbour loop, so the kernel takes as
+  // long as the longest such walk (a coarse parent walks the 125 cells of the fine grid
+  // besides its own 27), which the lanes of a team share.
+  using Acc = TeamAcc<8>;  // sum over O, sum over N, Shepard denominator, v~_O sum (3), walls (2)
+  SPH_HD void gather(int i, RowSplit& rows, Acc& a) const {
+    if (P.state[i] == kStateDefault) return;
+    // support holds the packed (x, h) of every particle (NeighborPack::posh, the same
+    // floats as P.pos), read as one 16-byte load per candidate; nothing writes it here.
+    const Vec3 xi = xyz(load4(support, uint32_t(i)));
     // The supports the density pass used: with "gather" densities each particle's own
     // (h_L for a fine particle next to coarse ones), so that OK1, OK2 and OK4 are the
     // sums the density pass makes, only split between the two configurations.
-    const float hi = support[i].w;
-    float sum_o = 0.f, sum_n = 0.f;  // kernel sums over O and N (OK2, OK4)
-    float num_o = 0.f, den_o = 0.f;  // Shepard sums of rho~_O (OK1)
+    const float hi = load4(support, uint32_t(i)).w;
+    float sum_o = 0.f, sum_n = 0.f;  // kernel sums over O and N (OK1 numerator, OK2, OK4)
+    float den_o = 0.f;               // Shepard denominator of rho~_O and v~_O (OK1, OK5)
     Vec3 vel_o{};                    // Shepard numerator of v~_O (OK5)
-    for_each_fluid_candidate(grids, C, xi, hi, [&](uint32_t j) {
-      Vec3 d = xi - P.pos[j];
+    for_each_fluid_candidate(grids, C, xi, hi, rows, [&](uint32_t j) {
+      const Vec4 xj = load4(support, j);
+      Vec3 d = xi - xyz(xj);
       float r2 = length2(d);
-      float hj = support[j].w;
+      float hj = xj.w;
       float hm = hi > hj ? hi : hj;
       if (r2 >= hm * hm) return;
       const float mw = P.mass[j] * w_density_sum(r2, hi, hj, C.density_kernel);
@@ -103,7 +113,6 @@ struct OkBlendPass {
       if (sj != kStateInsert) {  // j in O
         sum_o += mw;
         float vw = mw / P.rho[j];
-        num_o += mw;
         den_o += vw;
         vel_o += P.vel[j] * vw;
       }
@@ -112,7 +121,7 @@ struct OkBlendPass {
     const BoundaryLevel& B = bnd.level[P.level[i]];
     const float psi = B.psi;
     float wall = 0.f, wall_v = 0.f;
-    B.grid.for_each_candidate(xi, hi, [&](uint32_t b) {
+    B.grid.for_each_candidate(xi, hi, rows, [&](uint32_t b) {
       float r2 = length2(xi - B.pos[b]);
       if (r2 < hi * hi) {
         float w = psi * w_density(r2, hi, C.density_kernel);
@@ -120,6 +129,20 @@ struct OkBlendPass {
         wall_v += w;
       }
     });
+    a.v[0] = sum_o;
+    a.v[1] = sum_n;
+    a.v[2] = den_o;
+    a.v[3] = vel_o.x;
+    a.v[4] = vel_o.y;
+    a.v[5] = vel_o.z;
+    a.v[6] = wall;
+    a.v[7] = wall_v;
+  }
+  SPH_HD void finish(int i, const Acc& a) const {
+    const int8_t si = P.state[i];
+    if (si == kStateDefault) return;
+    const float sum_o = a.v[0], sum_n = a.v[1], den_o = a.v[2], wall = a.v[6], wall_v = a.v[7];
+    const Vec3 vel_o{a.v[3], a.v[4], a.v[5]};
     float rho;
     if (si == kStateDelete) {
       rho = sum_o + wall;  // (OK4)
@@ -127,7 +150,7 @@ struct OkBlendPass {
       float lam = P.blend[i];
       float ro = rho_old[i];
       if (den_o > 0.f) {
-        ro = (num_o + wall) / (den_o + wall_v);  // (OK1)
+        ro = (sum_o + wall) / (den_o + wall_v);  // (OK1)
         if (beta > 0.f) {                        // (OK5); walls have zero velocity
           Vec3 vo = vel_o / (den_o + wall_v);
           P.vel[i] = P.vel[i] + (vo - P.vel[i]) * (beta * (1.f - lam));
@@ -138,7 +161,22 @@ struct OkBlendPass {
     }
     rho_out[i] = rho;
   }
+  SPH_HD void operator()(int i) const {
+    Acc a{};
+    RowSplit all;
+    gather(i, all, a);
+    finish(i, a);
+  }
 };
+
+// Lanes of the blend pass's teams on the CUDA backend: a warp per particle, since only the
+// few particles in transition have work and the pass takes as long as the slowest of them
+// (H100, split_merge at decide_interval 25, ms/step: 0.400 with one thread per particle,
+// 0.341 with 8 lanes (the pass 55 us), 0.336 with 32 (51 us); whole rows per lane instead
+// of a share of every row's candidates took the pass to 102 us). What is left is the
+// walk's chain of dependent loads, row after row. The CPU backend keeps the world's
+// lanes: one there, which sums in the order of the one-thread pass.
+constexpr int kOkBlendLanesCuda = 32;
 
 // Pass 2: particles in transition take the blended density and its Tait pressure (Eq. 5);
 // default particles record their density as the creation value of future children.
@@ -203,7 +241,8 @@ class OrthmannKolb2012 final : public BlendingScheme {
     float* rn = c.field<float>(m_rho_new);
     if (!c.support) throw std::logic_error("orthmann_kolb_2012: after_density needs StrategyContext::support");
     OkBlendPass blend{c.P, {c.grids[0], c.grids[1]}, c.bnd, c.C, ro, rn, m_beta, c.support};
-    Exec::for_each_dev("ok blend", c.live, c.capacity, blend);
+    const int lanes = Exec::backend == Backend::Cuda ? kOkBlendLanesCuda : c.lanes;
+    Exec::for_each_team_dev("ok blend", c.live, c.capacity, lanes, blend);
     OkCommitPass commit{c.P, c.C, ro, rn};
     Exec::for_each_dev("ok commit", c.live, c.capacity, commit);
   }
