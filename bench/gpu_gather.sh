@@ -66,14 +66,15 @@ micro() {
 }
 # Issue 8's scale figures: high_res single-scale from 3.9M particles up, a few steps each,
 # ms/step and device bytes per particle, until a size does not fit (out of GPU memory
-# is a clear error, DeviceError) or SCALE_S seconds are spent. time.dt = auto keeps the
-# acoustic CFL bound at every spacing.
+# is a clear error, DeviceError) or SCALE_S (default 480) seconds are spent; about 450
+# million fit on an 80 GB H100 (24th session). time.dt = auto keeps the acoustic CFL bound
+# at every spacing.
 scale() {
   cmake --build $B -j 16 --target scene_bench > "$OUTD/build_scale.log" 2>&1 || { tail -20 "$OUTD/build_scale.log"; return; }
   nvidia-smi --query-gpu=memory.total,memory.used --format=csv,noheader
   local ts=$(date +%s)
-  for n in 3944312 25000000 50000000 100000000 150000000; do
-    [ $(( $(date +%s) - ts )) -lt ${SCALE_S:-300} ] || { echo "scale: time is up before $n"; break; }
+  for n in 3944312 25000000 50000000 100000000 150000000 200000000 300000000 400000000 450000000 500000000; do
+    [ $(( $(date +%s) - ts )) -lt ${SCALE_S:-480} ] || { echo "scale: time is up before $n"; break; }
     echo "-- high_res at target_count $n"
     local t1=$(date +%s)
     timeout 240 $B/bench/scene_bench scenes/paper/high_res.toml --backend cuda --steps 5 --warmup 2 \

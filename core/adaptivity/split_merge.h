@@ -65,11 +65,13 @@ struct SplitPass {
   float wall_margin;  // metres (0: children may touch walls)
   SPH_HD void operator()(int i) const {
     if (!flags[i]) return;
-    int base = counters[C_TOTAL] + 8 * offsets[i];
-    if (base + 8 > capacity) {
+    // 64-bit: the live count plus eight per request may pass 2^31 before the capacity test.
+    const int64_t base64 = int64_t(counters[C_TOTAL]) + 8 * int64_t(offsets[i]);
+    if (base64 + 8 > capacity) {
       counters[C_OVERFLOW] = 1;
       return;
     }
+    const int base = int(base64);
     Vec3 x = P.pos[i];
     if (wall_margin > 0.f) {  // the cube first, whole, so that siblings stay 2 offset apart
       Vec3 v0{};
@@ -106,8 +108,9 @@ struct SplitCopyField {
   bool zero;
   SPH_HD void operator()(int i) const {
     if (!flags[i]) return;
-    int base = counters[C_TOTAL] + 8 * offsets[i];
-    if (base + 8 > capacity) return;
+    const int64_t base64 = int64_t(counters[C_TOTAL]) + 8 * int64_t(offsets[i]);  // as SplitPass
+    if (base64 + 8 > capacity) return;
+    const int base = int(base64);
     for (int k = 0; k < 8; ++k)
       for (int b = 0; b < B; ++b) data[size_t(base + k) * B + b] = zero ? 0 : data[size_t(i) * B + b];
   }
@@ -206,11 +209,12 @@ struct MergeInitPass {
   int step;
   SPH_HD void operator()(int i) const {
     if (!flags[i]) return;
-    int idx = counters[C_TOTAL] + offsets[i];
-    if (idx >= capacity) {
+    const int64_t idx64 = int64_t(counters[C_TOTAL]) + offsets[i];  // 64-bit, as SplitPass
+    if (idx64 >= capacity) {
       counters[C_OVERFLOW] = 1;
       return;
     }
+    const int idx = int(idx64);
     uint32_t key = keys[i];
     Vec3 xs{}, mv{};
     float ms = 0.f, rho = 0.f, p = 0.f;
@@ -260,8 +264,9 @@ struct MergeFieldPass {
   int mode;  // 0 zero, 1 average (float), 2 owner's value
   SPH_HD void operator()(int i) const {
     if (!flags[i]) return;
-    int idx = counters[C_TOTAL] + offsets[i];
-    if (idx >= capacity) return;
+    const int64_t idx64 = int64_t(counters[C_TOTAL]) + offsets[i];
+    if (idx64 >= capacity) return;
+    const int idx = int(idx64);
     unsigned char* dst = data + size_t(idx) * B;
     if (mode == 0) {
       for (int b = 0; b < B; ++b) dst[b] = 0;

@@ -20,8 +20,11 @@ struct FluidBlock {
 
 // The most fluid particles a scene may hold, and the most wall particles its tank may
 // need (per particle level): 1,000 million, beyond what one GPU holds (about 175 B per
-// particle: 150 million took 25 GB on an H100, bench/RESULTS.md, 24th session) and within
-// the 32-bit indices of both backends (an adaptive scene's capacity is checked too).
+// particle: 449 million took 74.6 GB on an H100, bench/RESULTS.md, 24th session). Particle
+// indices are 32-bit ints on both backends: a two-scale scene's capacity (capacity_factor
+// times its particles) is checked against 2^31 - 1 when the scene is loaded, and the loops
+// and split/merge slots that can pass 2^31 on the way (3 i of a coordinate, a live count
+// plus eight per split request) are 64-bit.
 constexpr double kMaxParticles = 1000e6;
 // "1000 million", for the messages that name the limit.
 std::string max_particles_text();

@@ -16,14 +16,15 @@ namespace sph {
 namespace detail {
 template <class F>
 __global__ void generic_kernel(int n, F f) {
-  int i = blockIdx.x * blockDim.x + threadIdx.x;
-  if (i < n) f(i);
+  const int64_t i = int64_t(blockIdx.x) * blockDim.x + threadIdx.x;  // the last block may pass 2^31
+  if (i < n) f(int(i));
 }
 // Grid-stride loop up to a count kept on the device: no host round trip to learn it.
 template <class F>
 __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
-  int n = *count;
-  for (int i = blockIdx.x * blockDim.x + threadIdx.x; i < n; i += gridDim.x * blockDim.x) f(i);
+  const int64_t n = *count;  // 64-bit steps: i + stride may pass 2^31 near the largest counts
+  for (int64_t i = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x)
+    f(int(i));
 }
 // A team of T lanes (T a power of two up to 32, aligned within a warp) per particle:
 // each lane gathers over its share of every row's candidates (RowSplit), the partial sums are added

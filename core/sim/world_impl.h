@@ -967,7 +967,7 @@ class WorldImpl final : public World {
     if (!s.counting_sort) m_sorter.reserve(std::max<size_t>(m_capacity, 1));  // no CUB storage otherwise
 
     std::vector<Vec3> pos(m_capacity), vel(m_capacity);
-    for (int i = 0; i < n0; ++i) {
+    for (size_t i = 0; i < size_t(n0); ++i) {  // 3 i passes 2^31 beyond 715 million particles
       pos[i] = Vec3{st.pos[3 * i], st.pos[3 * i + 1], st.pos[3 * i + 2]};
       vel[i] = Vec3{st.vel[3 * i], st.vel[3 * i + 1], st.vel[3 * i + 2]};
     }
@@ -1076,7 +1076,7 @@ class WorldImpl final : public World {
       B.geom = make_geom(m_scene, m_consts.level_h[l], m_margin, 0);
       const GridGeom& g = B.geom;
       std::vector<Vec3> bp(n);
-      for (int i = 0; i < n; ++i) bp[i] = Vec3{st.bpos[l][3 * i], st.bpos[l][3 * i + 1], st.bpos[l][3 * i + 2]};
+      for (size_t i = 0; i < size_t(n); ++i) bp[i] = Vec3{st.bpos[l][3 * i], st.bpos[l][3 * i + 1], st.bpos[l][3 * i + 2]};
       std::vector<uint32_t> key(n), order(n);
       for (int i = 0; i < n; ++i) key[i] = g.key_of(bp[i]);
       std::iota(order.begin(), order.end(), 0u);

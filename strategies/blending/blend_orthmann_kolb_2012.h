@@ -38,7 +38,9 @@
 //          v~_O(x_i) = sum_{j in O} (m_j / rho_j) v_j W_ij / sum_{j in O} (m_j / rho_j) W_ij,
 //        with beta = velocity_blend (1: the new particle moves with the old flow at the
 //        start of the interval and on its own at the end; 0: off). It runs after the
-//        density pass, so the forces see the blended velocities.
+//        density pass: the force pass reads the particle's own blended velocity
+//        (P.vel), while its neighbours read the velocities packed before this pass
+//        (NeighborPack::velw), the old ones of any insert neighbour.
 // Default particles are untouched (for them Eq. 8 already is the linear blend of rho_O
 // and rho_N, because parent and children carry Lambda_parent = 1 - Lambda_child).
 //
@@ -160,12 +162,6 @@ struct OkBlendPass {
       rho = (1.f - lam) * ro + lam * (sum_n + wall);  // (OK3)
     }
     rho_out[i] = rho;
-  }
-  SPH_HD void operator()(int i) const {
-    Acc a{};
-    RowSplit all;
-    gather(i, all, a);
-    finish(i, a);
   }
 };
 
