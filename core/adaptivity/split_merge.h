@@ -23,6 +23,15 @@ enum Counter : int {
   kNumCounters = 8
 };
 
+// The slot of request i's new particles: `per` of them per request after the live count
+// (eight children for a split, one new low-resolution particle for a merge), or -1 where
+// they do not fit into the capacity. 64-bit: the live count plus the slots of the
+// requests before i may pass 2^31 before the capacity test.
+SPH_HD SPH_INLINE int append_slot(const int* counters, const int* offsets, int i, int per, int capacity) {
+  const int64_t at = int64_t(counters[C_TOTAL]) + int64_t(per) * offsets[i];
+  return at + per > capacity ? -1 : int(at);
+}
+
 // Hysteresis (adaptivity.hysteresis_steps) works both ways: children merge no sooner
 // than that many steps after their split (MergeCountPass), and a low-resolution particle
 // made by a merge splits no sooner than that many steps after the merge. Particles of the
@@ -65,13 +74,11 @@ struct SplitPass {
   float wall_margin;  // metres (0: children may touch walls)
   SPH_HD void operator()(int i) const {
     if (!flags[i]) return;
-    // 64-bit: the live count plus eight per request may pass 2^31 before the capacity test.
-    const int64_t base64 = int64_t(counters[C_TOTAL]) + 8 * int64_t(offsets[i]);
-    if (base64 + 8 > capacity) {
+    const int base = append_slot(counters, offsets, i, 8, capacity);
+    if (base < 0) {
       counters[C_OVERFLOW] = 1;
       return;
     }
-    const int base = int(base64);
     Vec3 x = P.pos[i];
     if (wall_margin > 0.f) {  // the cube first, whole, so that siblings stay 2 offset apart
       Vec3 v0{};
@@ -108,9 +115,8 @@ struct SplitCopyField {
   bool zero;
   SPH_HD void operator()(int i) const {
     if (!flags[i]) return;
-    const int64_t base64 = int64_t(counters[C_TOTAL]) + 8 * int64_t(offsets[i]);  // as SplitPass
-    if (base64 + 8 > capacity) return;
-    const int base = int(base64);
+    const int base = append_slot(counters, offsets, i, 8, capacity);
+    if (base < 0) return;
     for (int k = 0; k < 8; ++k)
       for (int b = 0; b < B; ++b) data[size_t(base + k) * B + b] = zero ? 0 : data[size_t(i) * B + b];
   }
@@ -209,12 +215,11 @@ struct MergeInitPass {
   int step;
   SPH_HD void operator()(int i) const {
     if (!flags[i]) return;
-    const int64_t idx64 = int64_t(counters[C_TOTAL]) + offsets[i];  // 64-bit, as SplitPass
-    if (idx64 >= capacity) {
+    const int idx = append_slot(counters, offsets, i, 1, capacity);
+    if (idx < 0) {
       counters[C_OVERFLOW] = 1;
       return;
     }
-    const int idx = int(idx64);
     uint32_t key = keys[i];
     Vec3 xs{}, mv{};
     float ms = 0.f, rho = 0.f, p = 0.f;
@@ -264,9 +269,8 @@ struct MergeFieldPass {
   int mode;  // 0 zero, 1 average (float), 2 owner's value
   SPH_HD void operator()(int i) const {
     if (!flags[i]) return;
-    const int64_t idx64 = int64_t(counters[C_TOTAL]) + offsets[i];
-    if (idx64 >= capacity) return;
-    const int idx = int(idx64);
+    const int idx = append_slot(counters, offsets, i, 1, capacity);
+    if (idx < 0) return;
     unsigned char* dst = data + size_t(idx) * B;
     if (mode == 0) {
       for (int b = 0; b < B; ++b) dst[b] = 0;

@@ -422,14 +422,8 @@ void read_adaptivity(const Params& root, SceneConfig& sc) {
   a.merge = p.get_bool("merge", true);
   a.hysteresis_steps = p.get_int_in("hysteresis_steps", 0, 0, std::numeric_limits<int32_t>::max());  // an int on the device
   a.capacity_factor = p.get_double_in("capacity_factor", 4.0, 1.0, 64.0);
-  // Particle indices and the live count are 32-bit ints on both backends (World checks the
-  // exact count again once the fluid is sampled).
-  const double capacity = std::ceil(a.capacity_factor * fluid_lattice_count(sc));
-  if (a.enabled && capacity > double(std::numeric_limits<int32_t>::max()))
-    p.fail("capacity_factor", "about " + num3(fluid_lattice_count(sc)) + " fluid particles times " +
-                                  num(a.capacity_factor) + " exceed the 2147483647 particles that 32-bit indices " +
-                                  "reach; lower adaptivity.capacity_factor or " +
-                                  (sc.target_count > 0 ? "resolution.target_count" : "raise resolution.spacing"));
+  const std::string overflow = capacity_overflow(fluid_lattice_count(sc), sc);
+  if (!overflow.empty()) p.fail("capacity_factor", overflow);
   a.decide_interval = p.get_int_in("decide_interval", 1, 1, std::numeric_limits<int64_t>::max());
 }
 
@@ -613,6 +607,15 @@ SceneConfig load_from_node(std::shared_ptr<ParamNode> node, const std::string& f
 }  // namespace
 
 std::string max_particles_text() { return std::to_string(std::llround(kMaxParticles / 1e6)) + " million"; }
+
+std::string capacity_overflow(double particles, const SceneConfig& sc) {
+  const AdaptivityConfig& a = sc.adaptivity;
+  if (!a.enabled || std::ceil(a.capacity_factor * particles) <= double(std::numeric_limits<int32_t>::max()))
+    return {};
+  return "about " + num3(particles) + " fluid particles times " + num(a.capacity_factor) +
+         " exceed the 2147483647 particles that 32-bit indices reach; lower adaptivity.capacity_factor or " +
+         (sc.target_count > 0 ? "resolution.target_count" : "raise resolution.spacing");
+}
 
 double SceneConfig::fluid_height() const {
   double top = 0.0;

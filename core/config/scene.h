@@ -204,6 +204,12 @@ struct SceneConfig {
   static constexpr int kAutoNeighborListCpu = 64;
 };
 
+// Empty where a two-scale scene's particle capacity (adaptivity.capacity_factor times its
+// `particles` fluid particles) stays within the 2^31 - 1 that 32-bit particle indices
+// reach, else what is wrong and what to change (the caller names the key). Checked when
+// the scene is loaded (the lattice count) and again once the fluid is sampled.
+std::string capacity_overflow(double particles, const SceneConfig& sc);
+
 // Load and validate. overrides are "--set key.path=value" strings, applied before reading.
 // Throws ConfigError ("file:line:col: key 'x.y': what is wrong; what to do").
 SceneConfig load_scene(const std::string& path, const std::vector<std::string>& overrides = {});

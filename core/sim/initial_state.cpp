@@ -217,9 +217,10 @@ InitialState build_initial_state(const SceneConfig& s) {
       sample_obstacle(s, s.obstacles[k], int(k) + 1, db, layers, st.bpos[l], st.bobject[l]);
     // The obstacles' shells come on top of the tank's (each bounded by the domain, not
     // checked before they are sampled): the whole stays within the limit too.
-    if (double(st.bpos[l].size() / 3) > kMaxParticles)
+    const double walls = double(st.bpos[l].size() / 3);
+    if (walls > kMaxParticles)
       throw ConfigError(s.file + ": the tank walls and [[obstacle]] shells would need " +
-                        std::to_string(std::llround(double(st.bpos[l].size() / 3) / 1e6)) +
+                        std::to_string(std::llround(walls / 1e6)) +
                         " million boundary particles" + (l ? " at the fine level" : "") + "; the limit is " +
                         max_particles_text() + ": shrink the obstacles or [domain], or raise resolution.spacing or "
                         "resolution.boundary_spacing_ratio");

@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
-#include <limits>
 #include <numeric>
 #include <optional>
 
@@ -890,12 +889,10 @@ class WorldImpl final : public World {
     InitialState st = build_initial_state(s);
     const int n0 = int(st.pos.size() / 3);
     double cap = s.adaptivity.enabled ? s.adaptivity.capacity_factor * n0 : n0;
-    // Particle indices and the live count are 32-bit ints on both backends.
-    if (std::ceil(cap) > double(std::numeric_limits<int32_t>::max()))
-      throw ConfigError(s.file + ": key 'adaptivity.capacity_factor': " + std::to_string(n0) + " particles times " +
-                        std::to_string(s.adaptivity.capacity_factor) + " exceed the 2147483647 that 32-bit indices " +
-                        "reach; lower adaptivity.capacity_factor or " +
-                        (s.target_count > 0 ? "resolution.target_count" : "raise resolution.spacing"));
+    // The load-time check (capacity_overflow) again with the sampled count: particle
+    // indices and the live count are 32-bit ints on both backends.
+    const std::string overflow = capacity_overflow(double(n0), s);
+    if (!overflow.empty()) throw ConfigError(s.file + ": key 'adaptivity.capacity_factor': " + overflow);
     m_capacity = size_t(std::ceil(cap));
     m_bound = std::max(n0, 1);
     m_total_hint = m_bound;

@@ -95,11 +95,12 @@ struct OkBlendPass {
     if (P.state[i] == kStateDefault) return;
     // support holds the packed (x, h) of every particle (NeighborPack::posh, the same
     // floats as P.pos), read as one 16-byte load per candidate; nothing writes it here.
-    const Vec3 xi = xyz(load4(support, uint32_t(i)));
+    const Vec4 xhi = load4(support, uint32_t(i));
+    const Vec3 xi = xyz(xhi);
     // The supports the density pass used: with "gather" densities each particle's own
     // (h_L for a fine particle next to coarse ones), so that OK1, OK2 and OK4 are the
     // sums the density pass makes, only split between the two configurations.
-    const float hi = load4(support, uint32_t(i)).w;
+    const float hi = xhi.w;
     float sum_o = 0.f, sum_n = 0.f;  // kernel sums over O and N (OK1 numerator, OK2, OK4)
     float den_o = 0.f;               // Shepard denominator of rho~_O and v~_O (OK1, OK5)
     Vec3 vel_o{};                    // Shepard numerator of v~_O (OK5)
