@@ -15,6 +15,8 @@
 #                                                                  # kernel, decide_interval
 #   source .device/prelude.sh && bash bench/gpu_gather.sh pretest # the distance pretest (SPH_PRETEST=1) against
 #                                                                  # the default build: whole runs, team-pass divergence
+#   source .device/prelude.sh && bash bench/gpu_gather.sh queue   # the queued pretest (SPH_PRETEST=2) per queue
+#                                                                  # size against the default build
 #   source .device/prelude.sh && bash bench/gpu_gather.sh all     # build, then bench/configs/gather_gpu.txt
 #                                                                  # in what is left of ALL_S (default 560) s
 # Outputs under $OUT (else /tmp/out).
@@ -289,6 +291,51 @@ pretest)
     --section SpeedOfLight --section LaunchStats --kernel-name regex:team_kernel --launch-count 2 $SB \
     scenes/paper/split_merge.toml --backend cuda --warmup 1000 --steps 1 --profile $NG 2>&1 |
     grep -E "team_kernel_dev|Duration  |Avg. Active Threads|Registers Per|Compute \(SM\)"
+  stamp "done"
+  ;;
+queue)
+  # The queued pretest (build-time SPH_PRETEST=2, SPH_QUEUE = QUEUES' sizes; core/base/
+  # macros.h; the same sums in the same order) against the default build: whole 2 s runs
+  # of high_res and split_merge for each queue size, then the parity tests of the first
+  # queued build, other lane counts, and the team passes' active threads per warp (ncu).
+  configure
+  QUEUES=${QUEUES:-"16 8 32"}
+  for qs in $QUEUES; do
+    (cmake -S . -B $B-q$qs $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release \
+       -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=2 -DSPH_QUEUE=$qs" > "$OUTD/cmake_q$qs.log" 2>&1 &&
+     build_in $B-q$qs build_q$qs.log 4 scene_bench) &
+  done
+  build_in $B build.log 4 scene_bench
+  wait
+  stamp "built"
+  for rep in 1 2; do
+    for sb in $B $(for qs in $QUEUES; do echo $B-q$qs; done); do
+      SB=$sb/bench/scene_bench
+      echo "== $sb (round $rep)"
+      run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000
+      run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000
+    done
+  done
+  stamp "whole runs done"
+  Q1=$B-q${QUEUES%% *}
+  build_in $Q1 build_q2.log 16 test_gpu_parity
+  timeout 170 $Q1/tests/test_gpu_parity > "$OUTD/parity_q.log" 2>&1
+  grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity_q.log" | head -20
+  stamp "parity done"
+  SB=$Q1/bench/scene_bench
+  for l in 2 8; do
+    run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000 --set performance.lanes_per_particle=$l
+  done
+  run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.lanes_per_particle=2
+  run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.neighbor_list=48
+  run scenes/dam_break_pillar.toml --backend cuda --steps 500
+  stamp "lanes done"
+  for sb in $Q1 $B; do
+    timeout 60 ncu --profile-from-start off --clock-control none --cache-control none --section WarpStateStats \
+      --section SpeedOfLight --section LaunchStats --kernel-name regex:team_kernel --launch-count 2 $sb/bench/scene_bench \
+      scenes/paper/high_res.toml --backend cuda --warmup 1500 --steps 1 --profile $NG 2>&1 |
+      grep -E "team_kernel_dev|Duration  |Avg. Active Threads|Registers Per|Compute \(SM\)"
+  done
   stamp "done"
   ;;
 ratio)

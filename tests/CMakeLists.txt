@@ -23,6 +23,12 @@ foreach(p 1 2)
   gtest_discover_tests(test_neighbors_prefetch${p} TEST_PREFIX "row_prefetch${p}." DISCOVERY_TIMEOUT 60
     PROPERTIES LABELS "cpu")
 endforeach()
+# The queued pretest (SPH_PRETEST=2) with a queue of 4, so that the bursts at a full
+# queue, at the warp vote and at the end all run: the same neighbours in the same order.
+add_executable(test_neighbors_queue test_neighbors.cpp)
+target_link_libraries(test_neighbors_queue PRIVATE spindrift_strategies spindrift_core GTest::gtest_main)
+target_compile_definitions(test_neighbors_queue PRIVATE SPH_PRETEST=2 SPH_QUEUE=4)
+gtest_discover_tests(test_neighbors_queue TEST_PREFIX "queue." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "cpu")
 spindrift_test(test_physics)
 target_compile_definitions(test_physics PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 spindrift_test(test_cli)

@@ -159,7 +159,7 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
 #if SPH_PRETEST
   EXPECT_LT(pretested, visited);  // the pretest drops candidates beyond the radius
 #else
-#error "test_neighbors checks the distance pretest: build it with SPH_PRETEST=1 (tests/CMakeLists.txt)"
+#error "test_neighbors checks the distance pretest: build it with SPH_PRETEST=1 or 2 (tests/CMakeLists.txt)"
 #endif
 }
 

@@ -36,8 +36,20 @@
 // 1 only costs (Split.ChildrenKeepTheWallMargin about 25 % slower, bench/RESULTS.md,
 // 22nd session); on the GPU it is a
 // build-time knob, off until a GPU has timed it (bench/gpu_gather.sh pretest).
+// 2 (queued) keeps a lane's hits across rows in a queue of SPH_QUEUE entries and runs
+// the body for them in bursts (GridView::for_each_near): with cells of h / 2 a row holds
+// a few candidates, too few for the per-row pretest to gather a burst.
 #ifndef SPH_PRETEST
 #define SPH_PRETEST 0
+#endif
+#if SPH_PRETEST != 0 && SPH_PRETEST != 1 && SPH_PRETEST != 2
+#error "SPH_PRETEST must be 0, 1 or 2"
+#endif
+#ifndef SPH_QUEUE
+#define SPH_QUEUE 16
+#endif
+#if SPH_QUEUE < 2
+#error "SPH_QUEUE (the hit queue of SPH_PRETEST=2) needs at least 2 entries"
 #endif
 #define SPH_STR2(x) #x
 #define SPH_STR(x) SPH_STR2(x)

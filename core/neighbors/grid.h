@@ -91,7 +91,32 @@ struct GridView {
   // default, is for_each_candidate).
   template <class Pos, class F>
   SPH_HD SPH_INLINE void for_each_near(Vec3 x, float r, RowSplit& rows, const Pos& pos, F&& f) const {
-#if SPH_PRETEST
+#if SPH_PRETEST == 2
+    // Queued: a lane keeps its hits (candidates within the search radius) in a queue of
+    // SPH_QUEUE entries across rows and runs the body for them in a burst, at the end of a
+    // row where a lane of the warp holds half a queue (a warp vote), when its own queue
+    // is full, and at the end. The body then runs at the hits of the fullest lane of the
+    // bursts, with rows of a few candidates each (cells of h / 2) no longer bounding the
+    // burst as they bound the per-row pretest (1). The same pairs in the same order.
+    const float rr2 = inflated2(r);
+    uint32_t q[SPH_QUEUE];
+    int n = 0;
+    const auto drain = [&]() {
+      for (int k = 0; k < n; ++k) f(q[k]);
+      n = 0;
+    };
+    const uint32_t step = uint32_t(rows.mask) + 1u;
+    walk(x, r, [&](uint32_t s, uint32_t e) {
+      for (uint32_t j = s + uint32_t(rows.lane); j < e; j += step) {
+        if (length2(x - pos(j)) < rr2) {
+          if (n == SPH_QUEUE) drain();
+          q[n++] = j;
+        }
+      }
+      if (warp_any(2 * n >= SPH_QUEUE)) drain();
+    });
+    drain();
+#elif SPH_PRETEST
     const float rr2 = inflated2(r);
     walk(x, r, [&](uint32_t s, uint32_t e) { visit_row_near(s, e, rows, x, rr2, pos, f); });
 #else
@@ -242,6 +267,16 @@ struct GridView {
         f(j0 + k * step);
       }
     }
+  }
+  // True where pred holds on any thread of the warp that is here with this one (the
+  // threads of __activemask()); the thread's own pred on the CPU. Only a scheduling hint:
+  // the callers are correct whatever it returns.
+  SPH_HD SPH_INLINE static bool warp_any(bool pred) {
+#if defined(__CUDA_ARCH__)
+    return __any_sync(__activemask(), pred) != 0;
+#else
+    return pred;
+#endif
   }
   SPH_HD SPH_INLINE static uint32_t lowest_bit(uint32_t v) {  // v != 0
 #if defined(__CUDA_ARCH__)
