@@ -328,6 +328,13 @@ queue)
   done
   run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.lanes_per_particle=2
   run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.neighbor_list=48
+  # With the body out of the candidate loop, cells of h (more candidates per neighbour,
+  # less grid memory) may catch up with the scene's cells of h / 2.
+  for sb in $Q1 $B; do
+    SB=$sb/bench/scene_bench
+    run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.cells_per_h=1
+  done
+  SB=$Q1/bench/scene_bench
   run scenes/dam_break_pillar.toml --backend cuda --steps 500
   stamp "lanes done"
   for sb in $Q1 $B; do
