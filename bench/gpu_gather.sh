@@ -328,6 +328,7 @@ queue)
   done
   run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.lanes_per_particle=2
   run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000 --set performance.neighbor_list=48
+  run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000 --set performance.neighbor_list=48
   # With the body out of the candidate loop, cells of h (more candidates per neighbour,
   # less grid memory) may catch up with the scene's cells of h / 2.
   for sb in $Q1 $B; do

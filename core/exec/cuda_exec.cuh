@@ -146,7 +146,8 @@ struct CudaExec {
       cudaMemGetInfo(&free_b, &total_b);
       throw DeviceError(std::string("out of GPU memory allocating ") + what + ": " + std::to_string(bytes) +
                         " bytes requested, " + std::to_string(free_b) + " of " + std::to_string(total_b) +
-                        " bytes free; reduce the particle count or adaptivity.capacity_factor");
+                        " bytes free; reduce the particle count (resolution.target_count or the fluid boxes), or for a two-scale "
+                        "scene adaptivity.capacity_factor");
     }
     return p;
   }
