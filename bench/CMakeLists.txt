@@ -7,7 +7,7 @@ target_link_libraries(ablation_quality PUBLIC spindrift_render spindrift_core)
 target_include_directories(ablation_quality PUBLIC ${PROJECT_SOURCE_DIR})
 add_executable(ablation ablation.cpp)
 target_link_libraries(ablation PRIVATE ablation_quality spindrift_render spindrift_strategies spindrift_core
-  CLI11::CLI11 fmt::fmt)
+  CLI11::CLI11 fmt::fmt tomlplusplus::tomlplusplus)
 target_compile_definitions(ablation PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_options(ablation PRIVATE -Wall -Wextra)
 # The card's memory ceilings (issue 8), CUDA builds only.

@@ -10,6 +10,7 @@
 // docs/benchmarks.md describes the list format, the columns and how to run it.
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
+#include <toml++/toml.h>
 
 #include <algorithm>
 #include <chrono>
@@ -100,7 +101,7 @@ ConfigList read_config_list(const std::string& path) {
 }
 
 struct Options {
-  std::string backend = "auto", out = "ablation_out", list;
+  std::string backend = "auto", out = "ablation_out", list, reference_from;
   double end = 0.2;
   std::vector<double> times{0.5, 0.75, 1.0};
   std::vector<std::string> only, sets;
@@ -119,6 +120,7 @@ struct View {
 struct Sample {
   double t = 0, t_actual = 0;
   bool have = false;
+  int64_t frame = -1;  // the output frame written at this sample (frames/NNNNNN.h5)
   double front = NAN, fx = NAN, fy = NAN, fz = NAN;
   double iou = NAN, mad_union = NAN, mad_both = NAN, fine = NAN, front_diff = NAN, force_diff = NAN, force_rel = NAN;
   std::vector<uint8_t> tile;
@@ -176,9 +178,122 @@ class Bench {
 
   std::optional<std::vector<View>>& reference_views() { return m_ref_views; }
 
+  // --reference-from DIR: the reference as an earlier run of the tool stored it in
+  // DIR/configs/<name>/reference.toml (its timings, counts, curve and probe samples), with
+  // its renders made again from the frames it wrote at the sample times. The stored run must
+  // match this one in everything that changes its numbers; the first difference is an error.
+  Result load_reference(const Config& cfg, const std::string& from) {
+    Result r;
+    r.cfg = cfg;
+    r.dir = (fs::path(from) / "configs" / sanitize(cfg.name)).string();
+    const std::string file = r.dir + "/reference.toml";
+    const std::string again = "; to run the reference again, leave --reference-from out";
+    if (!fs::exists(file))
+      throw ConfigError(fmt::format("--reference-from {}: no stored reference '{}' ({} is missing: the directory "
+                                    "is not an --out of this tool, or its reference failed or ran with an older "
+                                    "tool){}",
+                                    from, cfg.name, file, again));
+    toml::table t;
+    try {
+      t = toml::parse_file(file);
+    } catch (const toml::parse_error& e) {
+      throw ConfigError(fmt::format("--reference-from {}: cannot read '{}': {}{}", from, file, e.description(), again));
+    }
+    const auto str = [&](const char* k) {
+      auto v = t[k].value<std::string>();
+      if (!v) throw ConfigError(fmt::format("--reference-from {}: '{}' has no string '{}'{}", from, file, k, again));
+      return *v;
+    };
+    const auto dbl = [&](const toml::node_view<toml::node>& n, const char* k) {
+      auto v = n.value<double>();
+      if (!v) throw ConfigError(fmt::format("--reference-from {}: '{}' has no number '{}'{}", from, file, k, again));
+      return *v;
+    };
+    const auto D = [&](const char* k) { return dbl(t[k], k); };
+    const auto I = [&](const char* k) { return int64_t(std::llround(D(k))); };
+    const auto vec = [&](const char* k) {
+      std::vector<double> v;
+      const toml::array* a = t[k].as_array();
+      if (!a) throw ConfigError(fmt::format("--reference-from {}: '{}' has no array '{}'{}", from, file, k, again));
+      for (const auto& e : *a) v.push_back(e.value<double>().value_or(NAN));
+      return v;
+    };
+    const auto same = [&](const char* what, const std::string& stored, const std::string& now) {
+      if (stored != now)
+        throw ConfigError(fmt::format("--reference-from {}: the stored reference '{}' ran with {} '{}', this run has "
+                                      "'{}'{}",
+                                      from, cfg.name, what, stored, now, again));
+    };
+    if (t["format"].value<int64_t>().value_or(0) != kReferenceFormat)
+      throw ConfigError(fmt::format("--reference-from {}: '{}' is of another format{}", from, file, again));
+    const RunKey key = run_key(cfg, resolve_backend(m_opt.backend));
+    same("the scene", str("scene"), key.scene);
+    same("the overrides", str("overrides"), key.overrides);
+    same("--set", str("sets"), key.sets);
+    same("--end", str("end"), key.end);
+    same("--count-scale", str("count_scale"), key.count_scale);
+    same("--times", str("times"), key.times);
+    same("the device", str("device"), key.device);
+    r.device = key.device;
+    r.dt = D("dt");
+    r.steps = I("steps");
+    r.sim_s = D("sim_s");
+    r.wall_s = D("wall_s");
+    r.wall_total_s = D("wall_total_s");
+    r.ms_per_step = D("ms_per_step");
+    r.pss = D("particle_steps_per_s");
+    r.initial = I("initial_particles");
+    r.final_total = I("final_particles");
+    r.peak_total = I("peak_particles");
+    r.final_l[0] = I("final_level0");
+    r.final_l[1] = I("final_level1");
+    r.peak_l[0] = I("peak_level0");
+    r.peak_l[1] = I("peak_level1");
+    r.splits = I("splits");
+    r.merges = I("merges");
+    r.peak_bytes = size_t(I("peak_device_bytes"));
+    r.max_density_error = D("max_density_error");
+    r.mean_density_error = D("mean_density_error");
+    r.h_min = D("h_min");
+    r.curve_t = vec("curve_time");
+    r.curve_wall = vec("curve_wall_s");
+    const toml::array* samples = t["samples"].as_array();
+    if (!samples || samples->size() != m_opt.times.size() || r.curve_t.size() != r.curve_wall.size())
+      throw ConfigError(fmt::format("--reference-from {}: '{}' is incomplete{}", from, file, again));
+    std::optional<SceneConfig> sc;
+    for (size_t k = 0; k < samples->size(); ++k) {
+      const toml::table* e = (*samples)[k].as_table();
+      if (!e || std::abs((*e)["t"].value<double>().value_or(NAN) - m_opt.times[k]) > 1e-12)
+        throw ConfigError(fmt::format("--reference-from {}: sample {} of '{}' is not at t = {:g} s{}", from, k + 1,
+                                      file, m_opt.times[k], again));
+      Sample s;
+      s.t = m_opt.times[k];
+      s.have = (*e)["have"].value<bool>().value_or(false);
+      if (s.have) {
+        const auto get = [&](const char* n) { return (*e)[n].value<double>().value_or(NAN); };
+        s.t_actual = get("t_actual");
+        s.front = get("front");
+        s.fx = get("force_x"), s.fy = get("force_y"), s.fz = get("force_z");
+        s.frame = (*e)["frame"].value<int64_t>().value_or(-1);
+      }
+      r.samples.push_back(s);
+    }
+    if (m_opt.quality)
+      for (auto& s : r.samples) {
+        if (!s.have) continue;
+        if (!sc) sc = scene_of(cfg);
+        const std::string frame = r.dir + "/" + fmt::format("frames/{:06d}.h5", s.frame);
+        if (s.frame < 0 || !fs::exists(frame))
+          throw ConfigError(fmt::format("--reference-from {}: the frame of t = {:g} s ({}) is missing{}", from, s.t,
+                                        frame, again));
+        render_sample(r, *sc, read_frame(frame), s, true);
+      }
+    return r;
+  }
+
  private:
-  void run_impl(Result& r, bool is_reference) {
-    const Config& cfg = r.cfg;
+  // The configuration's scene with its overrides, the global --set ones and --count-scale.
+  SceneConfig scene_of(const Config& cfg) const {
     const std::string scene_path = resolve_path(cfg.scene);
     std::vector<std::string> sets = cfg.sets;
     sets.insert(sets.end(), m_opt.sets.begin(), m_opt.sets.end());
@@ -191,8 +306,15 @@ class Bench {
         sets.push_back(fmt::format("resolution.spacing={:.9g}", sc.spacing / std::cbrt(m_opt.count_scale)));
       sc = load_scene(scene_path, sets);
     }
+    return sc;
+  }
+  static std::string device_of(Backend b) { return b == Backend::Cuda ? cuda_device_name() : "cpu"; }
+
+  void run_impl(Result& r, bool is_reference) {
+    const Config& cfg = r.cfg;
+    SceneConfig sc = scene_of(cfg);
     const Backend backend = resolve_backend(m_opt.backend);
-    r.device = backend == Backend::Cuda ? cuda_device_name() : "cpu";
+    r.device = device_of(backend);
     r.dt = sc.dt;
     auto world = World::create(sc, backend);
     sc.root.finish();  // unknown keys are errors (the strategies have read theirs now)
@@ -267,6 +389,7 @@ class Bench {
         Sample& s = r.samples[next_sample++];
         s.have = true;
         s.t_actual = world->time();
+        s.frame = frame;
         if (front_col >= 0 && front_col < int(probes.size())) s.front = probes[size_t(front_col)];
         if (force_col >= 0 && force_col + 2 < int(probes.size()))
           s.fx = probes[size_t(force_col)], s.fy = probes[size_t(force_col) + 1], s.fz = probes[size_t(force_col) + 2];
@@ -298,6 +421,7 @@ class Bench {
     r.wall_total_s = sec(clk::now() - t_start);
     r.ms_per_step = r.steps ? 1e3 * step_wall / double(r.steps) : NAN;
     r.pss = step_wall > 0 ? particle_steps / step_wall : NAN;
+    if (is_reference) save_reference(r);
   }
 
   void render_sample(Result& r, const SceneConfig& sc, const FrameSnapshot& f, Sample& s, bool is_reference) {
@@ -357,6 +481,83 @@ class Bench {
                                              "give --width and --height", v.w, v.h, ref.w, ref.h));
       compare(s, v, ref);
     }
+  }
+
+  // What a stored reference must share with this run (load_reference), as text.
+  static constexpr int64_t kReferenceFormat = 1;
+  struct RunKey {
+    std::string scene, overrides, sets, end, count_scale, times, device;
+  };
+  RunKey run_key(const Config& cfg, Backend backend) const {
+    const auto join = [](const std::vector<std::string>& v) {
+      std::string j;
+      for (const auto& x : v) j += (j.empty() ? "" : " ") + x;
+      return j;
+    };
+    RunKey k;
+    k.scene = cfg.scene;
+    k.overrides = join(cfg.sets);
+    k.sets = join(m_opt.sets);
+    k.end = fmt::format("{}", m_opt.end);  // the shortest text that reads back the same
+    k.count_scale = fmt::format("{}", m_opt.count_scale);
+    for (double t : m_opt.times) k.times += (k.times.empty() ? "" : ",") + fmt::format("{}", t);
+    k.device = device_of(backend);
+    return k;
+  }
+  // The reference's numbers, for a later --reference-from (load_reference reads them).
+  void save_reference(const Result& r) const {
+    const RunKey key = run_key(r.cfg, resolve_backend(m_opt.backend));
+    toml::table t{{"format", kReferenceFormat},
+                  {"name", r.cfg.name},
+                  {"scene", key.scene},
+                  {"overrides", key.overrides},
+                  {"sets", key.sets},
+                  {"end", key.end},
+                  {"count_scale", key.count_scale},
+                  {"times", key.times},
+                  {"device", key.device},
+                  {"dt", r.dt},
+                  {"steps", r.steps},
+                  {"sim_s", r.sim_s},
+                  {"wall_s", r.wall_s},
+                  {"wall_total_s", r.wall_total_s},
+                  {"ms_per_step", r.ms_per_step},
+                  {"particle_steps_per_s", r.pss},
+                  {"initial_particles", r.initial},
+                  {"final_particles", r.final_total},
+                  {"peak_particles", r.peak_total},
+                  {"final_level0", r.final_l[0]},
+                  {"final_level1", r.final_l[1]},
+                  {"peak_level0", r.peak_l[0]},
+                  {"peak_level1", r.peak_l[1]},
+                  {"splits", r.splits},
+                  {"merges", r.merges},
+                  {"peak_device_bytes", int64_t(r.peak_bytes)},
+                  {"max_density_error", r.max_density_error},
+                  {"mean_density_error", r.mean_density_error},
+                  {"h_min", r.h_min}};
+    toml::array ct, cw, samples;
+    for (double v : r.curve_t) ct.push_back(v);
+    for (double v : r.curve_wall) cw.push_back(v);
+    for (const auto& s : r.samples) {
+      toml::table e{{"t", s.t}, {"have", s.have}};
+      if (s.have) {
+        e.insert("t_actual", s.t_actual);
+        e.insert("frame", s.frame);
+        e.insert("front", s.front);
+        e.insert("force_x", s.fx);
+        e.insert("force_y", s.fy);
+        e.insert("force_z", s.fz);
+      }
+      samples.push_back(std::move(e));
+    }
+    t.insert("curve_time", std::move(ct));
+    t.insert("curve_wall_s", std::move(cw));
+    t.insert("samples", std::move(samples));
+    const std::string file = r.dir + "/reference.toml";
+    std::ofstream f(file);
+    f << "# bench/ablation's reference run, for --reference-from (docs/benchmarks.md)\n" << t << "\n";
+    if (!f) throw std::runtime_error("ablation: cannot write " + file);
   }
 
   static void compare(Sample& s, const View& v, const View& ref) {
@@ -471,6 +672,10 @@ int main(int argc, char** argv) {
   app.add_option("--count-scale", o.count_scale,
                  "Multiply every scene's particle count (resolution.target_count, else spacing / cbrt) by this")
       ->check(CLI::PositiveNumber);
+  app.add_option("--reference-from", o.reference_from,
+                 "Take the reference from an earlier --out directory of this tool (the same list entry, --end, "
+                 "--times, --set, --count-scale and device) instead of running it again")
+      ->check(CLI::ExistingDirectory);
   bool no_quality = false;
   app.add_flag("--no-quality", no_quality, "No renders: no IoU, depth, fine share or frame grid (probes still)");
   app.add_option("--width", o.width, "Render width for the quality measures (default: the scene camera's)")
@@ -527,9 +732,10 @@ int main(int argc, char** argv) {
     Bench bench(o);
     std::vector<Result> results;
     for (size_t i = 0; i < todo.size(); ++i) {
+      const bool stored = i == 0 && !o.reference_from.empty();
       std::fprintf(stderr, "ablation: [%zu/%zu] %s%s\n", i + 1, todo.size(), todo[i].name.c_str(),
-                   i == 0 ? " (reference)" : "");
-      results.push_back(bench.run(todo[i], i == 0));
+                   stored ? (" (reference, stored in " + o.reference_from + ")").c_str() : i == 0 ? " (reference)" : "");
+      results.push_back(stored ? bench.load_reference(todo[i], o.reference_from) : bench.run(todo[i], i == 0));
       const Result& r = results.back();
       if (r.status == "ok")
         std::fprintf(stderr, "ablation:   wall %.3f s, %.4f ms/step, final %lld (low %lld, high %lld)\n", r.wall_s,

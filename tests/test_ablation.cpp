@@ -237,6 +237,33 @@ TEST(AblationTool, ReducedListOnTheCpu) {
   ASSERT_FALSE(b.empty());
   EXPECT_DOUBLE_EQ(num(a.back(), "time"), num(b.back(), "time"));
   EXPECT_NEAR(num(a.back(), "front"), num(b.back(), "front"), 1e-9);
+
+  // --reference-from: the reference as the first run stored it (its numbers, its frames
+  // rendered again) gives the coarse run the same quality columns, and the reference's row
+  // its stored timings; a run that differs from the stored one (--end) is refused.
+  const fs::path again = out.string() + "_again";
+  const std::string base = std::string(ABLATION_BIN) + " --configs " + list +
+                           " --backend cpu --times 0.015,0.03 --width 240 --height 135 --only coarse "
+                           "--reference-from " + out.string() + " --out " + again.string();
+  const std::string log2 = again.string() + ".log";
+  ASSERT_EQ(std::system((base + " --end 0.03 > " + log2 + " 2>&1").c_str()), 0) << base;
+  std::map<std::string, Row> by2;
+  for (const auto& r : read_csv(again / "ablation.csv")) by2[r.at("name")] = r;
+  ASSERT_EQ(by2.size(), 2u);
+  EXPECT_EQ(by2["fine"].at("wall_s"), by["fine"].at("wall_s"));
+  EXPECT_EQ(by2["fine"].at("final_particles"), by["fine"].at("final_particles"));
+  for (const char* c : {"iou_0.015", "iou_0.03", "depth_mad_union_m_0.03", "depth_mad_both_m_0.03", "fine_share_0.03",
+                        "front_diff_m_0.015", "front_diff_m_0.03", "final_particles", "steps"})
+    EXPECT_EQ(by2["coarse"].at(c), by["coarse"].at(c)) << c;
+  EXPECT_TRUE(fs::exists(again / "frames_grid.png"));
+  EXPECT_NE(std::system((base + " --end 0.04 > " + log2 + " 2>&1").c_str()), 0);
+  {
+    std::ifstream f(log2);
+    const std::string log((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    EXPECT_NE(log.find("ran with --end '0.03', this run has '0.04'"), std::string::npos) << log;
+  }
+  fs::remove_all(again);
+  fs::remove(log2);
   fs::remove_all(out);
   fs::remove(out.string() + ".log");
 }
