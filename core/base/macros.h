@@ -34,11 +34,14 @@
 // (which tests the distance itself). Both give the same sums bit for bit: the same
 // pairs in the same order (test_neighbors, built with 1, checks it). On the CPU backend
 // 1 only costs (Split.ChildrenKeepTheWallMargin about 25 % slower, bench/RESULTS.md,
-// 22nd session); on the GPU it is a
-// build-time knob, off until a GPU has timed it (bench/gpu_gather.sh pretest).
+// 22nd session); on the GPU it is a build-time knob and stays off: no gain on the H100
+// (24th session, bench/gpu_gather.sh pretest).
 // 2 (queued) keeps a lane's hits across rows in a queue of SPH_QUEUE entries and runs
 // the body for them in bursts (GridView::for_each_near): with cells of h / 2 a row holds
-// a few candidates, too few for the per-row pretest to gather a burst.
+// a few candidates, too few for the per-row pretest to gather a burst. It stays off too:
+// on the H200 (25th session, bench/gpu_gather.sh queue) it raises the active threads of
+// high_res's team passes from 12.4 / 11.4 to 15.2 / 14.7 per warp but makes whole 2 s
+// runs of high_res 3.6 % slower and split_merge 4.6 % faster with 16 entries (8: no gain).
 #ifndef SPH_PRETEST
 #define SPH_PRETEST 0
 #endif
