@@ -6,7 +6,8 @@
 // position and obstacle force differences from the probes, and the share of the visible
 // surface covered by fine particles. Outputs in --out: ablation.csv, wall_vs_sim.csv,
 // wall_vs_sim.png (like the paper's Fig. 4), frames_grid.png (like Fig. 5) and
-// configs/<name>/{scene.resolved.toml, stats.csv, probes.csv, frames/} per configuration.
+// configs/<name>/{scene.resolved.toml, stats.csv, probes.csv, frames/} per configuration,
+// and the reference's reference.toml, which --reference-from reads in a later run.
 // docs/benchmarks.md describes the list format, the columns and how to run it.
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
