@@ -22,7 +22,10 @@
 # Outputs under $OUT (else /tmp/out).
 set -uo pipefail
 OUTD=${OUT:-/tmp/out}
-mkdir -p "$OUTD"
+# CMake and build logs stay on the machine (their errors are printed): the device tool
+# brings back only a few files of $OUT, and the modes' own outputs should be among them.
+LOGD=${LOGD:-/tmp/gather_logs}
+mkdir -p "$OUTD" "$LOGD"
 B=build-gpu
 G='--set physics.density_kernel="cubic_spline" --set physics.mixed_kernel="gather"'
 # The CUDA defaults before the 21st session (radix sort, no graphs): the baseline that the
@@ -39,16 +42,16 @@ nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$OUTD/ca
 git rev-parse --short HEAD 2> /dev/null | tee "$OUTD/commit.txt"
 # The Release build tree of every mode (the script stops if CMake fails).
 configure() {
-  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$OUTD/cmake.log" 2>&1 || { tail -20 "$OUTD/cmake.log"; exit 1; }
+  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
 }
-# cmake --build of tree $1 into log $OUTD/$2 with $3 jobs, the targets (and any "-- -k 0")
+# cmake --build of tree $1 into log $LOGD/$2 with $3 jobs, the targets (and any "-- -k 0")
 # after; on failure the first errors are printed and it returns 1 (the modes go on with
 # what did build).
 build_in() {
   local dir=$1 log=$2 jobs=$3
   shift 3
-  cmake --build "$dir" -j "$jobs" --target "$@" > "$OUTD/$log" 2>&1 ||
-    { echo "build errors ($dir):"; grep -E "error" -A3 "$OUTD/$log" | head -20; return 1; }
+  cmake --build "$dir" -j "$jobs" --target "$@" > "$LOGD/$log" 2>&1 ||
+    { echo "build errors ($dir):"; grep -E "error" -A3 "$LOGD/$log" | head -20; return 1; }
 }
 # The parity tests and scene_bench only, built and the tests run (parity first: if the
 # window closes during the timings, correctness is already known).
@@ -60,7 +63,7 @@ build_and_check_parity() {
 }
 # The micro-benchmarks on the GPU (sort, scan, kernel arithmetic; bench/micro), CSV in $OUT.
 micro() {
-  cmake --build $B -j 16 --target micro_bench > "$OUTD/build_micro.log" 2>&1 || { tail -20 "$OUTD/build_micro.log"; return; }
+  cmake --build $B -j 16 --target micro_bench > "$LOGD/build_micro.log" 2>&1 || { tail -20 "$LOGD/build_micro.log"; return; }
   $B/bench/micro_bench --backend cuda --sizes 32768,274625,4194304 --benchmark_format=csv \
     > "$OUTD/micro_cuda.csv" 2> "$OUTD/micro_cuda.err"
   echo "micro_bench exit $?"; cut -d, -f1,3,5,6,7,8 "$OUTD/micro_cuda.csv" | head -40
@@ -72,7 +75,7 @@ micro() {
 # million fit on an 80 GB H100 (24th session). time.dt = auto keeps the acoustic CFL bound
 # at every spacing.
 scale() {
-  cmake --build $B -j 16 --target scene_bench > "$OUTD/build_scale.log" 2>&1 || { tail -20 "$OUTD/build_scale.log"; return; }
+  cmake --build $B -j 16 --target scene_bench > "$LOGD/build_scale.log" 2>&1 || { tail -20 "$LOGD/build_scale.log"; return; }
   nvidia-smi --query-gpu=memory.total,memory.used --format=csv,noheader
   local ts=$(date +%s)
   for n in 3944312 25000000 50000000 100000000 150000000 200000000 300000000 400000000 450000000 500000000; do
@@ -170,14 +173,14 @@ scale)
   ;;
 build)
   configure
-  cmake --build $B -j 16 -- -k 0 > "$OUTD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$OUTD/build.log" | head -20; }
+  cmake --build $B -j 16 -- -k 0 > "$LOGD/build.log" 2>&1 || { echo "build errors:"; grep -E "error" -A3 "$LOGD/build.log" | head -20; }
   stamp "built"
   # The row-prefetch variants (core/base/macros.h, SPH_ROW_PREFETCH 1 and 2), scene_bench
   # only, built while the GPU tests run (the timings wait for them).
   for p in 1 2; do
     (cmake -S . -B $B-p$p $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_ROW_PREFETCH=$p" \
-       > "$OUTD/cmake_p$p.log" 2>&1 && cmake --build $B-p$p -j 6 --target scene_bench > "$OUTD/build_p$p.log" 2>&1 ||
-       echo "row-prefetch $p build failed (build_p$p.log)") &
+       > "$LOGD/cmake_p$p.log" 2>&1 && cmake --build $B-p$p -j 6 --target scene_bench > "$LOGD/build_p$p.log" 2>&1 ||
+       echo "row-prefetch $p build failed ($LOGD/build_p$p.log)") &
   done
   timeout 240 ctest --test-dir $B -L gpu -j 4 --timeout 200 > "$OUTD/ctest_gpu.log" 2>&1
   grep -E "tests passed|Failed|\*\*\*|Not Run" "$OUTD/ctest_gpu.log" | head -30
@@ -252,8 +255,8 @@ pretest)
   # both first, then the parity tests of the pretest build, more scenes, the CLI runs,
   # other lane counts, and the team passes' active threads per warp (ncu).
   configure
-  (cmake -S . -B $B-pt $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=1" > "$OUTD/cmake_pt.log" 2>&1 &&
-     build_in $B-pt build_pt.log 8 scene_bench) &
+  (cmake -S . -B $B-pt $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=1" > "$LOGD/cmake_pt.log" 2>&1 &&
+     build_in $B-pt build_pt.log 8 scene_bench || echo "pretest build failed (logs in $LOGD)") &
   build_in $B build.log 8 scene_bench
   wait
   stamp "built"
@@ -302,8 +305,8 @@ queue)
   QUEUES=${QUEUES:-"16 8 32"}
   for qs in $QUEUES; do
     (cmake -S . -B $B-q$qs $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release \
-       -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=2 -DSPH_QUEUE=$qs" > "$OUTD/cmake_q$qs.log" 2>&1 &&
-     build_in $B-q$qs build_q$qs.log 4 scene_bench) &
+       -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=2 -DSPH_QUEUE=$qs" > "$LOGD/cmake_q$qs.log" 2>&1 &&
+     build_in $B-q$qs build_q$qs.log 4 scene_bench || echo "queue $qs: build failed (logs in $LOGD)") &
   done
   build_in $B build.log 4 scene_bench
   wait
