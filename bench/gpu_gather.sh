@@ -17,6 +17,9 @@
 #                                                                  # the default build: whole runs, team-pass divergence
 #   source .device/prelude.sh && bash bench/gpu_gather.sh queue   # the queued pretest (SPH_PRETEST=2) per queue
 #                                                                  # size against the default build
+#   source .device/prelude.sh && bash bench/gpu_gather.sh variants # the 25th session's H200 comparison in one
+#                                                                  # short call (about 3 min): default, queued
+#                                                                  # pretest (16) and SPH_TEAM_MIN_BLOCKS=10, whole runs
 #   source .device/prelude.sh && bash bench/gpu_gather.sh all     # build, then bench/configs/gather_gpu.txt
 #                                                                  # in what is left of ALL_S (default 560) s
 # Outputs under $OUT (else /tmp/out).
@@ -347,6 +350,35 @@ queue)
       scenes/paper/high_res.toml --backend cuda --warmup 1500 --steps 1 --profile $NG 2>&1 |
       grep -E "team_kernel_dev|Duration  |Avg. Active Threads|Registers Per|Compute \(SM\)"
   done
+  stamp "done"
+  ;;
+variants)
+  # The build-time variants that the 25th session timed on an H200 only (bench/results/
+  # h200_20261223), for another card in one short call: the default build, the queued
+  # pretest with 16 entries and 10 resident blocks per SM, built side by side, then whole
+  # 2000-step runs of high_res and split_merge, two rounds, and the parity tests of the
+  # queued build.
+  configure
+  (cmake -S . -B $B-q16 $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release \
+     -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=2 -DSPH_QUEUE=16" > "$LOGD/cmake_q16.log" 2>&1 &&
+   build_in $B-q16 build_q16.log 5 scene_bench test_gpu_parity || echo "queued build failed (logs in $LOGD)") &
+  (cmake -S . -B $B-m10 $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release \
+     -DCMAKE_CUDA_FLAGS="-DSPH_TEAM_MIN_BLOCKS=10" > "$LOGD/cmake_m10.log" 2>&1 &&
+   build_in $B-m10 build_m10.log 5 scene_bench || echo "min-blocks build failed (logs in $LOGD)") &
+  build_in $B build.log 6 scene_bench
+  wait
+  stamp "built"
+  for rep in 1 2; do
+    for sb in $B $B-q16 $B-m10; do
+      SB=$sb/bench/scene_bench
+      echo "== $sb (round $rep)"
+      run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000
+      run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000
+    done
+  done
+  stamp "whole runs done"
+  timeout 120 $B-q16/tests/test_gpu_parity > "$OUTD/parity_q16.log" 2>&1
+  grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity_q16.log" | head -20
   stamp "done"
   ;;
 ratio)
