@@ -121,7 +121,7 @@ struct View {
 struct Sample {
   double t = 0, t_actual = 0;
   bool have = false;
-  int64_t frame = -1;  // the output frame written at this sample (frames/NNNNNN.h5)
+  int64_t frame = -1;  // the output frame written at this sample (frame_rel_path)
   double front = NAN, fx = NAN, fy = NAN, fz = NAN;
   double iou = NAN, mad_union = NAN, mad_both = NAN, fine = NAN, front_diff = NAN, force_diff = NAN, force_rel = NAN;
   std::vector<uint8_t> tile;
@@ -227,7 +227,7 @@ class Bench {
     };
     if (t["format"].value<int64_t>().value_or(0) != kReferenceFormat)
       throw ConfigError(fmt::format("--reference-from {}: '{}' is of another format{}", from, file, again));
-    const RunKey key = run_key(cfg, resolve_backend(m_opt.backend));
+    const RunKey key = run_key(cfg, device_of(resolve_backend(m_opt.backend)));
     same("the scene", str("scene"), key.scene);
     same("the overrides", str("overrides"), key.overrides);
     same("--set", str("sets"), key.sets);
@@ -283,7 +283,7 @@ class Bench {
       for (auto& s : r.samples) {
         if (!s.have) continue;
         if (!sc) sc = scene_of(cfg);
-        const std::string frame = r.dir + "/" + fmt::format("frames/{:06d}.h5", s.frame);
+        const std::string frame = r.dir + "/" + frame_rel_path(s.frame);
         if (s.frame < 0 || !fs::exists(frame))
           throw ConfigError(fmt::format("--reference-from {}: the frame of t = {:g} s ({}) is missing{}", from, s.t,
                                         frame, again));
@@ -489,7 +489,7 @@ class Bench {
   struct RunKey {
     std::string scene, overrides, sets, end, count_scale, times, device;
   };
-  RunKey run_key(const Config& cfg, Backend backend) const {
+  RunKey run_key(const Config& cfg, const std::string& device) const {
     const auto join = [](const std::vector<std::string>& v) {
       std::string j;
       for (const auto& x : v) j += (j.empty() ? "" : " ") + x;
@@ -502,12 +502,12 @@ class Bench {
     k.end = fmt::format("{}", m_opt.end);  // the shortest text that reads back the same
     k.count_scale = fmt::format("{}", m_opt.count_scale);
     for (double t : m_opt.times) k.times += (k.times.empty() ? "" : ",") + fmt::format("{}", t);
-    k.device = device_of(backend);
+    k.device = device;
     return k;
   }
   // The reference's numbers, for a later --reference-from (load_reference reads them).
   void save_reference(const Result& r) const {
-    const RunKey key = run_key(r.cfg, resolve_backend(m_opt.backend));
+    const RunKey key = run_key(r.cfg, r.device);
     toml::table t{{"format", kReferenceFormat},
                   {"name", r.cfg.name},
                   {"scene", key.scene},

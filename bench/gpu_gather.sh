@@ -56,6 +56,28 @@ build_in() {
   cmake --build "$dir" -j "$jobs" --target "$@" > "$LOGD/$log" 2>&1 ||
     { echo "build errors ($dir):"; grep -E "error" -A3 "$LOGD/$log" | head -20; return 1; }
 }
+# A build-time variant: tree $B-$1 configured with CMAKE_CUDA_FLAGS $2, then the targets
+# after $3 (the jobs) built; says so when it fails (the logs stay in $LOGD).
+build_variant() {
+  local sfx=$1 flags=$2 jobs=$3
+  shift 3
+  cmake -S . -B $B-$sfx $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="$flags" \
+    > "$LOGD/cmake_$sfx.log" 2>&1 && build_in $B-$sfx build_$sfx.log "$jobs" "$@" ||
+    { echo "variant $sfx ($flags): build failed (logs in $LOGD)"; return 1; }
+}
+# Whole 2000-step runs of high_res and split_merge with the scene_bench of each tree given,
+# two rounds.
+whole_runs() {
+  local rep sb
+  for rep in 1 2; do
+    for sb in "$@"; do
+      SB=$sb/bench/scene_bench
+      echo "== $sb (round $rep)"
+      run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000
+      run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000
+    done
+  done
+}
 # The parity tests and scene_bench only, built and the tests run (parity first: if the
 # window closes during the timings, correctness is already known).
 build_and_check_parity() {
@@ -258,8 +280,7 @@ pretest)
   # both first, then the parity tests of the pretest build, more scenes, the CLI runs,
   # other lane counts, and the team passes' active threads per warp (ncu).
   configure
-  (cmake -S . -B $B-pt $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=1" > "$LOGD/cmake_pt.log" 2>&1 &&
-     build_in $B-pt build_pt.log 8 scene_bench || echo "pretest build failed (logs in $LOGD)") &
+  build_variant pt "-DSPH_PRETEST=1" 8 scene_bench &
   build_in $B build.log 8 scene_bench
   wait
   stamp "built"
@@ -307,21 +328,12 @@ queue)
   configure
   QUEUES=${QUEUES:-"16 8 32"}
   for qs in $QUEUES; do
-    (cmake -S . -B $B-q$qs $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release \
-       -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=2 -DSPH_QUEUE=$qs" > "$LOGD/cmake_q$qs.log" 2>&1 &&
-     build_in $B-q$qs build_q$qs.log 4 scene_bench || echo "queue $qs: build failed (logs in $LOGD)") &
+    build_variant q$qs "-DSPH_PRETEST=2 -DSPH_QUEUE=$qs" 4 scene_bench &
   done
   build_in $B build.log 4 scene_bench
   wait
   stamp "built"
-  for rep in 1 2; do
-    for sb in $B $(for qs in $QUEUES; do echo $B-q$qs; done); do
-      SB=$sb/bench/scene_bench
-      echo "== $sb (round $rep)"
-      run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000
-      run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000
-    done
-  done
+  whole_runs $B $(for qs in $QUEUES; do echo $B-q$qs; done)
   stamp "whole runs done"
   Q1=$B-q${QUEUES%% *}
   build_in $Q1 build_q2.log 16 test_gpu_parity
@@ -359,23 +371,12 @@ variants)
   # 2000-step runs of high_res and split_merge, two rounds, and the parity tests of the
   # queued build.
   configure
-  (cmake -S . -B $B-q16 $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release \
-     -DCMAKE_CUDA_FLAGS="-DSPH_PRETEST=2 -DSPH_QUEUE=16" > "$LOGD/cmake_q16.log" 2>&1 &&
-   build_in $B-q16 build_q16.log 5 scene_bench test_gpu_parity || echo "queued build failed (logs in $LOGD)") &
-  (cmake -S . -B $B-m10 $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release \
-     -DCMAKE_CUDA_FLAGS="-DSPH_TEAM_MIN_BLOCKS=10" > "$LOGD/cmake_m10.log" 2>&1 &&
-   build_in $B-m10 build_m10.log 5 scene_bench || echo "min-blocks build failed (logs in $LOGD)") &
+  build_variant q16 "-DSPH_PRETEST=2 -DSPH_QUEUE=16" 5 scene_bench test_gpu_parity &
+  build_variant m10 "-DSPH_TEAM_MIN_BLOCKS=10" 5 scene_bench &
   build_in $B build.log 6 scene_bench
   wait
   stamp "built"
-  for rep in 1 2; do
-    for sb in $B $B-q16 $B-m10; do
-      SB=$sb/bench/scene_bench
-      echo "== $sb (round $rep)"
-      run scenes/paper/high_res.toml --backend cuda --warmup 0 --steps 2000
-      run scenes/paper/split_merge.toml --backend cuda --warmup 0 --steps 2000
-    done
-  done
+  whole_runs $B $B-q16 $B-m10
   stamp "whole runs done"
   timeout 120 $B-q16/tests/test_gpu_parity > "$OUTD/parity_q16.log" 2>&1
   grep -E "FAILED|PASSED|SKIPPED" "$OUTD/parity_q16.log" | head -20

@@ -401,8 +401,6 @@ void create_dirs(const std::string& dir) {
 // ---------------------------------------------------------------------------------------
 // Formatting.
 
-std::string frame_rel_path(int64_t frame) { return fmt::format("frames/{:06d}.h5", frame); }
-
 // Exact integers (step counts, particle counts) print as integers; the rest with %.9g.
 std::string format_value(double v) {
   if (std::isfinite(v) && v == std::trunc(v) && std::fabs(v) < 1e15) {
@@ -465,6 +463,8 @@ void write_csv_line(void* p, const std::string& path, const std::string& line) {
 }
 
 }  // namespace
+
+std::string frame_rel_path(int64_t frame) { return fmt::format("frames/{:06d}.h5", frame); }
 
 // ---------------------------------------------------------------------------------------
 

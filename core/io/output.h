@@ -93,6 +93,9 @@ class OutputWriter {
   void* m_stats = nullptr;   // FILE*
 };
 
+// Where OutputWriter::write_frame puts frame `frame`, relative to the output directory.
+std::string frame_rel_path(int64_t frame);
+
 // Read a frame back (tests and tools).
 FrameSnapshot read_frame(const std::string& path);
 
