@@ -108,6 +108,12 @@ int main(int argc, char** argv) {
     if (b == Backend::Cuda)
       std::printf("cuda graphs (warm-up and timed steps): %lld recorded, %lld replayed, %lld steps launched directly\n",
                   (long long)gc.recorded, (long long)gc.replayed, (long long)(warmup + steps - gc.recorded - gc.replayed));
+    const World::StagedCounts sc_tiles = w->staged_counts();
+    if (sc_tiles.staged + sc_tiles.searched > 0)
+      std::printf("staged density tiles (performance.staged_search, all steps run): %lld staged, %lld searched "
+                  "global memory (%.1f %% staged)\n",
+                  (long long)sc_tiles.staged, (long long)sc_tiles.searched,
+                  100.0 * double(sc_tiles.staged) / double(sc_tiles.staged + sc_tiles.searched));
     double n = double(p.steps);
     std::printf("levels: low %lld  high %lld  (after %d warm-up steps)\n", (long long)st.per_level[0],
                 (long long)st.per_level[1], warmup);

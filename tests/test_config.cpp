@@ -476,6 +476,18 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.lanes_per_particle=16", "performance.neighbor_list=16"})
                 .neighbor_list,
             16);
+  // staged_search: "auto" by default, one thread per particle (explicit lanes > 1 refused).
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).staged_search, -1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.staged_search=true"}).staged_search, 1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.staged_search=false"}).staged_search, 0);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.staged_capacity=1024"}).staged_capacity, 1024);
+  msg = load_error(kBase, {"performance.staged_search=true", "performance.lanes_per_particle=4"});
+  EXPECT_NE(msg.find("key 'performance.staged_search'"), npos) << msg;
+  EXPECT_NE(msg.find("lanes_per_particle = 1"), npos) << msg;
+  msg = load_error(kBase, {"performance.staged_search=\"yes\""});
+  EXPECT_NE(msg.find("key 'performance.staged_search'"), npos) << msg;
+  msg = load_error(kBase, {"performance.staged_capacity=100000"});
+  EXPECT_NE(msg.find("performance.staged_capacity"), npos) << msg;
   msg = load_error(kBase + "\n[output]\nbackground_writes = 1\n");
   EXPECT_NE(msg.find("output.background_writes"), npos) << msg;
   EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"output.background_writes=false"}).background_writes);

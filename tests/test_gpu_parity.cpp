@@ -14,6 +14,7 @@
 #include "core/strategy/registry.h"
 #include "strategies/builtin.h"
 #include "tests/neighbor_list_exact.h"
+#include "tests/staged_exact.h"
 
 using namespace sph;
 
@@ -22,7 +23,9 @@ using namespace sph;
 TEST(GpuParity, DamBreakSmallSameStateAfterSteps) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   const std::vector<std::vector<std::string>> tunings = {
-      {}, {"performance.lanes_per_particle=4", "performance.cells_per_h=2"}};
+      {},
+      {"performance.lanes_per_particle=4", "performance.cells_per_h=2"},
+      {"performance.lanes_per_particle=1", "performance.staged_search=true"}};
   for (const auto& tuning : tunings) {
     SCOPED_TRACE(tuning.empty() ? "defaults" : tuning[0] + ", " + tuning[1]);
     SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/tests/dam_break_small.toml", tuning);
@@ -392,6 +395,14 @@ TEST(GpuParity, NeighborListMatchesTheSearch) {
 TEST(GpuParity, NeighborListExactOnAMixedScaleState) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   expect_neighbor_list_exact_on_mixed_scale_state(Backend::Cuda);
+}
+
+// The staged density pass on the GPU: the same state bit for bit as the global search,
+// with staged and globally searched tiles both present (tests/staged_exact.h; the CPU
+// runs the same check in test_physics).
+TEST(GpuParity, StagedSearchExactOnTheGpu) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  expect_staged_search_exact(Backend::Cuda);
 }
 
 // performance.heavy_lanes on the GPU: the coarse particles next to fine ones in launches

@@ -21,6 +21,7 @@
 #include "strategies/builtin.h"
 #include "tests/launches_of.h"
 #include "tests/neighbor_list_exact.h"
+#include "tests/staged_exact.h"
 
 using namespace sph;
 
@@ -433,6 +434,10 @@ TEST(NeighborList, SameStateBitForBitAsTheSearch) {
 // The same on a restored mixed-scale state without decisions (tests/neighbor_list_exact.h):
 // every step takes the fused forces-and-integration pass, also with heavy lanes.
 TEST(NeighborList, ExactOnARestoredMixedScaleState) { expect_neighbor_list_exact_on_mixed_scale_state(Backend::Cpu); }
+
+// The staged density pass (performance.staged_search) against the global search, bit for
+// bit, with and without the neighbour list (tests/staged_exact.h; CUDA in test_gpu_parity).
+TEST(StagedSearch, SameStateBitForBitAsTheGlobalSearch) { expect_staged_search_exact(Backend::Cpu); }
 
 // The counting sort's passes alone, against std::stable_sort of (key, index): random
 // keys over few cells (crowded ones among them), removed entries (the invalid key) and

@@ -207,6 +207,19 @@ void read_performance(const Params& root, SceneConfig& sc) {
       p.fail("neighbor_list", "must be \"auto\", 0 (off) or at least 8 slots (a settled particle has about 30 "
                               "neighbours), not " + std::to_string(sc.neighbor_list));
   }
+  // staged_search: the density pass of a single-scale world over blocks of 256 particles
+  // that copy the cells around them into shared memory once (core/neighbors/staged.h).
+  // One thread per particle; "auto" (the default): on for the CUDA backend where
+  // lanes_per_particle "auto" gives one lane. staged_capacity: candidates per block.
+  if (is_auto(p, "staged_search", "true, false or \"auto\""))
+    sc.staged_search = -1;
+  else if (p.has("staged_search"))
+    sc.staged_search = p.get_bool("staged_search", false) ? 1 : 0;
+  sc.staged_capacity = int(p.get_int_in("staged_capacity", sc.staged_capacity, 256, 8192));
+  if (sc.staged_search == 1 && sc.lanes_per_particle > 1)
+    p.fail("staged_search", "runs one thread per particle, but lanes_per_particle is " +
+                                std::to_string(sc.lanes_per_particle) +
+                                "; set lanes_per_particle = 1 or \"auto\", or staged_search = false");
   // A particle's lanes share its slots ("auto" takes at most 8 lanes, which 8 slots serve).
   // "auto" slots (64) serve any lanes (at most 32).
   const int most_lanes = std::max(sc.lanes_per_particle, sc.heavy_lanes);

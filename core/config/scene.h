@@ -154,6 +154,15 @@ struct SceneConfig {
   // where the list is measured faster, off on the CUDA backend until timed there
   // (World resolves it; neighbor_list_slots()).
   int neighbor_list = -1;
+  // [performance] staged_search: the density pass of a single-scale world searches a
+  // shared-memory copy of the cells around each block of 256 particles
+  // (core/neighbors/staged.h; one thread per particle): 1 on, 0 off, -1 "auto" (the
+  // default): on for the CUDA backend where lanes_per_particle "auto" gives one lane.
+  // The same sums bit for bit. staged_capacity: candidates a block's copy holds (a block
+  // whose cells hold more searches global memory): 20 bytes of shared memory each, and 2
+  // per cell for 1.5 cells each (3072: 70 KB per block, three blocks per H100 SM).
+  signed char staged_search = -1;
+  int staged_capacity = 3072;
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};
 

@@ -81,6 +81,19 @@ struct CpuExec {
     submit([d_count, lanes, f] { team_loop(*d_count, lanes, f); });
   }
 
+  // A pass over tiles of F::kTile consecutive particles that share a block's memory
+  // (core/neighbors/staged.h): for each tile, f.stage(phase, first, t, n, smem) for every
+  // thread t of the tile and phase 0..F::kPhases-1 (a phase ends where the GPU's block
+  // barrier is), then f.compute(i, t, smem) for each of its particles. Here a tile's
+  // threads run one after the other, with a buffer of smem_bytes in place of shared memory.
+  template <class F>
+  static void for_each_tile_dev(const char* name, const int* d_count, int64_t capacity, size_t smem_bytes,
+                                const F& f) {
+    if (capacity <= 0) return;
+    tally_launch(name);
+    submit([d_count, smem_bytes, f] { tile_loop(*d_count, smem_bytes, f); });
+  }
+
   // No GPU: lanes_per_particle = "auto" means one lane.
   static int64_t resident_threads() { return 0; }
 
@@ -166,6 +179,23 @@ struct CpuExec {
   static void loop(int64_t n, const F& f) {
 #pragma omp parallel for schedule(static)
     for (int64_t i = 0; i < n; ++i) f(static_cast<int>(i));
+  }
+  template <class F>
+  static void tile_loop(int64_t n, size_t smem_bytes, const F& f) {
+    constexpr int T = F::kTile;
+    const int64_t tiles = (n + T - 1) / T;
+#pragma omp parallel
+    {
+      std::vector<std::max_align_t> buf((smem_bytes + sizeof(std::max_align_t) - 1) / sizeof(std::max_align_t) + 1);
+      unsigned char* sm = reinterpret_cast<unsigned char*>(buf.data());
+#pragma omp for schedule(static)
+      for (int64_t b = 0; b < tiles; ++b) {
+        const int p0 = int(b * T);
+        for (int ph = 0; ph < F::kPhases; ++ph)
+          for (int t = 0; t < T; ++t) f.stage(ph, p0, t, int(n), sm);
+        for (int t = 0; t < T && p0 + t < n; ++t) f.compute(p0 + t, t, sm);
+      }
+    }
   }
   template <class F>
   static void team_loop(int64_t n, int lanes, const F& f) {

@@ -60,6 +60,25 @@ __global__ void SPH_TEAM_BOUNDS team_kernel_dev(const int* __restrict__ count, F
     if (lane == 0) f.finish(i, a);
   }
 }
+// A tile of F::kTile consecutive particles per block (CpuExec::for_each_tile_dev): the
+// phases of f.stage with a block barrier after each, then f.compute per particle; grid-
+// stride over the tiles of a device count. The launch bounds allow 3 blocks of 256 per SM
+// (at most 80 registers): shared memory, not registers, limits the blocks per SM.
+template <class F>
+__global__ void __launch_bounds__(F::kTile, 3) tile_kernel_dev(const int* __restrict__ count, F f) {
+  extern __shared__ __align__(16) unsigned char smem[];
+  const int n = *count;
+  for (int64_t p0 = int64_t(blockIdx.x) * F::kTile; p0 < n; p0 += int64_t(gridDim.x) * F::kTile) {
+#pragma unroll 1
+    for (int ph = 0; ph < F::kPhases; ++ph) {
+      f.stage(ph, int(p0), int(threadIdx.x), n, smem);
+      __syncthreads();
+    }
+    const int64_t i = p0 + threadIdx.x;
+    if (i < n) f.compute(int(i), int(threadIdx.x), smem);
+    __syncthreads();
+  }
+}
 inline void cuda_check(cudaError_t e, const char* phase, const std::string& detail = {}) {
   if (e != cudaSuccess) {
     std::string msg = std::string("CUDA error in ") + phase + ": " + cudaGetErrorString(e);
@@ -131,6 +150,31 @@ struct CudaExec {
     if (e != cudaSuccess)
       detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity) + " with " + std::to_string(T) +
                                       " lanes per particle");
+  }
+
+  template <class F>
+  static void for_each_tile_dev(const char* name, const int* d_count, int64_t capacity, size_t smem_bytes,
+                                const F& f) {
+    if (capacity > 0) tally_launch(name);
+    if (capacity <= 0 || detail::replaying()) return;
+    // Shared memory beyond 48 KB per block must be asked for, once per kernel and size.
+    static size_t allowed = 48 * 1024;
+    if (smem_bytes > allowed) {
+      cudaError_t e = cudaFuncSetAttribute(detail::tile_kernel_dev<F>, cudaFuncAttributeMaxDynamicSharedMemorySize,
+                                           int(smem_bytes));
+      if (e != cudaSuccess)
+        detail::cuda_check(e, name, std::to_string(smem_bytes) + " bytes of shared memory per block are more than this "
+                                    "GPU gives; lower performance.staged_capacity or set performance.staged_search = false");
+      allowed = smem_bytes;
+    }
+    int64_t want = (capacity + F::kTile - 1) / F::kTile;
+    int64_t cap = int64_t(detail::sm_count()) * 8;
+    int grid = static_cast<int>(want < cap ? want : cap);
+    detail::tile_kernel_dev<<<grid, F::kTile, smem_bytes, detail::stream()>>>(d_count, f);
+    cudaError_t e = cudaGetLastError();
+    if (e != cudaSuccess)
+      detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity) + " with " +
+                                      std::to_string(smem_bytes) + " bytes of shared memory per tile");
   }
 
   // Threads the GPU holds at once (lanes_per_particle = "auto" fills them).

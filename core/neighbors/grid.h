@@ -81,6 +81,21 @@ struct GridView {
   SPH_HD SPH_INLINE void for_each_candidate(Vec3 x, float r, RowSplit& rows, F&& f) const {
     walk(x, r, [&](uint32_t s, uint32_t e) { visit_row(s, e, rows, f); });
   }
+  // Calls visit(cy, cz, xl, xh) for every row of cells that for_each_candidate visits, in
+  // the same order: the cells xl..xh of row (cy, cz) of this grid (a staged search,
+  // core/neighbors/staged.h, looks their candidates up in a block's copy of the grid).
+  template <class V>
+  SPH_HD SPH_INLINE void for_each_row(Vec3 x, float r, V&& visit) const {
+    RowWalk w = row_walk(x, r);
+    uint32_t k0, k1;
+    while (next_row(w, k0, k1)) visit(w.row_y, w.row_z, w.row_xl, w.row_xh);
+  }
+  // The cells [lo, hi] that bound every row for_each_candidate(x, r) visits.
+  SPH_HD SPH_INLINE void walk_box(Vec3 x, float r, Int3& lo, Int3& hi) const {
+    const RowWalk w = row_walk(x, r);
+    lo = w.lo;
+    hi = w.hi;
+  }
   // The same candidates, but f(j) is called only for those with |x - pos(j)|^2 below the
   // search radius (slightly inflated): every candidate within r, in the same order, so a
   // body that tests its own (smaller or equal) radius sums exactly what it would sum over
@@ -186,6 +201,7 @@ struct GridView {
     float rr2;
     Int3 lo, hi;
     int cy, cz;
+    int row_y = 0, row_z = 0, row_xl = 0, row_xh = 0;  // the row next_row returned last
   };
   // r^2 slightly inflated, so that rounding never drops a candidate within r.
   SPH_HD SPH_INLINE static float inflated2(float r) {
@@ -229,6 +245,10 @@ struct GridView {
         }
         k0 = g.key_offset + g.linear(xl, cy, cz);
         k1 = g.key_offset + g.linear(xh, cy, cz);
+        w.row_y = cy;
+        w.row_z = cz;
+        w.row_xl = xl;
+        w.row_xh = xh;
         ++w.cy;  // resume after this row
         return true;
       }

@@ -7,6 +7,7 @@
 #include "core/base/atomic.h"
 #include "core/base/vec.h"
 #include "core/neighbors/grid.h"
+#include "core/neighbors/staged.h"
 #include "core/particles/fields.h"
 #include "core/physics/kernels.h"
 
@@ -417,18 +418,28 @@ struct DensityPassT {
   NeighborPack K;  // posh and velw (PackPass) are read, aux written
   using Acc = TeamAcc<3>;  // density, F_i * 3, neighbour count (including i)
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
+    gather_with(i, rows, acc, [&](Vec3 x, float h, auto&& body) {
+      for_each_fluid_near(grids, C, x, h, rows, K.posh, [&](uint32_t j) {
+        body(j, load4(K.posh, j), [&] { return load_w(K.velw, j); });
+      });
+    });
+  }
+  // gather() with the fluid candidates from fluid(x, hi, body): body(j, posh_j, mass) for
+  // every candidate j in the search's order, mass() giving Lambda_j m_j (StagedDensityPass
+  // passes them from shared memory).
+  template <class Fluid>
+  SPH_HD SPH_INLINE void gather_with(int i, RowSplit& rows, Acc& acc, const Fluid& fluid) const {
     Vec3 xi = P.pos[i];
     const float hi = load4(K.posh, i).w;  // P.h[i], or the "gather" support (GatherSupportPass)
     float rho = 0.f, tr = 0.f;
     int nb = 0;
-    for_each_fluid_near(grids, C, xi, hi, rows, K.posh, [&](uint32_t j) {
-      const Vec4 pj = load4(K.posh, j);
+    fluid(xi, hi, [&](uint32_t j, const Vec4& pj, const auto& mass) {
       Vec3 d = xi - xyz(pj);
       float r2 = length2(d);
       float hj = pj.w;
       float hm = hi > hj ? hi : hj;
       if (r2 < hm * hm) {
-        float mj = load_w(K.velw, j);  // Lambda_j m_j (Eq. 8)
+        float mj = mass();  // Lambda_j m_j (Eq. 8)
         rho += mj * w_density_sum(r2, hi, hj, C.density_kernel);  // Eq. 4, 6, 8 (gather: own support)
         if (C.grad_correction && r2 > 0.f)
           tr -= mj * dot(d, grad_pressure_avg(d, sqrtf(r2), hi, hj, C.density_kernel));
@@ -482,6 +493,48 @@ struct DensityPassT {
 };
 
 using DensityPass = DensityPassT<false>;
+
+// The density pass over tiles with a staged search (core/neighbors/staged.h,
+// performance.staged_search; Exec::for_each_tile_dev): single-scale worlds, one thread
+// per particle. A staged tile's particles read their fluid candidates' packed position
+// and weight from the window; the boundary, and tiles whose window does not fit, search
+// global memory. The same candidates in the same order: the sums of DensityPassT bit for
+// bit (the neighbour list too).
+template <bool kList>
+struct StagedDensityPass {
+  DensityPassT<kList> d;
+  StagedWindow<1, 1> win;  // posh; Lambda m
+  static constexpr int kTile = kStagedTile;
+  static constexpr int kPhases = StagedWindow<1, 1>::kPhases;
+  SPH_HD void stage(int ph, int p0, int t, int n, unsigned char* sm) const {
+    const DensityPassT<kList>& D = d;
+    win.stage(
+        ph, p0, t, n, sm, D.grids[0],
+        [&D](int i, Int3& lo, Int3& hi) {
+          const Vec3 x = D.P.pos[i];
+          D.grids[0].walk_box(x, fluid_search_radius(D.C, 0, x, load4(D.K.posh, i).w), lo, hi);
+        },
+        [&D](uint32_t j, Vec4* v, float* s) {
+          v[0] = load4(D.K.posh, j);
+          s[0] = load_w(D.K.velw, j);
+        });
+  }
+  SPH_HD void compute(int i, int /*t*/, unsigned char* sm) const {
+    typename DensityPassT<kList>::Acc a{};
+    RowSplit rows;
+    if (win.ok(sm)) {
+      const Vec4* sp = win.vec(sm, 0);
+      const float* sw = win.scal(sm, 0);
+      d.gather_with(i, rows, a, [&](Vec3 x, float h, auto&& body) {
+        win.walk(sm, d.grids[0], x, fluid_search_radius(d.C, 0, x, h),
+                 [&](uint32_t j, int q) { body(j, sp[q], [&] { return sw[q]; }); });
+      });
+    } else {
+      d.gather(i, rows, a);
+    }
+    d.finish(i, a);
+  }
+};
 
 // kList (performance.neighbor_list): each lane's fluid neighbours come from the list the
 // density pass's lane wrote (the same j in the same order, so the same sums bit for bit)

@@ -88,6 +88,13 @@ class World {
     int64_t recorded = 0, replayed = 0;
   };
   virtual GraphCounts graph_counts() const { return {}; }
+  // Tiles of the staged density pass (performance.staged_search) since the world was
+  // made: staged in shared memory, and searched in global memory because their cells did
+  // not fit (performance.staged_capacity). Both 0 where the staged pass is off.
+  struct StagedCounts {
+    int64_t staged = 0, searched = 0;
+  };
+  virtual StagedCounts staged_counts() const { return {}; }
 
   // --- embedding API (issue 6) ---
   // The particle arrays in the backend's memory (device memory on CUDA), for hosts that

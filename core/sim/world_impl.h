@@ -77,6 +77,11 @@ class WorldImpl final : public World {
   }
   PhaseTimes phase_times() const override { return m_times; }
   GraphCounts graph_counts() const override { return {m_graph_records, m_graph_replays}; }
+  StagedCounts staged_counts() const override {
+    unsigned long long t[2] = {0, 0};
+    Exec::to_host(t, m_staged_tally.data(), sizeof t);
+    return {int64_t(t[0]), int64_t(t[1])};
+  }
   CameraState camera() const override { return m_camera ? *m_camera : camera_at(m_scene.camera, m_time); }
   void set_camera(const CameraState& c) override { m_camera = c; }
   void clear_camera() override { m_camera.reset(); }
@@ -272,6 +277,10 @@ class WorldImpl final : public World {
   // emulates a team (CpuExec); "auto" is one lane there.
   int lanes() const {
     if (m_lanes > 0) return m_lanes;
+    if (m_scene.staged_search > 0 && m_consts.num_levels == 1) return 1;  // staged_on()
+    return auto_lanes();
+  }
+  int auto_lanes() const {
     const int64_t budget = Exec::resident_threads() * 3 / 4;
     // From the total, not the launch bound (which CUDA graphs round up): the choice,
     // and with it the order of the neighbour sums, does not depend on graphs being on.
@@ -291,10 +300,32 @@ class WorldImpl final : public World {
       Exec::for_each_dev("heavy list", d_live(), m_bound,
                          HeavyListPass{m_posh.data(), crossing_test(), m_heavy.data(), m_heavy_count.data()});
     }
+    if (staged_on()) {
+      if (use_list())
+        staged_density_pass<true>(P);
+      else
+        staged_density_pass<false>(P);
+      return;
+    }
     if (use_list())
       density_pass<true>(P);
     else
       density_pass<false>(P);
+  }
+  // performance.staged_search: single-scale worlds only (the passes' window covers the
+  // level-0 grid), one thread per particle; "auto" where the lanes would be one anyway.
+  bool staged_on() const {
+    if (m_consts.num_levels != 1 || m_scene.staged_search == 0) return false;
+    if (m_scene.staged_search > 0) return true;
+    return Exec::backend == Backend::Cuda && lanes() == 1;
+  }
+  template <bool kList>
+  void staged_density_pass(const ParticleView& P) {
+    const int cap = m_scene.staged_capacity;
+    const StagedDensityPass<kList> f{
+        DensityPassT<kList>{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()},
+        StagedWindow<1, 1>{cap, cap + cap / 2, m_staged_tally.data()}};
+    Exec::for_each_tile_dev("density", d_live(), m_bound, f.win.bytes(), f);
   }
   // The density pass, listing each particle's neighbours for the force pass with kList
   // (performance.neighbor_list).
@@ -955,6 +986,8 @@ class WorldImpl final : public World {
     m_list_slots = s.neighbor_list_slots(Exec::backend == Backend::Cuda);  // "auto" resolved
     if (m_list_slots > 0) m_nlist.reserve(m_capacity * size_t(m_list_slots), "neighbour list");
     m_velw.reserve(m_capacity, "packed neighbour velocities");
+    m_staged_tally.reserve(2, "staged tile counts");
+    Exec::fill_bytes(m_staged_tally.data(), 0, 2 * sizeof(unsigned long long));
     m_aux.reserve(m_capacity, "packed neighbour densities");
     m_cell_off.reserve(m_num_keys + 1, "cell offsets");
     m_cell_scanner.reserve(m_num_keys);
@@ -1128,6 +1161,7 @@ class WorldImpl final : public World {
   Buffer<float, Exec> m_gnorm;
   Buffer<Vec4, Exec> m_posh, m_velw, m_aux;  // NeighborPack, rebuilt every step
   Buffer<uint32_t, Exec> m_nlist;            // NeighborPack::list (performance.neighbor_list)
+  Buffer<unsigned long long, Exec> m_staged_tally;  // staged_counts()
   int m_list_slots = 0;                      // its slots per particle ("auto" resolved), 0: off
   Buffer<int, Exec> m_counters;
   Buffer<unsigned long long, Exec> m_stats_acc;  // StatsSlot
