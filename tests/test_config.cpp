@@ -476,10 +476,9 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.lanes_per_particle=16", "performance.neighbor_list=16"})
                 .neighbor_list,
             16);
-  // staged_search: "auto" by default, one thread per particle (explicit lanes > 1 refused).
-  EXPECT_EQ(load_scene_from_string(kBase, kFile).staged_search, -1);
-  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.staged_search=true"}).staged_search, 1);
-  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.staged_search=false"}).staged_search, 0);
+  // staged_search: off by default, one thread per particle (explicit lanes > 1 refused).
+  EXPECT_FALSE(load_scene_from_string(kBase, kFile).staged_search);
+  EXPECT_TRUE(load_scene_from_string(kBase, kFile, {"performance.staged_search=true"}).staged_search);
   EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.staged_capacity=1024"}).staged_capacity, 1024);
   msg = load_error(kBase, {"performance.staged_search=true", "performance.lanes_per_particle=4"});
   EXPECT_NE(msg.find("key 'performance.staged_search'"), npos) << msg;

@@ -12,6 +12,7 @@
 #include "core/algo/sort_scan.h"
 #include "core/exec/cpu_exec.h"
 #include "core/particles/store.h"
+#include "core/neighbors/near_flags.h"
 #include "core/physics/sph_passes.h"
 
 using namespace sph;
@@ -321,5 +322,49 @@ TEST(Reorder, MovesEveryFieldAndItsArraysRepeatEveryTwoCalls) {
     ParticleStore<CpuExec> store;
     for (int f : {int(F_BORN), int(F_SURFACE), int(F_ENERGY), int(F_DECISION)}) store.disable_field(f);
     check_reorder(store);
+  }
+}
+
+// BoundaryLevel::near (performance.boundary_skip): a search from a cell that near_flags
+// marks 0 must not reach any occupied cell, for every radius up to rmax, from points in
+// the grid, on cell faces and outside it; and the flags must leave cells to skip (else
+// nothing here would be tested).
+TEST(NearFlags, NoSkippedSearchCouldReachAnOccupiedCell) {
+  const GridGeom g{Vec3{-0.3f, 0.f, 0.2f}, 0.1f, 10.f, 24, 20, 22, 0};
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  // A floor two cells thick and three small clusters.
+  std::vector<Vec3> wall;
+  for (int k = 0; k < 3000; ++k) wall.push_back({-0.3f + 2.4f * u(rng), 0.2f * u(rng), 0.2f + 2.2f * u(rng)});
+  for (Vec3 c : {Vec3{0.5f, 1.0f, 1.0f}, Vec3{1.8f, 1.7f, 0.4f}, Vec3{-0.2f, 1.95f, 2.35f}})
+    for (int k = 0; k < 20; ++k) wall.push_back({c.x + 0.05f * u(rng), c.y + 0.05f * u(rng), c.z + 0.05f * u(rng)});
+  std::vector<uint32_t> keys;
+  std::vector<Int3> cells;
+  for (Vec3 p : wall) {
+    keys.push_back(g.key_of(p));
+    cells.push_back(g.cell_of(p));
+  }
+  const GridView view{g, nullptr, nullptr, nullptr};
+  for (float rmax : {0.1f, 0.2f}) {
+    SCOPED_TRACE("rmax " + std::to_string(rmax));
+    const std::vector<uint8_t> near = near_flags(g, keys, rmax);
+    ASSERT_EQ(near.size(), size_t(g.ncells()));
+    int skipped = 0;
+    for (int q = 0; q < 40000; ++q) {
+      Vec3 x{-0.5f + 2.8f * u(rng), -0.2f + 2.4f * u(rng), 0.f + 2.6f * u(rng)};
+      if (q % 4 == 0) x.x = -0.3f + 0.1f * float(int(u(rng) * 24));  // on a cell face
+      if (q % 4 == 1) x.y = 0.1f * float(int(u(rng) * 20));
+      const float r = rmax * (0.5f + 0.5f * u(rng));
+      const Int3 c = g.cell_of(x);
+      if (near[g.linear(c.x, c.y, c.z)]) continue;
+      ++skipped;
+      Int3 lo, hi;
+      view.walk_box(x, r, lo, hi);
+      for (const Int3& w : cells)
+        ASSERT_FALSE(w.x >= lo.x && w.x <= hi.x && w.y >= lo.y && w.y <= hi.y && w.z >= lo.z && w.z <= hi.z)
+            << "a skipped search from (" << x.x << ", " << x.y << ", " << x.z << ") with r " << r
+            << " reaches the occupied cell (" << w.x << ", " << w.y << ", " << w.z << ")";
+    }
+    EXPECT_GT(skipped, 10000);
   }
 }

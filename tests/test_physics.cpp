@@ -439,6 +439,41 @@ TEST(NeighborList, ExactOnARestoredMixedScaleState) { expect_neighbor_list_exact
 // bit, with and without the neighbour list (tests/staged_exact.h; CUDA in test_gpu_parity).
 TEST(StagedSearch, SameStateBitForBitAsTheGlobalSearch) { expect_staged_search_exact(Backend::Cpu); }
 
+// performance.boundary_skip: a particle whose cell has no wall particle within reach
+// skips the walk of the wall grid, which would have visited only empty cells, so the
+// state is the same bit for bit with it off; single scale and split-and-merge (fine
+// particles with "gather" supports search the fine walls with up to h_L).
+TEST(BoundarySkip, SameStateBitForBitAsWalkingEverywhere) {
+  register_builtin_strategies(StrategyRegistry::global());
+  struct Case {
+    const char* scene;
+    std::vector<std::string> sets;
+  };
+  const std::vector<Case> cases = {
+      {"/scenes/tests/dam_break_small.toml", {}},
+      {"/scenes/paper/split_merge.toml",
+       {"resolution.target_count=4000", "adaptivity.decide_interval=5", "strategies.split.type=\"surface_only\""}}};
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.scene);
+    FrameSnapshot f[2];
+    for (int skip = 0; skip < 2; ++skip) {
+      std::vector<std::string> sets = c.sets;
+      sets.push_back(std::string("performance.boundary_skip=") + (skip ? "true" : "false"));
+      auto w = World::create(load_scene(std::string(SPINDRIFT_SOURCE_DIR) + c.scene, sets), Backend::Cpu);
+      for (int k = 0; k < 80; ++k) w->step();
+      f[skip] = w->snapshot();
+    }
+    ASSERT_EQ(f[0].count(), f[1].count());
+    EXPECT_EQ(f[0].id, f[1].id);
+    auto same = [](const std::vector<float>& a, const std::vector<float>& b) {
+      return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+    };
+    EXPECT_TRUE(same(f[0].position, f[1].position));
+    EXPECT_TRUE(same(f[0].velocity, f[1].velocity));
+    EXPECT_TRUE(same(f[0].density, f[1].density));
+  }
+}
+
 // The counting sort's passes alone, against std::stable_sort of (key, index): random
 // keys over few cells (crowded ones among them), removed entries (the invalid key) and
 // entries past the total. The live region, its keys and the offsets are the stable

@@ -209,14 +209,14 @@ void read_performance(const Params& root, SceneConfig& sc) {
   }
   // staged_search: the density pass of a single-scale world over blocks of 256 particles
   // that copy the cells around them into shared memory once (core/neighbors/staged.h).
-  // One thread per particle; "auto" (the default): on for the CUDA backend where
-  // lanes_per_particle "auto" gives one lane. staged_capacity: candidates per block.
-  if (is_auto(p, "staged_search", "true, false or \"auto\""))
-    sc.staged_search = -1;
-  else if (p.has("staged_search"))
-    sc.staged_search = p.get_bool("staged_search", false) ? 1 : 0;
+  // One thread per particle; off by default (slower on the H200, bench/RESULTS.md).
+  // staged_capacity: candidates per block.
+  sc.staged_search = p.get_bool("staged_search", sc.staged_search);
+  // boundary_skip: no walk of the wall grid where no boundary particle is within reach
+  // (BoundaryLevel::near); the same sums. false for timing the walk everywhere.
+  sc.boundary_skip = p.get_bool("boundary_skip", sc.boundary_skip);
   sc.staged_capacity = int(p.get_int_in("staged_capacity", sc.staged_capacity, 256, 8192));
-  if (sc.staged_search == 1 && sc.lanes_per_particle > 1)
+  if (sc.staged_search && sc.lanes_per_particle > 1)
     p.fail("staged_search", "runs one thread per particle, but lanes_per_particle is " +
                                 std::to_string(sc.lanes_per_particle) +
                                 "; set lanes_per_particle = 1 or \"auto\", or staged_search = false");

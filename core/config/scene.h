@@ -156,12 +156,16 @@ struct SceneConfig {
   int neighbor_list = -1;
   // [performance] staged_search: the density pass of a single-scale world searches a
   // shared-memory copy of the cells around each block of 256 particles
-  // (core/neighbors/staged.h; one thread per particle): 1 on, 0 off, -1 "auto" (the
-  // default): on for the CUDA backend where lanes_per_particle "auto" gives one lane.
-  // The same sums bit for bit. staged_capacity: candidates a block's copy holds (a block
-  // whose cells hold more searches global memory): 20 bytes of shared memory each, and 2
-  // per cell for 1.5 cells each (3072: 70 KB per block, three blocks per H100 SM).
-  signed char staged_search = -1;
+  // (core/neighbors/staged.h; one thread per particle). The same sums bit for bit, but
+  // slower on the H200 (bench/RESULTS.md, 26th session), so off by default.
+  // staged_capacity: candidates a block's copy holds (a block whose cells hold more
+  // searches global memory): 20 bytes of shared memory each, and 2 per cell for 1.5 cells
+  // each (3072: 70 KB per block, three blocks per SM).
+  bool staged_search = false;
+  // [performance] boundary_skip: the density and force passes skip the walk of the wall
+  // grid for particles whose cell has no boundary particle within reach (one byte per
+  // wall cell; the same sums bit for bit). On by default; false walks it everywhere.
+  bool boundary_skip = true;
   int staged_capacity = 3072;
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};

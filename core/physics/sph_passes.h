@@ -40,6 +40,16 @@ struct BoundaryLevel {
   GridView grid;     // cells of h_l
   float psi = 0.f;   // boundary volume (Akinci et al. 2012), one value per level
   int count = 0;
+  // Optional (performance.boundary_skip): per cell of grid, 1 where a boundary particle
+  // lies within the reach of a search from it (WorldImpl::boundary_near_flags). The
+  // density and force passes skip the walk of the wall's cells where it is 0: that walk
+  // would visit only empty cells, so the sums are unchanged bit for bit.
+  const uint8_t* near = nullptr;
+  SPH_HD SPH_INLINE bool may_be_near(Vec3 x) const {
+    if (!near) return true;
+    const Int3 c = grid.g.cell_of(x);
+    return near[grid.g.linear(c.x, c.y, c.z)] != 0;
+  }
 };
 struct BoundaryView {
   BoundaryLevel level[2];
@@ -460,14 +470,16 @@ struct DensityPassT {
     const float psi = B.psi;
     float trb = 0.f;
     const Vec3* bpos = B.pos;
-    B.grid.for_each_near(xi, hi, rows, [bpos](uint32_t b) { return bpos[b]; }, [&](uint32_t b) {
-      Vec3 d = xi - B.pos[b];
-      float r2 = length2(d);
-      if (r2 < hi * hi) {
-        rho += C.rho0 * psi * w_density(r2, hi, C.density_kernel);
-        if (C.grad_correction && r2 > 0.f) trb -= psi * dot(d, grad_pressure(d, sqrtf(r2), hi, C.density_kernel));
-      }
-    });
+    if (B.may_be_near(xi)) {
+      B.grid.for_each_near(xi, hi, rows, [bpos](uint32_t b) { return bpos[b]; }, [&](uint32_t b) {
+        Vec3 d = xi - B.pos[b];
+        float r2 = length2(d);
+        if (r2 < hi * hi) {
+          rho += C.rho0 * psi * w_density(r2, hi, C.density_kernel);
+          if (C.grad_correction && r2 > 0.f) trb -= psi * dot(d, grad_pressure(d, sqrtf(r2), hi, C.density_kernel));
+        }
+      });
+    }
     acc.v[0] = rho;
     acc.v[1] = tr / C.rho0 + trb;
     acc.v[2] = float(nb);
@@ -611,16 +623,18 @@ struct ForcesPassT {
     Vec3 ab{};
     float visc_b = 0.f;
     const Vec3* bpos = B.pos;
-    B.grid.for_each_near(xi, hi, rows, [bpos](uint32_t b) { return bpos[b]; }, [&](uint32_t b) {
-      Vec3 d = xi - B.pos[b];
-      float r2 = length2(d);
-      if (r2 >= hi * hi || r2 <= 0.f) return;
-      float r = sqrtf(r2);
-      // Exactly the derivative of the boundary's density term (the spiky kernel is the
-      // density kernel), so the wall does no net work over a compression cycle.
-      ab -= grad_pressure(d, r, hi, C.density_kernel) * (C.rho0 * psi * pri * gni);
-      visc_b += psi * lap_visc(r, hi);
-    });
+    if (B.may_be_near(xi)) {
+      B.grid.for_each_near(xi, hi, rows, [bpos](uint32_t b) { return bpos[b]; }, [&](uint32_t b) {
+        Vec3 d = xi - B.pos[b];
+        float r2 = length2(d);
+        if (r2 >= hi * hi || r2 <= 0.f) return;
+        float r = sqrtf(r2);
+        // Exactly the derivative of the boundary's density term (the spiky kernel is the
+        // density kernel), so the wall does no net work over a compression cycle.
+        ab -= grad_pressure(d, r, hi, C.density_kernel) * (C.rho0 * psi * pri * gni);
+        visc_b += psi * lap_visc(r, hi);
+      });
+    }
     a += ab - vi * (C.mu / rhoi * visc_b);
     out.v[0] = a.x;
     out.v[1] = a.y;

@@ -13,6 +13,7 @@
 #include "core/strategy/registry.h"
 #include "core/base/error.h"
 #include "core/memory/buffer.h"
+#include "core/neighbors/near_flags.h"
 #include "core/particles/store.h"
 #include "core/physics/sph_passes.h"
 #include "core/sim/stats_pass.h"
@@ -277,7 +278,7 @@ class WorldImpl final : public World {
   // emulates a team (CpuExec); "auto" is one lane there.
   int lanes() const {
     if (m_lanes > 0) return m_lanes;
-    if (m_scene.staged_search > 0 && m_consts.num_levels == 1) return 1;  // staged_on()
+    if (staged_on()) return 1;
     return auto_lanes();
   }
   int auto_lanes() const {
@@ -312,13 +313,9 @@ class WorldImpl final : public World {
     else
       density_pass<false>(P);
   }
-  // performance.staged_search: single-scale worlds only (the passes' window covers the
-  // level-0 grid), one thread per particle; "auto" where the lanes would be one anyway.
-  bool staged_on() const {
-    if (m_consts.num_levels != 1 || m_scene.staged_search == 0) return false;
-    if (m_scene.staged_search > 0) return true;
-    return Exec::backend == Backend::Cuda && lanes() == 1;
-  }
+  // performance.staged_search: single-scale worlds only (the tile's window covers the
+  // level-0 grid), one thread per particle.
+  bool staged_on() const { return m_scene.staged_search && m_consts.num_levels == 1; }
   template <bool kList>
   void staged_density_pass(const ParticleView& P) {
     const int cap = m_scene.staged_capacity;
@@ -1132,6 +1129,13 @@ class WorldImpl final : public World {
       V.object = B.obj.data();
       V.grid = GridView{g, nullptr, nullptr, B.off.data()};
       V.count = n;
+      if (m_scene.boundary_skip) {
+        // The largest support that searches this level's walls: h_l, or for fine particles
+        // with the "gather" supports up to h_L (GatherSupportPass).
+        const float rmax = (l == 1 && (m_consts.density_kernel & kMixedGather)) ? m_consts.level_h[0] : m_consts.level_h[l];
+        B.near.upload(near_flags(g, key, rmax), "boundary near flags");
+        V.near = B.near.data();
+      }
       // Boundary volume. Akinci et al. 2012 set psi_b = 1 / sum_k W_bk over boundary
       // neighbours; walls here are lattices at least h_l thick, for which that sum is the
       // same for every interior wall particle, but Akinci's per-particle sum over-estimates
@@ -1195,6 +1199,7 @@ class WorldImpl final : public World {
     Buffer<int, Exec> obj;
     std::vector<int> obj_host;  // host copy of obj (object_forces())
     Buffer<uint32_t, Exec> off;  // dense cell offsets of the boundary grid
+    Buffer<uint8_t, Exec> near;  // BoundaryLevel::near (performance.boundary_skip)
   };
   BoundarySet m_bnd[2];
   BoundaryView m_bview;

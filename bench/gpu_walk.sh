@@ -1,0 +1,91 @@
+#!/usr/bin/env bash
+# The neighbour walk's options on the GPU machine, one call each (26th session):
+#   source .device/prelude.sh && MODE=skip bash bench/gpu_walk.sh    # (default, about 5 min)
+#     performance.boundary_skip on and off: the whole parity suite, whole 2000-step runs
+#     of high_res, split_merge and dam_break_pillar, the 4M-particle high_res, ncu
+#   source .device/prelude.sh && MODE=staged bash bench/gpu_walk.sh  # (about 3 min)
+#     performance.staged_search (core/neighbors/staged.h): the parity tests that cover it,
+#     whole high_res runs off and on (with and without the 48-slot neighbour list, at
+#     other staged capacities), the 4M high_res, ncu of the staged and global kernels
+# Both build build-gpu (Release) first. Output: $OUT/walk_$MODE.log.
+set -uo pipefail
+OUTD=${OUT:-/tmp/out}
+LOGD=${LOGD:-/tmp/walk_logs}
+mkdir -p "$OUTD" "$LOGD"
+MODE=${MODE:-skip}
+LOG="$OUTD/walk_$MODE.log"
+B=build-gpu
+t0=$(date +%s)
+stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
+{
+  nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
+  git rev-parse --short HEAD 2> /dev/null
+  stamp "configure and build"
+  cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
+  cmake --build $B -j 16 --target test_gpu_parity scene_bench > "$LOGD/build.log" 2>&1 ||
+    { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
+  grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
+  SB=$B/bench/scene_bench
+  run() {
+    echo "-- $*"
+    $SB "$@" 2>&1 | grep -E "particles|ms/step|phases|staged|per particle|rror|failure"
+  }
+  HR=scenes/paper/high_res.toml
+  W="--backend cuda --warmup 0 --steps 2000"
+  if [ "$MODE" = skip ]; then
+    stamp "parity tests (all)"
+    $B/tests/test_gpu_parity 2>&1 | grep -E "^\[ |parity after|Failure|Expected|Which|actual" | head -60
+    for rep in 1 2; do
+      stamp "whole runs, round $rep"
+      for sc in $HR scenes/paper/split_merge.toml scenes/dam_break_pillar.toml; do
+        run $sc $W --set performance.boundary_skip=false
+        run $sc $W
+      done
+      run $HR $W --set performance.neighbor_list=48
+    done
+    stamp "4M particles"
+    M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
+    run $HR $M --set performance.boundary_skip=false
+    run $HR $M
+    stamp "ncu"
+    if command -v ncu > /dev/null; then
+      for sk in true false; do
+        echo "-- ncu density and forces, boundary_skip=$sk"
+        timeout 120 ncu --clock-control none -k regex:'team_kernel' --launch-skip 200 --launch-count 2 \
+          --section LaunchStats --section Occupancy --section SpeedOfLight \
+          $SB $HR --backend cuda --warmup 0 --steps 150 --set performance.boundary_skip=$sk \
+          --set performance.cuda_graphs=false 2>&1 |
+          grep -E "team_kernel|Duration|Registers Per|Achieved Occupancy|Memory Throughput|Compute \(SM\)" | head -20
+      done
+    fi
+  else
+    stamp "parity tests"
+    $B/tests/test_gpu_parity --gtest_filter='*Staged*:*DamBreakSmall*:*NeighborList*' 2>&1 | grep -E "^\[ |parity after|Failure|Expected|Which|actual" | head -40
+    for rep in 1 2; do
+      stamp "high_res whole runs, round $rep"
+      run $HR $W
+      run $HR $W --set performance.staged_search=true
+      run $HR $W --set performance.staged_search=true --set performance.neighbor_list=48
+      run $HR $W --set performance.neighbor_list=48
+    done
+    stamp "capacities"
+    for cap in 2048 4096; do run $HR $W --set performance.staged_search=true --set performance.staged_capacity=$cap; done
+    stamp "4M particles"
+    M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
+    run $HR $M
+    run $HR $M --set performance.staged_search=true
+    run $HR $M --set performance.staged_search=true --set performance.staged_capacity=8192
+    stamp "ncu"
+    if command -v ncu > /dev/null; then
+      for st in true false; do
+        echo "-- ncu density, staged_search=$st"
+        timeout 120 ncu --clock-control none -k regex:'tile_kernel|team_kernel' --launch-skip 200 --launch-count 2 \
+          --section LaunchStats --section Occupancy --section SpeedOfLight \
+          $SB $HR --backend cuda --warmup 0 --steps 150 --set performance.staged_search=$st \
+          --set performance.cuda_graphs=false 2>&1 |
+          grep -E "tile_kernel|team_kernel|Duration|Registers Per|Shared Memory Config|Dynamic Shared|Achieved Occupancy|Theoretical Occupancy|Block Limit|Memory Throughput|Compute \(SM\)" | head -40
+      done
+    fi
+  fi
+  stamp done
+} 2>&1 | tee "$LOG"
