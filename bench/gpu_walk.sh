@@ -3,6 +3,9 @@
 #   source .device/prelude.sh && MODE=skip bash bench/gpu_walk.sh    # (default, about 5 min)
 #     performance.boundary_skip on and off: the whole parity suite, whole 2000-step runs
 #     of high_res, split_merge and dam_break_pillar, the 4M-particle high_res, ncu
+#   source .device/prelude.sh && MODE=cells bash bench/gpu_walk.sh   # (about 4 min)
+#     performance.boundary_cells_per_h 1 and 2: whole runs, early and late high_res steps,
+#     4M particles, then the parity suite
 #   source .device/prelude.sh && MODE=staged bash bench/gpu_walk.sh  # (about 3 min)
 #     performance.staged_search (core/neighbors/staged.h): the parity tests that cover it,
 #     whole high_res runs off and on (with and without the 48-slot neighbour list, at
@@ -32,7 +35,29 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   }
   HR=scenes/paper/high_res.toml
   W="--backend cuda --warmup 0 --steps 2000"
-  if [ "$MODE" = skip ]; then
+  if [ "$MODE" = cells ]; then
+    BC="--set performance.boundary_cells_per_h"
+    for rep in 1 2; do
+      stamp "whole runs, round $rep"
+      for sc in $HR scenes/paper/split_merge.toml scenes/dam_break_pillar.toml; do
+        run $sc $W $BC=1
+        run $sc $W $BC=2
+      done
+      run $HR $W $BC=2 --set performance.neighbor_list=48
+    done
+    stamp "early and late steps of high_res"
+    for c in 1 2; do
+      run $HR --backend cuda --warmup 0 --steps 300 $BC=$c
+      run $HR --backend cuda --warmup 1500 --steps 500 $BC=$c
+      run $HR --backend cuda --warmup 1500 --steps 500 $BC=$c --set performance.boundary_skip=false
+    done
+    stamp "4M particles"
+    M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
+    run $HR $M $BC=1
+    run $HR $M $BC=2
+    stamp "parity tests (all)"
+    $B/tests/test_gpu_parity 2>&1 | grep -E "^\[  |Failure" | head -20
+  elif [ "$MODE" = skip ]; then
     stamp "parity tests (all)"
     $B/tests/test_gpu_parity 2>&1 | grep -E "^\[ |parity after|Failure|Expected|Which|actual" | head -60
     for rep in 1 2; do

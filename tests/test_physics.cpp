@@ -439,6 +439,36 @@ TEST(NeighborList, ExactOnARestoredMixedScaleState) { expect_neighbor_list_exact
 // bit, with and without the neighbour list (tests/staged_exact.h; CUDA in test_gpu_parity).
 TEST(StagedSearch, SameStateBitForBitAsTheGlobalSearch) { expect_staged_search_exact(Backend::Cpu); }
 
+// performance.boundary_cells_per_h = 2: wall cells of h / 2 visit the same wall
+// particles within reach in another order, so the sums differ only by rounding: after 80
+// steps of the small dam break every particle is within a thousandth of a spacing of the
+// run with cells of h, and the wall grid has 8 times the cells (its offsets' bytes).
+TEST(BoundaryCells, HalfCellsChangeOnlyRounding) {
+  const std::string scene = std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/tests/dam_break_small.toml";
+  FrameSnapshot f[2];
+  size_t bytes[2] = {0, 0};
+  double spacing = 0;
+  for (int c = 0; c < 2; ++c) {
+    SceneConfig s = load_scene(scene, {"performance.boundary_cells_per_h=" + std::to_string(c + 1)});
+    spacing = s.spacing;
+    auto w = World::create(s, Backend::Cpu);
+    for (int k = 0; k < 80; ++k) w->step();
+    f[c] = w->snapshot();
+    for (const auto& [name, b] : w->device_bytes_by_buffer())
+      if (name == "boundary grid offsets") bytes[c] = b;
+  }
+  ASSERT_EQ(f[0].count(), f[1].count());
+  ASSERT_EQ(f[0].id, f[1].id);
+  double worst = 0, moved = 0;
+  for (size_t i = 0; i < f[0].position.size(); ++i) {
+    worst = std::max(worst, std::fabs(double(f[0].position[i]) - double(f[1].position[i])));
+    moved = std::max(moved, std::fabs(double(f[0].velocity[i])));
+  }
+  EXPECT_LT(worst, 1e-3 * spacing);
+  EXPECT_GT(moved, 0.1);  // the fluid moved
+  EXPECT_GT(bytes[1], 6 * bytes[0]);
+}
+
 // performance.boundary_skip: a particle whose cell has no wall particle within reach
 // skips the walk of the wall grid, which would have visited only empty cells, so the
 // state is the same bit for bit with it off; single scale and split-and-merge (fine

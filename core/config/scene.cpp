@@ -215,6 +215,9 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // boundary_skip: no walk of the wall grid where no boundary particle is within reach
   // (BoundaryLevel::near); the same sums. false for timing the walk everywhere.
   sc.boundary_skip = p.get_bool("boundary_skip", sc.boundary_skip);
+  // boundary_cells_per_h: wall grid cells of h_l / this (1 or 2): with 2 a particle next to
+  // a wall visits fewer wall candidates in more rows; 8 times the wall grid's offsets.
+  sc.boundary_cells_per_h = int(p.get_int_in("boundary_cells_per_h", sc.boundary_cells_per_h, 1, 2));
   sc.staged_capacity = int(p.get_int_in("staged_capacity", sc.staged_capacity, 256, 8192));
   if (sc.staged_search && sc.lanes_per_particle > 1)
     p.fail("staged_search", "runs one thread per particle, but lanes_per_particle is " +

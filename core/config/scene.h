@@ -166,6 +166,8 @@ struct SceneConfig {
   // grid for particles whose cell has no boundary particle within reach (one byte per
   // wall cell; the same sums bit for bit). On by default; false walks it everywhere.
   bool boundary_skip = true;
+  // [performance] boundary_cells_per_h: the wall grids' cells are h_l / this (1 or 2).
+  int boundary_cells_per_h = 1;
   int staged_capacity = 3072;
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};
