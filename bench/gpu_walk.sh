@@ -3,6 +3,8 @@
 #   source .device/prelude.sh && MODE=skip bash bench/gpu_walk.sh    # (default, about 5 min)
 #     performance.boundary_skip on and off: the whole parity suite, whole 2000-step runs
 #     of high_res, split_merge and dam_break_pillar, the 4M-particle high_res, ncu
+#   source .device/prelude.sh && MODE=bounds bash bench/gpu_walk.sh  # (about 3 min)
+#     SPH_DENSITY_MIN_BLOCKS 8 (default build), 10, 12, 16: whole high_res runs and 4M
 #   source .device/prelude.sh && MODE=cells bash bench/gpu_walk.sh   # (about 4 min)
 #     performance.boundary_cells_per_h 1 and 2: whole runs, early and late high_res steps,
 #     4M particles, then the parity suite
@@ -35,7 +37,27 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   }
   HR=scenes/paper/high_res.toml
   W="--backend cuda --warmup 0 --steps 2000"
-  if [ "$MODE" = cells ]; then
+  if [ "$MODE" = bounds ]; then
+    # SPH_DENSITY_MIN_BLOCKS (core/exec/cuda_exec.cuh): the density pass's own launch
+    # bounds at one lane, 8 (the default build) against 10, 12 and 16, built side by side.
+    for n in 10 12 16; do
+      (cmake -S . -B $B-d$n $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_DENSITY_MIN_BLOCKS=$n" \
+         > "$LOGD/cmake_d$n.log" 2>&1 && cmake --build $B-d$n -j 4 --target scene_bench > "$LOGD/build_d$n.log" 2>&1 ||
+         echo "build d$n failed") &
+    done
+    wait
+    stamp "variants built"
+    M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
+    for rep in 1 2; do
+      for t in $B $B-d10 $B-d12 $B-d16; do
+        SB=$t/bench/scene_bench
+        echo "== $t (round $rep)"
+        run $HR $W
+        [ $rep = 1 ] && run $HR $M
+      done
+    done
+    SB=$B/bench/scene_bench
+  elif [ "$MODE" = cells ]; then
     BC="--set performance.boundary_cells_per_h"
     for rep in 1 2; do
       stamp "whole runs, round $rep"

@@ -37,13 +37,29 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 #ifndef SPH_TEAM_MIN_BLOCKS
 #define SPH_TEAM_MIN_BLOCKS 8
 #endif
-#if SPH_TEAM_MIN_BLOCKS > 0
-#define SPH_TEAM_BOUNDS __launch_bounds__(128, SPH_TEAM_MIN_BLOCKS)
-#else
-#define SPH_TEAM_BOUNDS
+// SPH_DENSITY_MIN_BLOCKS: the same for the density pass at one lane per particle (a
+// functor with kDensityTeam, DensityPassT), which has fewer live values than the force
+// pass: with 10 blocks per SM for every team kernel its phase took 0.334 instead of 0.375
+// ms/step in high_res on an H100, while the force pass took 0.430 instead of 0.411 and
+// split_merge (4 lanes) lost 7 % (26th session), so its bound is its own, at one lane
+// only; the other passes and lane counts keep SPH_TEAM_MIN_BLOCKS.
+#ifndef SPH_DENSITY_MIN_BLOCKS
+#define SPH_DENSITY_MIN_BLOCKS SPH_TEAM_MIN_BLOCKS
 #endif
 template <int T, class F>
-__global__ void SPH_TEAM_BOUNDS team_kernel_dev(const int* __restrict__ count, F f) {
+constexpr int team_min_blocks() {
+  if constexpr (T == 1 && requires { F::kDensityTeam; })
+    return SPH_DENSITY_MIN_BLOCKS;
+  else
+    return SPH_TEAM_MIN_BLOCKS;
+}
+#if SPH_TEAM_MIN_BLOCKS > 0
+#define SPH_TEAM_BOUNDS(T, F) __launch_bounds__(128, team_min_blocks<T, F>())
+#else
+#define SPH_TEAM_BOUNDS(T, F)
+#endif
+template <int T, class F>
+__global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ count, F f) {
   const int64_t n = *count;
   const int lane = int(threadIdx.x) & (T - 1);
   const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << ((threadIdx.x & 31u) & ~unsigned(T - 1)));

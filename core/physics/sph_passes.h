@@ -427,6 +427,7 @@ struct DensityPassT {
   float* gnorm;  // out: 1 / F_i (gradient normalisation), or 1 when disabled
   NeighborPack K;  // posh and velw (PackPass) are read, aux written
   using Acc = TeamAcc<3>;  // density, F_i * 3, neighbour count (including i)
+  static constexpr bool kDensityTeam = true;  // its own launch bounds (SPH_DENSITY_MIN_BLOCKS)
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
     gather_with(i, rows, acc, [&](Vec3 x, float h, auto&& body) {
       for_each_fluid_near(grids, C, x, h, rows, K.posh, [&](uint32_t j) {
