@@ -5,6 +5,8 @@
 #     of high_res, split_merge and dam_break_pillar, the 4M-particle high_res, ncu
 #   source .device/prelude.sh && MODE=bounds bash bench/gpu_walk.sh  # (about 3 min)
 #     SPH_DENSITY_MIN_BLOCKS 8 (default build), 10, 12, 16: whole high_res runs and 4M
+#   source .device/prelude.sh && MODE=fbounds bash bench/gpu_walk.sh # (about 3 min)
+#     SPH_FORCES_MIN_BLOCKS 8 (default build), 6, 7, 9: the same runs
 #   source .device/prelude.sh && MODE=cells bash bench/gpu_walk.sh   # (about 4 min)
 #     performance.boundary_cells_per_h 1 and 2: whole runs, early and late high_res steps,
 #     4M particles, then the parity suite
@@ -37,10 +39,31 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   }
   HR=scenes/paper/high_res.toml
   W="--backend cuda --warmup 0 --steps 2000"
-  if [ "$MODE" = bounds ]; then
+  if [ "$MODE" = fbounds ]; then
+    # SPH_FORCES_MIN_BLOCKS: the force pass's own launch bounds at one lane, the default
+    # build against FB (default "6 7 9", the 26th session's sweep with 8 as the default).
+    for n in ${FB:-6 7 9}; do
+      (cmake -S . -B $B-f$n $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_FORCES_MIN_BLOCKS=$n" \
+         > "$LOGD/cmake_f$n.log" 2>&1 && cmake --build $B-f$n -j 4 --target scene_bench > "$LOGD/build_f$n.log" 2>&1 ||
+         echo "build f$n failed") &
+    done
+    wait
+    stamp "variants built"
+    M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
+    for rep in 1 2; do
+      for t in $B $(for n in ${FB:-6 7 9}; do echo $B-f$n; done); do
+        SB=$t/bench/scene_bench
+        echo "== $t (round $rep)"
+        run $HR $W
+        [ $rep = 1 ] && run $HR $M
+      done
+    done
+    SB=$B/bench/scene_bench
+  elif [ "$MODE" = bounds ]; then
     # SPH_DENSITY_MIN_BLOCKS (core/exec/cuda_exec.cuh): the density pass's own launch
-    # bounds at one lane, 8 (the default build) against 10, 12 and 16, built side by side.
-    for n in 10 12 16; do
+    # bounds at one lane, the default build against DB (default "10 12 16", the 26th
+    # session's sweep with 8 as the default), built side by side.
+    for n in ${DB:-10 12 16}; do
       (cmake -S . -B $B-d$n $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_DENSITY_MIN_BLOCKS=$n" \
          > "$LOGD/cmake_d$n.log" 2>&1 && cmake --build $B-d$n -j 4 --target scene_bench > "$LOGD/build_d$n.log" 2>&1 ||
          echo "build d$n failed") &
@@ -49,7 +72,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "variants built"
     M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
     for rep in 1 2; do
-      for t in $B $B-d10 $B-d12 $B-d16; do
+      for t in $B $(for n in ${DB:-10 12 16}; do echo $B-d$n; done); do
         SB=$t/bench/scene_bench
         echo "== $t (round $rep)"
         run $HR $W

@@ -48,10 +48,19 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 #ifndef SPH_DENSITY_MIN_BLOCKS
 #define SPH_DENSITY_MIN_BLOCKS 10
 #endif
+// SPH_FORCES_MIN_BLOCKS: the same for the force pass at one lane (kForcesTeam:
+// ForcesPassT and ForcesIntegratePassT). 9 (the default): on the H100 high_res 0.6634
+// against 0.6712 ms/step with 8, the 4M scene 4.89 against 4.92; 6 and 7 lose (0.702,
+// 0.704), and 10 for every team kernel gave this pass 0.430 against 0.411 (26th session).
+#ifndef SPH_FORCES_MIN_BLOCKS
+#define SPH_FORCES_MIN_BLOCKS 9
+#endif
 template <int T, class F>
 constexpr int team_min_blocks() {
   if constexpr (T == 1 && requires { F::kDensityTeam; })
     return SPH_DENSITY_MIN_BLOCKS;
+  else if constexpr (T == 1 && requires { F::kForcesTeam; })
+    return SPH_FORCES_MIN_BLOCKS;
   else
     return SPH_TEAM_MIN_BLOCKS;
 }

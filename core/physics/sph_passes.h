@@ -562,6 +562,7 @@ struct ForcesPassT {
   const float* gnorm;
   NeighborPack K;  // posh, velw (PackPass) and aux (PackAuxPass) are read
   using Acc = TeamAcc<3>;  // acceleration
+  static constexpr bool kForcesTeam = true;  // its own launch bounds (SPH_FORCES_MIN_BLOCKS)
   SPH_HD void gather(int i, RowSplit& rows, Acc& out) const {
     Vec3 xi = P.pos[i], vi = P.vel[i];
     float hi = load4(K.posh, i).w, rhoi = P.rho[i], pi = P.p[i];  // hi as in DensityPass
@@ -754,6 +755,7 @@ struct ForcesIntegratePassT {
   Forces forces;
   IntegratePass integ;
   using Acc = typename Forces::Acc;
+  static constexpr bool kForcesTeam = true;  // the force pass's launch bounds
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const { forces.gather(i, rows, acc); }
   SPH_HD void finish(int i, const Acc& a) const { integ.apply(i, Vec3{a.v[0], a.v[1], a.v[2]}); }
   SPH_HD void operator()(int i) const {
