@@ -1,25 +1,28 @@
 #!/usr/bin/env bash
-# The neighbour walk's options on the GPU machine, one call each (26th session):
-#   source .device/prelude.sh && MODE=skip bash bench/gpu_walk.sh    # (default, about 5 min)
-#     performance.boundary_skip on and off: the whole parity suite, whole 2000-step runs
+# The neighbour walk's options and launch bounds on the GPU machine, one call per mode
+# (26th session); every mode builds build-gpu (Release) first:
+#   source .device/prelude.sh && MODE=skip bash bench/gpu_walk.sh    # (the default, about 3 min)
+#     performance.boundary_skip off and on: the whole parity suite, whole 2000-step runs
 #     of high_res, split_merge and dam_break_pillar, the 4M-particle high_res, ncu
 #   source .device/prelude.sh && MODE=bounds bash bench/gpu_walk.sh  # (about 3 min)
-#     SPH_DENSITY_MIN_BLOCKS 8 (default build), 10, 12, 16: whole high_res runs and 4M
+#     SPH_DENSITY_MIN_BLOCKS: the default build (10) against the builds DB (default
+#     "8 12"): whole high_res runs and 4M
 #   source .device/prelude.sh && MODE=fbounds bash bench/gpu_walk.sh # (about 3 min)
-#     SPH_FORCES_MIN_BLOCKS 8 (default build), 6, 7, 9: the same runs
-#   source .device/prelude.sh && MODE=cells bash bench/gpu_walk.sh   # (about 4 min)
+#     SPH_FORCES_MIN_BLOCKS: the default build (9) against FB (default "8 10")
+#   source .device/prelude.sh && MODE=cells bash bench/gpu_walk.sh   # (about 2 min)
 #     performance.boundary_cells_per_h 1 and 2: whole runs, early and late high_res steps,
 #     4M particles, then the parity suite
 #   source .device/prelude.sh && MODE=staged bash bench/gpu_walk.sh  # (about 3 min)
 #     performance.staged_search (core/neighbors/staged.h): the parity tests that cover it,
 #     whole high_res runs off and on (with and without the 48-slot neighbour list, at
 #     other staged capacities), the 4M high_res, ncu of the staged and global kernels
-# Both build build-gpu (Release) first. Output: $OUT/walk_$MODE.log.
+# Output: $OUT/walk_$MODE.log (CMake and build logs in $LOGD, default /tmp/walk_logs).
 set -uo pipefail
 OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
+case "$MODE" in skip | bounds | fbounds | cells | staged) ;; *) echo "MODE must be skip, bounds, fbounds, cells or staged, not '$MODE'" >&2; exit 2 ;; esac
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -41,8 +44,8 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   W="--backend cuda --warmup 0 --steps 2000"
   if [ "$MODE" = fbounds ]; then
     # SPH_FORCES_MIN_BLOCKS: the force pass's own launch bounds at one lane, the default
-    # build against FB (default "6 7 9", the 26th session's sweep with 8 as the default).
-    for n in ${FB:-6 7 9}; do
+    # build (9) against FB (the 26th session swept 6 7 9 against 8).
+    for n in ${FB:-8 10}; do
       (cmake -S . -B $B-f$n $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_FORCES_MIN_BLOCKS=$n" \
          > "$LOGD/cmake_f$n.log" 2>&1 && cmake --build $B-f$n -j 4 --target scene_bench > "$LOGD/build_f$n.log" 2>&1 ||
          echo "build f$n failed") &
@@ -51,7 +54,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "variants built"
     M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
     for rep in 1 2; do
-      for t in $B $(for n in ${FB:-6 7 9}; do echo $B-f$n; done); do
+      for t in $B $(for n in ${FB:-8 10}; do echo $B-f$n; done); do
         SB=$t/bench/scene_bench
         echo "== $t (round $rep)"
         run $HR $W
@@ -61,9 +64,9 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     SB=$B/bench/scene_bench
   elif [ "$MODE" = bounds ]; then
     # SPH_DENSITY_MIN_BLOCKS (core/exec/cuda_exec.cuh): the density pass's own launch
-    # bounds at one lane, the default build against DB (default "10 12 16", the 26th
-    # session's sweep with 8 as the default), built side by side.
-    for n in ${DB:-10 12 16}; do
+    # bounds at one lane, the default build (10) against DB, built side by side (the 26th
+    # session swept 10 12 16 against 8).
+    for n in ${DB:-8 12}; do
       (cmake -S . -B $B-d$n $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_DENSITY_MIN_BLOCKS=$n" \
          > "$LOGD/cmake_d$n.log" 2>&1 && cmake --build $B-d$n -j 4 --target scene_bench > "$LOGD/build_d$n.log" 2>&1 ||
          echo "build d$n failed") &
@@ -72,7 +75,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "variants built"
     M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
     for rep in 1 2; do
-      for t in $B $(for n in ${DB:-10 12 16}; do echo $B-d$n; done); do
+      for t in $B $(for n in ${DB:-8 12}; do echo $B-d$n; done); do
         SB=$t/bench/scene_bench
         echo "== $t (round $rep)"
         run $HR $W

@@ -487,6 +487,15 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("key 'performance.staged_search'"), npos) << msg;
   msg = load_error(kBase, {"performance.staged_capacity=100000"});
   EXPECT_NE(msg.find("performance.staged_capacity"), npos) << msg;
+  // boundary_skip on by default; boundary_cells_per_h 1 or 2.
+  EXPECT_TRUE(load_scene_from_string(kBase, kFile).boundary_skip);
+  EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.boundary_skip=false"}).boundary_skip);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).boundary_cells_per_h, 1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.boundary_cells_per_h=2"}).boundary_cells_per_h, 2);
+  msg = load_error(kBase, {"performance.boundary_cells_per_h=3"});
+  EXPECT_NE(msg.find("performance.boundary_cells_per_h"), npos) << msg;
+  msg = load_error(kBase, {"performance.boundary_skip=2"});
+  EXPECT_NE(msg.find("performance.boundary_skip"), npos) << msg;
   msg = load_error(kBase + "\n[output]\nbackground_writes = 1\n");
   EXPECT_NE(msg.find("output.background_writes"), npos) << msg;
   EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"output.background_writes=false"}).background_writes);

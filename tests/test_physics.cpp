@@ -471,8 +471,10 @@ TEST(BoundaryCells, HalfCellsChangeOnlyRounding) {
 
 // performance.boundary_skip: a particle whose cell has no wall particle within reach
 // skips the walk of the wall grid, which would have visited only empty cells, so the
-// state is the same bit for bit with it off; single scale and split-and-merge (fine
-// particles with "gather" supports search the fine walls with up to h_L).
+// state is the same bit for bit with it off: the small dam break, the paper's column at
+// about 30k particles (whose interior cells are far from every wall), and split-and-merge
+// with the default supports and with "gather" ones (fine particles then search the fine
+// walls with up to h_L, the larger reach of near_flags).
 TEST(BoundarySkip, SameStateBitForBitAsWalkingEverywhere) {
   register_builtin_strategies(StrategyRegistry::global());
   struct Case {
@@ -481,8 +483,12 @@ TEST(BoundarySkip, SameStateBitForBitAsWalkingEverywhere) {
   };
   const std::vector<Case> cases = {
       {"/scenes/tests/dam_break_small.toml", {}},
+      {"/scenes/paper/high_res.toml", {"resolution.target_count=30000"}},
       {"/scenes/paper/split_merge.toml",
-       {"resolution.target_count=4000", "adaptivity.decide_interval=5", "strategies.split.type=\"surface_only\""}}};
+       {"resolution.target_count=4000", "adaptivity.decide_interval=5", "strategies.split.type=\"surface_only\""}},
+      {"/scenes/paper/split_merge.toml",
+       {"resolution.target_count=4000", "adaptivity.decide_interval=5", "strategies.split.type=\"surface_only\"",
+        "physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"gather\""}}};
   for (const Case& c : cases) {
     SCOPED_TRACE(c.scene);
     FrameSnapshot f[2];

@@ -186,8 +186,11 @@ struct CpuExec {
     const int64_t tiles = (n + T - 1) / T;
 #pragma omp parallel
     {
-      std::vector<std::max_align_t> buf((smem_bytes + sizeof(std::max_align_t) - 1) / sizeof(std::max_align_t) + 1);
-      unsigned char* sm = reinterpret_cast<unsigned char*>(buf.data());
+      struct alignas(16) Chunk {  // the 16-byte alignment of the Vec4 arrays in shared memory
+        unsigned char b[16];
+      };
+      std::vector<Chunk> buf(smem_bytes / sizeof(Chunk) + 1);
+      unsigned char* sm = buf.data()->b;
 #pragma omp for schedule(static)
       for (int64_t b = 0; b < tiles; ++b) {
         const int p0 = int(b * T);

@@ -48,6 +48,9 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 #ifndef SPH_DENSITY_MIN_BLOCKS
 #define SPH_DENSITY_MIN_BLOCKS 10
 #endif
+#if SPH_DENSITY_MIN_BLOCKS < 1
+#error "SPH_DENSITY_MIN_BLOCKS must be at least 1 (SPH_TEAM_MIN_BLOCKS=0 turns every team bound off)"
+#endif
 // SPH_FORCES_MIN_BLOCKS: the same for the force pass at one lane (kForcesTeam:
 // ForcesPassT and ForcesIntegratePassT). 9 (the default): on the H100 high_res 0.6634
 // against 0.6712 ms/step with 8, the 4M scene 4.89 against 4.92; 6 and 7 lose (0.702,
@@ -55,9 +58,15 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 #ifndef SPH_FORCES_MIN_BLOCKS
 #define SPH_FORCES_MIN_BLOCKS 9
 #endif
+#if SPH_FORCES_MIN_BLOCKS < 1
+#error "SPH_FORCES_MIN_BLOCKS must be at least 1 (SPH_TEAM_MIN_BLOCKS=0 turns every team bound off)"
+#endif
+// A wrapper (SkipListed, OverList) names the pass it runs as Wrapped and takes its bounds.
 template <int T, class F>
 constexpr int team_min_blocks() {
-  if constexpr (T == 1 && requires { F::kDensityTeam; })
+  if constexpr (requires { typename F::Wrapped; })
+    return team_min_blocks<T, typename F::Wrapped>();
+  else if constexpr (T == 1 && requires { F::kDensityTeam; })
     return SPH_DENSITY_MIN_BLOCKS;
   else if constexpr (T == 1 && requires { F::kForcesTeam; })
     return SPH_FORCES_MIN_BLOCKS;

@@ -5,7 +5,10 @@
 // cell (Green 2008) the particles of a tile are neighbours of each other, so each
 // candidate is loaded once per tile instead of once per particle that visits it, and a
 // particle's walk, a chain of dependent loads (the row's offsets, then its candidates),
-// waits on shared memory instead of L1/L2 (bench/RESULTS.md, 26th session).
+// waits on shared memory instead of L1/L2. Measured, it loses (off by default): high_res
+// 16 % slower on an H200, and slower even where every tile stages, since on Hopper L1 and
+// shared memory are one array and the walk is bound by its instructions, not its loads
+// (bench/RESULTS.md, 26th session). It stays as an option for other cards and scenes.
 //
 // Window: the box of cells [lo, hi] that bounds the walks of all the tile's particles
 // (GridView::walk_box), as rows (cy, cz) of cells lo.x..hi.x. A row of cells is a
@@ -80,7 +83,7 @@ SPH_HD SPH_INLINE void tile_max(int* a, int v) {
 template <int NV, int NS>
 struct StagedWindow {
   static constexpr int kPhases = 6;
-  int cap = 0;
+  int cap = 0;    // at most 65535: window slots are 16 bits (staged_capacity <= 8192)
   int cells = 0;
   // Optional: tally[0] counts the staged tiles, tally[1] those that searched global memory.
   unsigned long long* tally = nullptr;
@@ -166,10 +169,11 @@ struct StagedWindow {
         }
         return;
       case 4: {  // exclusive scan of the rows' lengths in place: each row's first slot
-        if (!H.ok) return;
+        // Only warp 0 (CUDA) or thread 0 (CPU) reads H.ok here, the one that writes it.
 #if defined(__CUDA_ARCH__)
+        if (t >= 32 || !H.ok) return;
         static_assert(kStagedMaxRows == 64, "the scan gives each of 32 lanes two rows");
-        if (t < 32) {
+        {
           const int a = 2 * t < H.nrows ? rb[2 * t] : 0, b = 2 * t + 1 < H.nrows ? rb[2 * t + 1] : 0;
           int s = a + b;
           for (int o = 1; o < 32; o <<= 1) {
@@ -186,7 +190,8 @@ struct StagedWindow {
           }
         }
 #else
-        if (t == 0) {
+        if (t != 0 || !H.ok) return;
+        {
           int s = 0;
           for (int row = 0; row < kStagedMaxRows; ++row) {
             const int len = row < H.nrows ? rb[row] : 0;

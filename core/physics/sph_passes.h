@@ -43,7 +43,9 @@ struct BoundaryLevel {
   // Optional (performance.boundary_skip): per cell of grid, 1 where a boundary particle
   // lies within the reach of a search from it (WorldImpl::boundary_near_flags). The
   // density and force passes skip the walk of the wall's cells where it is 0: that walk
-  // would visit only empty cells, so the sums are unchanged bit for bit.
+  // would visit only empty cells, so the sums are unchanged bit for bit. The reach is
+  // that of the largest support a particle of this level can have (h_l, or h_L for fine
+  // particles with "gather" supports); the engine never gives one more.
   const uint8_t* near = nullptr;
   SPH_HD SPH_INLINE bool may_be_near(Vec3 x) const {
     if (!near) return true;
@@ -733,6 +735,7 @@ struct SkipListed {
   const Vec4* posh;
   CrossingTest test;
   using Acc = typename F::Acc;
+  using Wrapped = F;  // its launch bounds (team_min_blocks, core/exec/cuda_exec.cuh)
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
     if (!test(load4(posh, i))) f.gather(i, rows, acc);
   }
@@ -746,6 +749,7 @@ struct OverList {
   F f;
   const int* list;
   using Acc = typename F::Acc;
+  using Wrapped = F;  // its launch bounds (team_min_blocks)
   SPH_HD void gather(int t, RowSplit& rows, Acc& acc) const { f.gather(list[t], rows, acc); }
   SPH_HD void finish(int t, const Acc& a) const { f.finish(list[t], a); }
 };

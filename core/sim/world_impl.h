@@ -275,7 +275,9 @@ class WorldImpl final : public World {
   // the threads the GPU holds at once, so that a small scene still fills the card. On the
   // H100 (bench/RESULTS.md) that picks 1 lane at 275k particles, 4 at 33k-40k: the
   // fastest of 1/2/4/8 there, or within 2% of it (8 lanes at 40k). The CPU backend
-  // emulates a team (CpuExec); "auto" is one lane there.
+  // emulates a team (CpuExec); "auto" is one lane there. With performance.staged_search
+  // (single-scale worlds) both passes run one lane: the staged density pass is one thread
+  // per particle, and the force pass must read the neighbour list with the same lanes.
   int lanes() const {
     if (m_lanes > 0) return m_lanes;
     if (staged_on()) return 1;
