@@ -14,6 +14,7 @@
 #include <toml++/toml.h>
 
 #include <algorithm>
+#include <utility>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -236,26 +237,9 @@ class Bench {
     same("--times", str("times"), key.times);
     same("the device", str("device"), key.device);
     r.device = key.device;
-    r.dt = D("dt");
-    r.steps = I("steps");
-    r.sim_s = D("sim_s");
-    r.wall_s = D("wall_s");
-    r.wall_total_s = D("wall_total_s");
-    r.ms_per_step = D("ms_per_step");
-    r.pss = D("particle_steps_per_s");
-    r.initial = I("initial_particles");
-    r.final_total = I("final_particles");
-    r.peak_total = I("peak_particles");
-    r.final_l[0] = I("final_level0");
-    r.final_l[1] = I("final_level1");
-    r.peak_l[0] = I("peak_level0");
-    r.peak_l[1] = I("peak_level1");
-    r.splits = I("splits");
-    r.merges = I("merges");
+    for (const auto& [k, m] : kRefDoubles) r.*m = D(k);
+    for (const auto& [k, get] : kRefInts) get(r) = I(k);
     r.peak_bytes = size_t(I("peak_device_bytes"));
-    r.max_density_error = D("max_density_error");
-    r.mean_density_error = D("mean_density_error");
-    r.h_min = D("h_min");
     r.curve_t = vec("curve_time");
     r.curve_wall = vec("curve_wall_s");
     const toml::array* samples = t["samples"].as_array();
@@ -486,6 +470,31 @@ class Bench {
 
   // What a stored reference must share with this run (load_reference), as text.
   static constexpr int64_t kReferenceFormat = 1;
+  // The reference's numbers in reference.toml: their keys and the Result members that
+  // hold them (save_reference writes them, load_reference reads them back; peak_bytes,
+  // a size_t, is written as peak_device_bytes beside them).
+  static constexpr std::pair<const char*, double Result::*> kRefDoubles[] = {
+      {"dt", &Result::dt},
+      {"sim_s", &Result::sim_s},
+      {"wall_s", &Result::wall_s},
+      {"wall_total_s", &Result::wall_total_s},
+      {"ms_per_step", &Result::ms_per_step},
+      {"particle_steps_per_s", &Result::pss},
+      {"max_density_error", &Result::max_density_error},
+      {"mean_density_error", &Result::mean_density_error},
+      {"h_min", &Result::h_min}};
+  using IntField = int64_t& (*)(Result&);
+  static constexpr std::pair<const char*, IntField> kRefInts[] = {
+      {"steps", [](Result& r) -> int64_t& { return r.steps; }},
+      {"initial_particles", [](Result& r) -> int64_t& { return r.initial; }},
+      {"final_particles", [](Result& r) -> int64_t& { return r.final_total; }},
+      {"peak_particles", [](Result& r) -> int64_t& { return r.peak_total; }},
+      {"final_level0", [](Result& r) -> int64_t& { return r.final_l[0]; }},
+      {"final_level1", [](Result& r) -> int64_t& { return r.final_l[1]; }},
+      {"peak_level0", [](Result& r) -> int64_t& { return r.peak_l[0]; }},
+      {"peak_level1", [](Result& r) -> int64_t& { return r.peak_l[1]; }},
+      {"splits", [](Result& r) -> int64_t& { return r.splits; }},
+      {"merges", [](Result& r) -> int64_t& { return r.merges; }}};
   struct RunKey {
     std::string scene, overrides, sets, end, count_scale, times, device;
   };
@@ -517,26 +526,10 @@ class Bench {
                   {"count_scale", key.count_scale},
                   {"times", key.times},
                   {"device", key.device},
-                  {"dt", r.dt},
-                  {"steps", r.steps},
-                  {"sim_s", r.sim_s},
-                  {"wall_s", r.wall_s},
-                  {"wall_total_s", r.wall_total_s},
-                  {"ms_per_step", r.ms_per_step},
-                  {"particle_steps_per_s", r.pss},
-                  {"initial_particles", r.initial},
-                  {"final_particles", r.final_total},
-                  {"peak_particles", r.peak_total},
-                  {"final_level0", r.final_l[0]},
-                  {"final_level1", r.final_l[1]},
-                  {"peak_level0", r.peak_l[0]},
-                  {"peak_level1", r.peak_l[1]},
-                  {"splits", r.splits},
-                  {"merges", r.merges},
-                  {"peak_device_bytes", int64_t(r.peak_bytes)},
-                  {"max_density_error", r.max_density_error},
-                  {"mean_density_error", r.mean_density_error},
-                  {"h_min", r.h_min}};
+                  {"peak_device_bytes", int64_t(r.peak_bytes)}};
+    Result& rw = const_cast<Result&>(r);  // the accessors of kRefInts read here
+    for (const auto& [k, m] : kRefDoubles) t.insert(k, r.*m);
+    for (const auto& [k, get] : kRefInts) t.insert(k, get(rw));
     toml::array ct, cw, samples;
     for (double v : r.curve_t) ct.push_back(v);
     for (double v : r.curve_wall) cw.push_back(v);

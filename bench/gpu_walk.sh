@@ -42,47 +42,38 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   }
   HR=scenes/paper/high_res.toml
   W="--backend cuda --warmup 0 --steps 2000"
+  M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
+  # A launch-bound sweep: the default build against builds $B-<sfx><n> with -D<macro>=<n>
+  # for each n of the list (built side by side), then whole high_res runs (two rounds) and
+  # the 4M scene (first round).
+  bounds_sweep() {
+    local sfx=$1 macro=$2 list=$3 n t rep
+    for n in $list; do
+      (cmake -S . -B $B-$sfx$n $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-D$macro=$n" \
+         > "$LOGD/cmake_$sfx$n.log" 2>&1 && cmake --build $B-$sfx$n -j 4 --target scene_bench > "$LOGD/build_$sfx$n.log" 2>&1 ||
+         echo "build $sfx$n failed") &
+    done
+    wait
+    stamp "variants built"
+    for rep in 1 2; do
+      for t in $B $(for n in $list; do echo $B-$sfx$n; done); do
+        SB=$t/bench/scene_bench
+        echo "== $t (round $rep)"
+        run $HR $W
+        [ $rep = 1 ] && run $HR $M
+      done
+    done
+    SB=$B/bench/scene_bench
+  }
   if [ "$MODE" = fbounds ]; then
     # SPH_FORCES_MIN_BLOCKS: the force pass's own launch bounds at one lane, the default
     # build (9) against FB (the 26th session swept 6 7 9 against 8).
-    for n in ${FB:-8 10}; do
-      (cmake -S . -B $B-f$n $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_FORCES_MIN_BLOCKS=$n" \
-         > "$LOGD/cmake_f$n.log" 2>&1 && cmake --build $B-f$n -j 4 --target scene_bench > "$LOGD/build_f$n.log" 2>&1 ||
-         echo "build f$n failed") &
-    done
-    wait
-    stamp "variants built"
-    M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
-    for rep in 1 2; do
-      for t in $B $(for n in ${FB:-8 10}; do echo $B-f$n; done); do
-        SB=$t/bench/scene_bench
-        echo "== $t (round $rep)"
-        run $HR $W
-        [ $rep = 1 ] && run $HR $M
-      done
-    done
-    SB=$B/bench/scene_bench
+    bounds_sweep f SPH_FORCES_MIN_BLOCKS "${FB:-8 10}"
   elif [ "$MODE" = bounds ]; then
     # SPH_DENSITY_MIN_BLOCKS (core/exec/cuda_exec.cuh): the density pass's own launch
-    # bounds at one lane, the default build (10) against DB, built side by side (the 26th
-    # session swept 10 12 16 against 8).
-    for n in ${DB:-8 12}; do
-      (cmake -S . -B $B-d$n $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_DENSITY_MIN_BLOCKS=$n" \
-         > "$LOGD/cmake_d$n.log" 2>&1 && cmake --build $B-d$n -j 4 --target scene_bench > "$LOGD/build_d$n.log" 2>&1 ||
-         echo "build d$n failed") &
-    done
-    wait
-    stamp "variants built"
-    M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
-    for rep in 1 2; do
-      for t in $B $(for n in ${DB:-8 12}; do echo $B-d$n; done); do
-        SB=$t/bench/scene_bench
-        echo "== $t (round $rep)"
-        run $HR $W
-        [ $rep = 1 ] && run $HR $M
-      done
-    done
-    SB=$B/bench/scene_bench
+    # bounds at one lane, the default build (10) against DB (the 26th session swept
+    # 10 12 16 against 8).
+    bounds_sweep d SPH_DENSITY_MIN_BLOCKS "${DB:-8 12}"
   elif [ "$MODE" = cells ]; then
     BC="--set performance.boundary_cells_per_h"
     for rep in 1 2; do
@@ -100,7 +91,6 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       run $HR --backend cuda --warmup 1500 --steps 500 $BC=$c --set performance.boundary_skip=false
     done
     stamp "4M particles"
-    M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
     run $HR $M $BC=1
     run $HR $M $BC=2
     stamp "parity tests (all)"
@@ -117,7 +107,6 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       run $HR $W --set performance.neighbor_list=48
     done
     stamp "4M particles"
-    M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
     run $HR $M --set performance.boundary_skip=false
     run $HR $M
     stamp "ncu"
@@ -144,7 +133,6 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "capacities"
     for cap in 2048 4096; do run $HR $W --set performance.staged_search=true --set performance.staged_capacity=$cap; done
     stamp "4M particles"
-    M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
     run $HR $M
     run $HR $M --set performance.staged_search=true
     run $HR $M --set performance.staged_search=true --set performance.staged_capacity=8192

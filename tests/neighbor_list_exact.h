@@ -8,12 +8,12 @@
 #pragma once
 #include <gtest/gtest.h>
 
-#include <cstring>
 #include <string>
 #include <vector>
 
 #include "core/config/scene.h"
 #include "core/sim/world.h"
+#include "tests/same_bits.h"
 #include "core/strategy/registry.h"
 #include "strategies/builtin.h"
 
@@ -51,12 +51,9 @@ inline void expect_neighbor_list_exact_on_mixed_scale_state(sph::Backend backend
     ASSERT_EQ(f[0].count(), f[1].count());
     ASSERT_GT(f[0].count(), 0u);
     EXPECT_EQ(f[0].id, f[1].id);
-    auto same = [](const std::vector<float>& a, const std::vector<float>& b) {
-      return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
-    };
-    EXPECT_TRUE(same(f[0].position, f[1].position));
-    EXPECT_TRUE(same(f[0].velocity, f[1].velocity));
-    EXPECT_TRUE(same(f[0].density, f[1].density));
+    EXPECT_TRUE(same_bits(f[0].position, f[1].position));
+    EXPECT_TRUE(same_bits(f[0].velocity, f[1].velocity));
+    EXPECT_TRUE(same_bits(f[0].density, f[1].density));
     int fine = 0;
     for (int8_t l : f[0].level) fine += l == 1;
     EXPECT_GT(fine, 0);

@@ -13,12 +13,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <string>
 #include <vector>
 
 #include "core/config/scene.h"
 #include "core/sim/world.h"
+#include "tests/same_bits.h"
 
 inline void expect_staged_search_exact(sph::Backend backend, int steps = 30) {
   using namespace sph;
@@ -45,14 +45,11 @@ inline void expect_staged_search_exact(sph::Backend backend, int steps = 30) {
     ASSERT_EQ(f[0].count(), f[2].count());
     ASSERT_GT(f[0].count(), 90000u);
     EXPECT_EQ(f[0].id, f[1].id);
-    auto same = [](const std::vector<float>& a, const std::vector<float>& b) {
-      return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
-    };
-    EXPECT_TRUE(same(f[0].position, f[1].position));
-    EXPECT_TRUE(same(f[0].velocity, f[1].velocity));
-    EXPECT_TRUE(same(f[0].density, f[1].density));
-    EXPECT_TRUE(same(f[0].position, f[2].position));
-    EXPECT_TRUE(same(f[0].density, f[2].density));
+    EXPECT_TRUE(same_bits(f[0].position, f[1].position));
+    EXPECT_TRUE(same_bits(f[0].velocity, f[1].velocity));
+    EXPECT_TRUE(same_bits(f[0].density, f[1].density));
+    EXPECT_TRUE(same_bits(f[0].position, f[2].position));
+    EXPECT_TRUE(same_bits(f[0].density, f[2].density));
     // The fluid has moved: the comparison is not of an untouched initial state.
     float vmax = 0.f;
     for (float v : f[1].velocity) vmax = std::max(vmax, std::abs(v));

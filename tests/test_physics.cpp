@@ -21,6 +21,7 @@
 #include "strategies/builtin.h"
 #include "tests/launches_of.h"
 #include "tests/neighbor_list_exact.h"
+#include "tests/same_bits.h"
 #include "tests/staged_exact.h"
 
 using namespace sph;
@@ -501,12 +502,9 @@ TEST(BoundarySkip, SameStateBitForBitAsWalkingEverywhere) {
     }
     ASSERT_EQ(f[0].count(), f[1].count());
     EXPECT_EQ(f[0].id, f[1].id);
-    auto same = [](const std::vector<float>& a, const std::vector<float>& b) {
-      return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
-    };
-    EXPECT_TRUE(same(f[0].position, f[1].position));
-    EXPECT_TRUE(same(f[0].velocity, f[1].velocity));
-    EXPECT_TRUE(same(f[0].density, f[1].density));
+    EXPECT_TRUE(same_bits(f[0].position, f[1].position));
+    EXPECT_TRUE(same_bits(f[0].velocity, f[1].velocity));
+    EXPECT_TRUE(same_bits(f[0].density, f[1].density));
   }
 }
 

@@ -186,10 +186,12 @@ struct CpuExec {
     const int64_t tiles = (n + T - 1) / T;
 #pragma omp parallel
     {
+      // One buffer per thread, kept across launches (grown when a launch needs more).
       struct alignas(16) Chunk {  // the 16-byte alignment of the Vec4 arrays in shared memory
         unsigned char b[16];
       };
-      std::vector<Chunk> buf(smem_bytes / sizeof(Chunk) + 1);
+      thread_local std::vector<Chunk> buf;
+      if (buf.size() < smem_bytes / sizeof(Chunk) + 1) buf.resize(smem_bytes / sizeof(Chunk) + 1);
       unsigned char* sm = buf.data()->b;
 #pragma omp for schedule(static)
       for (int64_t b = 0; b < tiles; ++b) {

@@ -23,11 +23,10 @@ inline std::vector<uint8_t> near_flags(const GridGeom& g, const std::vector<uint
     for (int z = 0; z < g.nz; ++z)
       for (int y = 0; y < g.ny; ++y)
         for (int x = 0; x < g.nx; ++x) {
-          const int c[3] = {x, y, z};
           uint8_t v = 0;
           for (int d = -reach; d <= reach && !v; ++d) {
             int q[3] = {x, y, z};
-            q[axis] = c[axis] + d;
+            q[axis] += d;
             if (q[axis] < 0 || q[axis] >= n[axis]) continue;
             v = a[g.linear(q[0], q[1], q[2])];
           }

@@ -6,9 +6,9 @@
 // candidate is loaded once per tile instead of once per particle that visits it, and a
 // particle's walk, a chain of dependent loads (the row's offsets, then its candidates),
 // waits on shared memory instead of L1/L2. Measured, it loses (off by default): high_res
-// 16 % slower on an H200, and slower even where every tile stages, since on Hopper L1 and
-// shared memory are one array and the walk is bound by its instructions, not its loads
-// (bench/RESULTS.md, 26th session). It stays as an option for other cards and scenes.
+// 16 % slower on an H200, and slower even early in the run, where most tiles stage: on
+// Hopper L1 and shared memory are one array, and the walk is most likely bound by its
+// instructions rather than its loads (bench/RESULTS.md, 26th session). It stays as an option for other cards and scenes.
 //
 // Window: the box of cells [lo, hi] that bounds the walks of all the tile's particles
 // (GridView::walk_box), as rows (cy, cz) of cells lo.x..hi.x. A row of cells is a
@@ -42,9 +42,8 @@ struct StagedHeader {
   int ok;            // 1: this tile is staged
   int ny;            // rows per z layer of the window
   int w;             // cells per row
-  int nrows;         // rows of the window
-  int total;         // candidates staged
-  int pad[5];
+  int nrows;         // rows of the window (the candidates staged: row_base[kStagedMaxRows])
+  int pad[6];
 };
 static_assert(sizeof(StagedHeader) == 64, "StagedHeader is 64 bytes");
 
@@ -185,7 +184,6 @@ struct StagedWindow {
           rb[2 * t + 1] = excl + a;
           if (t == 31) {
             rb[kStagedMaxRows] = s;
-            H.total = s;
             H.ok = s <= cap;
           }
         }
@@ -199,7 +197,6 @@ struct StagedWindow {
             s += len;
           }
           rb[kStagedMaxRows] = s;
-          H.total = s;
           H.ok = s <= cap;
         }
 #endif

@@ -41,7 +41,7 @@ struct BoundaryLevel {
   float psi = 0.f;   // boundary volume (Akinci et al. 2012), one value per level
   int count = 0;
   // Optional (performance.boundary_skip): per cell of grid, 1 where a boundary particle
-  // lies within the reach of a search from it (WorldImpl::boundary_near_flags). The
+  // lies within the reach of a search from it (near_flags, core/neighbors/near_flags.h). The
   // density and force passes skip the walk of the wall's cells where it is 0: that walk
   // would visit only empty cells, so the sums are unchanged bit for bit. The reach is
   // that of the largest support a particle of this level can have (h_l, or h_L for fine

@@ -1102,9 +1102,8 @@ class WorldImpl final : public World {
       // shell, so most searches find none, and a particle away from the walls then walks 9
       // rows of empty cells instead of about 21 (cells of h_L / 2); the offsets cover the
       // whole domain, 8 times fewer of them (high_res: 29 bytes per fluid particle less).
-      // performance.boundary_cells_per_h = 2 halves them: with boundary_skip the particles
-      // away from the walls no longer walk them, and one next to a wall then visits about
-      // a third of the candidates (as the fluid's cells of h / 2 do).
+      // performance.boundary_cells_per_h = 2 halves them (fewer wall candidates per wall
+      // neighbour in more rows): 7-17 % slower on an H200 (26th session), so 1 stays.
       B.geom = make_geom(m_scene, m_consts.level_h[l] / float(m_scene.boundary_cells_per_h), m_margin, 0);
       const GridGeom& g = B.geom;
       std::vector<Vec3> bp(n);
