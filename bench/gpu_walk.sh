@@ -16,13 +16,22 @@
 #     performance.staged_search (core/neighbors/staged.h): the parity tests that cover it,
 #     whole high_res runs off and on (with and without the 48-slot neighbour list, at
 #     other staged capacities), the 4M high_res, ncu of the staged and global kernels
+#   source .device/prelude.sh && MODE=lanes bash bench/gpu_walk.sh   # (about 4 min)
+#     SPH_DENSITY_LANES_MIN_BLOCKS / SPH_FORCES_LANES_MIN_BLOCKS (the two passes with
+#     several lanes, split_merge's and low_res's teams of 4): the default build (8) against
+#     DL (default "10 12") and FL (default "9 10"): whole split_merge, low_res and
+#     high_res runs, then ncu of every kernel of a split_merge step in mid run
+#   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
+#     a -lineinfo build; ncu (full set, source counters) of high_res's density and
+#     force launches at step 1500 and at step 100; the source pages (SASS with stall
+#     samples, CUDA lines) as gzipped CSV in $OUT
 # Output: $OUT/walk_$MODE.log (CMake and build logs in $LOGD, default /tmp/walk_logs).
 set -uo pipefail
 OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged) ;; *) echo "MODE must be skip, bounds, fbounds, cells or staged, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes or late, not '$MODE'" >&2; exit 2 ;; esac
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -43,16 +52,20 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   HR=scenes/paper/high_res.toml
   W="--backend cuda --warmup 0 --steps 2000"
   M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
-  # A launch-bound sweep: the default build against builds $B-<sfx><n> with -D<macro>=<n>
-  # for each n of the list (built side by side), then whole high_res runs (two rounds) and
-  # the 4M scene (first round).
-  bounds_sweep() {
-    local sfx=$1 macro=$2 list=$3 n t rep
+  # Builds $B-<sfx><n> with -D<macro>=<n> for each n of the list, side by side.
+  build_variants() {
+    local sfx=$1 macro=$2 list=$3 n
     for n in $list; do
       (cmake -S . -B $B-$sfx$n $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-D$macro=$n" \
          > "$LOGD/cmake_$sfx$n.log" 2>&1 && cmake --build $B-$sfx$n -j 4 --target scene_bench > "$LOGD/build_$sfx$n.log" 2>&1 ||
          echo "build $sfx$n failed") &
     done
+  }
+  # A launch-bound sweep: the default build against the builds of build_variants, then
+  # whole high_res runs (two rounds) and the 4M scene (first round).
+  bounds_sweep() {
+    local sfx=$1 macro=$2 list=$3 n t rep
+    build_variants "$sfx" "$macro" "$list"
     wait
     stamp "variants built"
     for rep in 1 2; do
@@ -65,7 +78,59 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     done
     SB=$B/bench/scene_bench
   }
-  if [ "$MODE" = fbounds ]; then
+  SM=scenes/paper/split_merge.toml
+  LR=scenes/paper/low_res.toml
+  if [ "$MODE" = lanes ]; then
+    # The bounds of the passes with several lanes: split_merge and low_res run teams of 4.
+    DL=${DL:-10 12}
+    FL=${FL:-9 10}
+    build_variants dl SPH_DENSITY_LANES_MIN_BLOCKS "$DL"
+    build_variants fl SPH_FORCES_LANES_MIN_BLOCKS "$FL"
+    wait
+    stamp "variants built"
+    grep -hE "ptxas info.*team_kernel|spill" "$LOGD"/build_dl*.log "$LOGD"/build_fl*.log 2> /dev/null | head -5
+    for rep in 1 2; do
+      for t in $B $(for n in $DL; do echo $B-dl$n; done) $(for n in $FL; do echo $B-fl$n; done); do
+        SB=$t/bench/scene_bench
+        echo "== $t (round $rep)"
+        run $SM $W
+        run $LR $W
+        [ $rep = 1 ] && run $HR $W
+      done
+    done
+    SB=$B/bench/scene_bench
+    stamp "ncu: every kernel of a split_merge step in mid run"
+    if command -v ncu > /dev/null; then
+      timeout 240 ncu --clock-control none --launch-skip 12000 --launch-count 60 \
+        --section LaunchStats --section Occupancy --section SpeedOfLight \
+        $SB $SM --backend cuda --warmup 0 --steps 2000 --set performance.cuda_graphs=false > "$OUTD/ncu_split_merge.txt" 2>&1
+      grep -E "^  [a-zA-Z_].*\(|Duration|Waves Per SM|Registers Per|Achieved Occupancy|Grid Size|Block Size" \
+        "$OUTD/ncu_split_merge.txt" | sed -E 's/^(.{160}).*/\1/' | head -400
+    fi
+  elif [ "$MODE" = late ]; then
+    stamp "a -lineinfo build"
+    cmake -S . -B $B-li $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-lineinfo" > "$LOGD/cmake_li.log" 2>&1 &&
+      cmake --build $B-li -j 16 --target scene_bench > "$LOGD/build_li.log" 2>&1 || { echo "lineinfo build failed"; tail -20 "$LOGD/build_li.log"; }
+    SB=$B-li/bench/scene_bench
+    run $HR $W
+    if command -v ncu > /dev/null; then
+      for st in 1500 100; do
+        stamp "ncu full, density and forces of step $st"
+        timeout 240 ncu --clock-control none -k regex:team_kernel --launch-skip $((2 * st)) --launch-count 2 --set full \
+          --import-source yes -o "$LOGD/late$st" -f $SB $HR --backend cuda --warmup 0 --steps $((st + 5)) \
+          --set performance.cuda_graphs=false > "$LOGD/ncu_late$st.log" 2>&1 || tail -5 "$LOGD/ncu_late$st.log"
+        ncu -i "$LOGD/late$st.ncu-rep" --page details --print-details all > "$OUTD/late${st}_details.txt" 2>&1 ||
+          ncu -i "$LOGD/late$st.ncu-rep" --page details > "$OUTD/late${st}_details.txt" 2>&1
+        grep -E "team_kernel|Duration|Registers Per|Achieved Occupancy|Memory Throughput|Compute \(SM\)|Executed Ipc|Issue Slots Busy|No Eligible|Active Warps Per|Eligible Warps|Avg. Active Threads|Avg. Not Predicated|Branch Efficiency|Warp Cycles Per Issued|L1/TEX Hit|L2 Hit|Executed Instructions  " \
+          "$OUTD/late${st}_details.txt" | sed -E 's/^(.{160}).*/\1/' | head -80
+        ncu -i "$LOGD/late$st.ncu-rep" --page source --csv --print-source cuda,sass > "$LOGD/late${st}_source.csv" 2>&1 ||
+          ncu -i "$LOGD/late$st.ncu-rep" --page source --csv --print-source sass > "$LOGD/late${st}_source.csv" 2>&1
+        head -c 300 "$LOGD/late${st}_source.csv"; echo
+        gzip -c "$LOGD/late${st}_source.csv" > "$OUTD/late${st}_source.csv.gz"
+        ls -la "$OUTD"
+      done
+    fi
+  elif [ "$MODE" = fbounds ]; then
     # SPH_FORCES_MIN_BLOCKS: the force pass's own launch bounds at one lane, the default
     # build (9) against FB (the 26th session swept 6 7 9 against 8).
     bounds_sweep f SPH_FORCES_MIN_BLOCKS "${FB:-8 10}"

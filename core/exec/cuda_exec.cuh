@@ -61,15 +61,28 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 #if SPH_FORCES_MIN_BLOCKS < 1
 #error "SPH_FORCES_MIN_BLOCKS must be at least 1 (SPH_TEAM_MIN_BLOCKS=0 turns every team bound off)"
 #endif
+// SPH_DENSITY_LANES_MIN_BLOCKS, SPH_FORCES_LANES_MIN_BLOCKS: the same two passes with
+// several lanes per particle (the adaptive scenes' teams of 4, the heavy particles'
+// launch), for sweeping them apart from the one-lane bounds (bench/gpu_walk.sh
+// MODE=lanes); both default to SPH_TEAM_MIN_BLOCKS.
+#ifndef SPH_DENSITY_LANES_MIN_BLOCKS
+#define SPH_DENSITY_LANES_MIN_BLOCKS SPH_TEAM_MIN_BLOCKS
+#endif
+#ifndef SPH_FORCES_LANES_MIN_BLOCKS
+#define SPH_FORCES_LANES_MIN_BLOCKS SPH_TEAM_MIN_BLOCKS
+#endif
+#if SPH_TEAM_MIN_BLOCKS > 0 && (SPH_DENSITY_LANES_MIN_BLOCKS < 1 || SPH_FORCES_LANES_MIN_BLOCKS < 1)
+#error "SPH_DENSITY_LANES_MIN_BLOCKS and SPH_FORCES_LANES_MIN_BLOCKS must be at least 1"
+#endif
 // A wrapper (SkipListed, OverList) names the pass it runs as Wrapped and takes its bounds.
 template <int T, class F>
 constexpr int team_min_blocks() {
   if constexpr (requires { typename F::Wrapped; })
     return team_min_blocks<T, typename F::Wrapped>();
-  else if constexpr (T == 1 && requires { F::kDensityTeam; })
-    return SPH_DENSITY_MIN_BLOCKS;
-  else if constexpr (T == 1 && requires { F::kForcesTeam; })
-    return SPH_FORCES_MIN_BLOCKS;
+  else if constexpr (requires { F::kDensityTeam; })
+    return T == 1 ? SPH_DENSITY_MIN_BLOCKS : SPH_DENSITY_LANES_MIN_BLOCKS;
+  else if constexpr (requires { F::kForcesTeam; })
+    return T == 1 ? SPH_FORCES_MIN_BLOCKS : SPH_FORCES_LANES_MIN_BLOCKS;
   else
     return SPH_TEAM_MIN_BLOCKS;
 }
