@@ -21,6 +21,9 @@
 #     several lanes, split_merge's and low_res's teams of 4): the default build (8) against
 #     DL (default "10 12") and FL (default "9 10"): whole split_merge, low_res and
 #     high_res runs, then ncu of every kernel of a split_merge step in mid run
+#   source .device/prelude.sh && MODE=order bash bench/gpu_walk.sh   # (about 4 min)
+#     SPH_TEAM_ORDER=1 (the team kernels take the particles from the last): the parity
+#     suite of that build, whole split_merge, split_only, low_res and high_res runs
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -31,7 +34,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes or late, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late or order, not '$MODE'" >&2; exit 2 ;; esac
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -107,6 +110,21 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       grep -E "^  [a-zA-Z_].*\(|Duration|Waves Per SM|Registers Per|Achieved Occupancy|Grid Size|Block Size" \
         "$OUTD/ncu_split_merge.txt" | sed -E 's/^(.{160}).*/\1/' | head -400
     fi
+  elif [ "$MODE" = order ]; then
+    (cmake -S . -B $B-o1 $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_TEAM_ORDER=1" \
+       > "$LOGD/cmake_o1.log" 2>&1 && cmake --build $B-o1 -j 16 --target test_gpu_parity scene_bench > "$LOGD/build_o1.log" 2>&1) ||
+      { echo "build o1 failed"; grep -E "error" -A3 "$LOGD/build_o1.log" | head -20; }
+    stamp "parity tests of the reversed build"
+    $B-o1/tests/test_gpu_parity 2>&1 | grep -E "^\[  |Failure" | head -30
+    SO=scenes/paper/split_only.toml
+    for rep in 1 2; do
+      for t in $B $B-o1; do
+        SB=$t/bench/scene_bench
+        echo "== $t (round $rep)"
+        for sc in $SM $SO $LR $HR; do run $sc $W; done
+      done
+    done
+    SB=$B/bench/scene_bench
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"
     cmake -S . -B $B-li $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-lineinfo" > "$LOGD/cmake_li.log" 2>&1 &&

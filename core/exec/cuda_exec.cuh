@@ -74,6 +74,11 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 #if SPH_TEAM_MIN_BLOCKS > 0 && (SPH_DENSITY_LANES_MIN_BLOCKS < 1 || SPH_FORCES_LANES_MIN_BLOCKS < 1)
 #error "SPH_DENSITY_LANES_MIN_BLOCKS and SPH_FORCES_LANES_MIN_BLOCKS must be at least 1"
 #endif
+// SPH_TEAM_ORDER (build-time): 0 (the default) hands particle i to thread group i of a
+// team kernel, 1 hands it particle n - 1 - i (team_kernel_dev).
+#ifndef SPH_TEAM_ORDER
+#define SPH_TEAM_ORDER 0
+#endif
 // A wrapper (SkipListed, OverList) names the pass it runs as Wrapped and takes its bounds.
 template <int T, class F>
 constexpr int team_min_blocks() {
@@ -98,7 +103,11 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ co
   const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << ((threadIdx.x & 31u) & ~unsigned(T - 1)));
   const int64_t stride = int64_t(gridDim.x) * blockDim.x;
   for (int64_t t = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; t / T < n; t += stride) {
-    const int i = int(t / T);
+    // SPH_TEAM_ORDER 1: the last particles go to the first blocks. The blocks are
+    // scheduled in index order, and the sorted order puts the level-1 particles (the
+    // widest searches) after the level-0 ones; a particle's sums do not depend on where
+    // it runs, so either order gives the same results bit for bit.
+    const int i = SPH_TEAM_ORDER ? int(n - 1 - t / T) : int(t / T);
     typename F::Acc a{};
     RowSplit rows{lane, T - 1};
     f.gather(i, rows, a);
