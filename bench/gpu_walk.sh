@@ -21,11 +21,10 @@
 #     several lanes, split_merge's and low_res's teams of 4): the default build (8) against
 #     DL (default "10 12") and FL (default "9 10"): whole split_merge, low_res and
 #     high_res runs, then ncu of every kernel of a split_merge step in mid run
-#   source .device/prelude.sh && MODE=order bash bench/gpu_walk.sh   # (about 6 min)
-#     SPH_TEAM_ORDER=1 (the team kernels take the particles from the last) and
-#     SPH_FLAT_WALK (one loop over several rows' candidates) with FW rows: the parity
-#     suites of those builds, whole split_merge, high_res, split_only and low_res runs,
-#     ncu of the first flat build at step 1500
+#   source .device/prelude.sh && MODE=order bash bench/gpu_walk.sh   # (about 5 min)
+#     SPH_TEAM_ORDER 1 (the default: the team kernels take the particles from the last)
+#     against 0: the parity suite of the 0 build, whole split_merge, split_only, high_res
+#     and low_res runs
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -114,38 +113,23 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         "$OUTD/ncu_split_merge.txt" | sed -E 's/^(.{160}).*/\1/' | head -400
     fi
   elif [ "$MODE" = order ]; then
-    # SPH_TEAM_ORDER=1 ($B-o1) and SPH_FLAT_WALK (core/base/macros.h) with FW rows
-    # (default "8 16 25", $B-w<n>); the parity suite of $B-o1 and of the first FW build,
-    # whole runs of the paper's scenes, ncu of high_res's step 1500 for the first FW build.
-    FW=${FW:-8 16 25}
-    FW1=${FW%% *}
-    build_variants o SPH_TEAM_ORDER 1 "test_gpu_parity scene_bench"
-    build_variants w SPH_FLAT_WALK "$FW1" "test_gpu_parity scene_bench"
-    build_variants w SPH_FLAT_WALK "${FW#$FW1}"
+    # The default build (SPH_TEAM_ORDER=1) against SPH_TEAM_ORDER=0 ($B-o0), whose parity
+    # suite runs too; whole runs of the paper's scenes. (The 27th session's run of this
+    # mode, at e532a7d + 46d8bd2, also timed SPH_FLAT_WALK, since removed.)
+    build_variants o SPH_TEAM_ORDER 0 "test_gpu_parity scene_bench"
     wait
-    stamp "variants built"
-    for t in $B-o1 $B-w$FW1; do
-      echo "-- parity tests of $t"
-      $t/tests/test_gpu_parity 2>&1 | grep -E "^\[  |Failure" | head -30
-    done
+    stamp "variant built"
+    echo "-- parity tests of $B-o0"
+    $B-o0/tests/test_gpu_parity 2>&1 | grep -E "^\[  |Failure" | head -30
     SO=scenes/paper/split_only.toml
     for rep in 1 2; do
       stamp "whole runs, round $rep"
-      for t in $B $B-o1 $(for n in $FW; do echo $B-w$n; done); do
+      for t in $B $B-o0; do
         SB=$t/bench/scene_bench
         echo "== $t (round $rep)"
-        for sc in $SM $HR; do run $sc $W; done
-        [ $rep = 1 ] && for sc in $SO $LR; do run $sc $W; done
+        for sc in $SM $SO $HR $LR; do run $sc $W; done
       done
     done
-    SB=$B-w$FW1/bench/scene_bench
-    if command -v ncu > /dev/null; then
-      stamp "ncu of $B-w$FW1 at step 1500"
-      timeout 200 ncu --clock-control none -k regex:team_kernel --launch-skip 3000 --launch-count 2 \
-        --section LaunchStats --section Occupancy --section SpeedOfLight --section InstructionStats --section WarpStateStats \
-        $SB $HR --backend cuda --warmup 0 --steps 1505 --set performance.cuda_graphs=false 2>&1 |
-        grep -E "team_kernel|Duration|Registers Per|Achieved Occupancy|Executed Instructions |Avg. Active Threads|Local" | head -30
-    fi
     SB=$B/bench/scene_bench
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"

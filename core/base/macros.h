@@ -48,17 +48,6 @@
 #if SPH_PRETEST != 0 && SPH_PRETEST != 1 && SPH_PRETEST != 2
 #error "SPH_PRETEST must be 0, 1 or 2"
 #endif
-// SPH_FLAT_WALK (build-time, 0 = off, the default): N > 0 visits the candidates of up to
-// N rows of cells in one flattened loop (GridView::walk_flat) instead of one loop per
-// row, the same candidates in the same order. Late in high_res a warp's lanes have
-// different candidate counts per row (ncu at step 1500 on the H100: 11.4 of 32 threads
-// active in the candidate loop, 23 at step 100; bench/results/s27_20261223).
-#ifndef SPH_FLAT_WALK
-#define SPH_FLAT_WALK 0
-#endif
-#if SPH_FLAT_WALK < 0 || SPH_FLAT_WALK > 64
-#error "SPH_FLAT_WALK must be 0 (off) or a number of rows in [1, 64]"
-#endif
 #ifndef SPH_QUEUE
 #define SPH_QUEUE 16
 #endif

@@ -74,10 +74,18 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 #if SPH_TEAM_MIN_BLOCKS > 0 && (SPH_DENSITY_LANES_MIN_BLOCKS < 1 || SPH_FORCES_LANES_MIN_BLOCKS < 1)
 #error "SPH_DENSITY_LANES_MIN_BLOCKS and SPH_FORCES_LANES_MIN_BLOCKS must be at least 1"
 #endif
-// SPH_TEAM_ORDER (build-time): 0 (the default) hands particle i to thread group i of a
-// team kernel, 1 hands it particle n - 1 - i (team_kernel_dev).
+// SPH_TEAM_ORDER (build-time): 1 (the default) hands particle n - 1 - i to thread group
+// i of a team kernel, 0 hands it particle i (team_kernel_dev). The blocks start in index
+// order, so with 1 the level-1 particles, which the sort puts last and whose searches are
+// the widest, start first and the light level-0 blocks fill the end of the launch. On
+// the H100 (27th session, bench/gpu_walk.sh MODE=order): split_merge 0.2745 against
+// 0.2895 ms/step, split_only 0.2746 against 0.2905, high_res 0.6615 against 0.6635,
+// low_res 0.1530 against 0.1516. The same results bit for bit (test_gpu_parity).
 #ifndef SPH_TEAM_ORDER
-#define SPH_TEAM_ORDER 0
+#define SPH_TEAM_ORDER 1
+#endif
+#if SPH_TEAM_ORDER != 0 && SPH_TEAM_ORDER != 1
+#error "SPH_TEAM_ORDER must be 0 or 1"
 #endif
 // A wrapper (SkipListed, OverList) names the pass it runs as Wrapped and takes its bounds.
 template <int T, class F>
@@ -103,10 +111,8 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ co
   const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << ((threadIdx.x & 31u) & ~unsigned(T - 1)));
   const int64_t stride = int64_t(gridDim.x) * blockDim.x;
   for (int64_t t = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; t / T < n; t += stride) {
-    // SPH_TEAM_ORDER 1: the last particles go to the first blocks. The blocks are
-    // scheduled in index order, and the sorted order puts the level-1 particles (the
-    // widest searches) after the level-0 ones; a particle's sums do not depend on where
-    // it runs, so either order gives the same results bit for bit.
+    // SPH_TEAM_ORDER 1: the last particles go to the first blocks (see its definition);
+    // a particle's sums do not depend on where it runs: either order gives the same bits.
     const int i = SPH_TEAM_ORDER ? int(n - 1 - t / T) : int(t / T);
     typename F::Acc a{};
     RowSplit rows{lane, T - 1};

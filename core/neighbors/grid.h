@@ -79,12 +79,6 @@ struct GridView {
   // candidates beyond r are dropped, which contribute nothing: results are unchanged.
   template <class F>
   SPH_HD SPH_INLINE void for_each_candidate(Vec3 x, float r, RowSplit& rows, F&& f) const {
-#if SPH_FLAT_WALK > 0
-    if (off) {
-      walk_flat(x, r, rows, f);
-      return;
-    }
-#endif
     walk(x, r, [&](uint32_t s, uint32_t e) { visit_row(s, e, rows, f); });
   }
   // Calls visit(cy, cz, xl, xh) for every row of cells that for_each_candidate visits, in
@@ -201,45 +195,6 @@ struct GridView {
     while (next_row(w, k0, k1)) visit(off[k0], off[k1 + 1]);
 #endif
   }
-#if SPH_FLAT_WALK > 0
-  // for_each_candidate with the rows' loop and the candidates' loop flattened
-  // (SPH_FLAT_WALK, core/base/macros.h): up to SPH_FLAT_WALK rows' ranges (this lane's
-  // share, the empty ones left out) are found first, then their candidates are visited
-  // in one loop that moves on to the next range where one ends. A warp then runs about
-  // as many iterations as its busiest lane has candidates in those rows, not the sum over
-  // the rows of each row's busiest lane. The same candidates in the same order.
-  template <class F>
-  SPH_HD SPH_INLINE void walk_flat(Vec3 x, float r, const RowSplit& rows, F& f) const {
-    uint32_t ts[SPH_FLAT_WALK], te[SPH_FLAT_WALK];
-    RowWalk w = row_walk(x, r);
-    const uint32_t step = uint32_t(rows.mask) + 1u, lane = uint32_t(rows.lane);
-    bool more = true;
-    while (more) {
-      int n = 0;
-      uint32_t k0, k1;
-      while (n < SPH_FLAT_WALK && (more = next_row(w, k0, k1))) {
-        const uint32_t s = off[k0] + lane, e = off[k1 + 1];
-        if (s < e) {
-          ts[n] = s;
-          te[n] = e;
-          ++n;
-        }
-      }
-      if (n == 0) continue;
-      int k = 0;
-      uint32_t j = ts[0], e = te[0];
-      for (;;) {
-        f(j);
-        j += step;
-        if (j >= e) {
-          if (++k == n) break;
-          j = ts[k];
-          e = te[k];
-        }
-      }
-    }
-  }
-#endif
   // The rows of cells (cy, cz) of the cube [x - r, x + r], walked in key order.
   struct RowWalk {
     Vec3 x;
