@@ -21,10 +21,10 @@
 #     several lanes, split_merge's and low_res's teams of 4): the default build (8) against
 #     DL (default "10 12") and FL (default "9 10"): whole split_merge, low_res and
 #     high_res runs, then ncu of every kernel of a split_merge step in mid run
-#   source .device/prelude.sh && MODE=order bash bench/gpu_walk.sh   # (about 5 min)
-#     SPH_TEAM_ORDER 1 (the default: the team kernels take the particles from the last)
-#     against 0: the parity suite of the 0 build, whole split_merge, split_only, high_res
-#     and low_res runs
+#   source .device/prelude.sh && MODE=order bash bench/gpu_walk.sh   # (about 4 min)
+#     performance.team_order "forward" against "last_first" (the density and force
+#     passes start from the last particle): its parity test, whole runs of the paper's
+#     scenes and dam_break_pillar, the 4M scene
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -45,7 +45,9 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   git rev-parse --short HEAD 2> /dev/null
   stamp "configure and build"
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
-  cmake --build $B -j 16 --target test_gpu_parity scene_bench > "$LOGD/build.log" 2>&1 ||
+  TARGETS="test_gpu_parity scene_bench"
+  [ "$MODE" = order ] && TARGETS=all  # its ctest -L gpu needs every test
+  cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
   SB=$B/bench/scene_bench
@@ -113,24 +115,29 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         "$OUTD/ncu_split_merge.txt" | sed -E 's/^(.{160}).*/\1/' | head -400
     fi
   elif [ "$MODE" = order ]; then
-    # The default build (SPH_TEAM_ORDER=1) against SPH_TEAM_ORDER=0 ($B-o0), whose parity
-    # suite runs too; whole runs of the paper's scenes. (The 27th session's run of this
-    # mode, at e532a7d + 46d8bd2, also timed SPH_FLAT_WALK, since removed.)
-    build_variants o SPH_TEAM_ORDER 0 "test_gpu_parity scene_bench"
-    wait
-    stamp "variant built"
-    echo "-- parity tests of $B-o0"
-    $B-o0/tests/test_gpu_parity 2>&1 | grep -E "^\[  |Failure" | head -30
+    # performance.team_order "forward" against "last_first" ("auto" is last_first in the
+    # adaptive scenes): the parity test, whole runs of the paper's scenes and of
+    # dam_break_pillar, the 4M scene. (The 27th session's first run of this mode, at
+    # e532a7d + 46d8bd2, compared builds with the order fixed at build time and also timed
+    # a flattened candidate loop, SPH_FLAT_WALK, since removed: walk_order.log.)
+    stamp "parity test"
+    $B/tests/test_gpu_parity --gtest_filter='*TeamOrder*' 2>&1 | grep -E "^\[  |Failure|max" | head -20
     SO=scenes/paper/split_only.toml
+    TO="--set performance.team_order"
     for rep in 1 2; do
       stamp "whole runs, round $rep"
-      for t in $B $B-o0; do
-        SB=$t/bench/scene_bench
-        echo "== $t (round $rep)"
-        for sc in $SM $SO $HR $LR; do run $sc $W; done
+      scenes="$SM $HR"
+      [ $rep = 1 ] && scenes="$SM $SO $HR $LR scenes/dam_break_pillar.toml"
+      for sc in $scenes; do
+        run $sc $W $TO='"forward"'
+        run $sc $W $TO='"last_first"'
       done
     done
-    SB=$B/bench/scene_bench
+    stamp "4M particles"
+    run $HR $M $TO='"forward"'
+    run $HR $M $TO='"last_first"'
+    stamp "ctest -L gpu"
+    timeout 120 ctest --test-dir $B -L gpu 2>&1 | tail -4
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"
     cmake -S . -B $B-li $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-lineinfo" > "$LOGD/cmake_li.log" 2>&1 &&

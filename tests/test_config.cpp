@@ -496,6 +496,14 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("performance.boundary_cells_per_h"), npos) << msg;
   msg = load_error(kBase, {"performance.boundary_skip=2"});
   EXPECT_NE(msg.find("performance.boundary_skip"), npos) << msg;
+  // team_order: "auto" (-1) by default, "forward" 0, "last_first" 1.
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).team_order, -1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.team_order=\"forward\""}).team_order, 0);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.team_order=\"last_first\""}).team_order, 1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.team_order=\"auto\""}).team_order, -1);
+  msg = load_error(kBase, {"performance.team_order=\"backward\""});
+  EXPECT_NE(msg.find("performance.team_order"), npos) << msg;
+  EXPECT_NE(msg.find("last_first"), npos) << msg;
   msg = load_error(kBase + "\n[output]\nbackground_writes = 1\n");
   EXPECT_NE(msg.find("output.background_writes"), npos) << msg;
   EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"output.background_writes=false"}).background_writes);

@@ -365,6 +365,17 @@ TEST(GpuParity, CountingSortMatchesRadixSort) {
   expect_same_in_both_scenes("counting vs radix sort", "performance.sort=\"radix\"", "performance.sort=\"counting\"");
 }
 
+// performance.team_order on the GPU: the density and force kernels hand particle n - 1 - t
+// to thread group t, or t; a particle's sums do not depend on where it runs, so the
+// single-scale run is the same bit for bit (the split-and-merge scene, whose merge elects
+// owners by atomics, within its tolerance). With and without graphs.
+TEST(GpuParity, TeamOrderLastFirstMatchesForward) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  expect_same_in_both_scenes("last_first vs forward", "performance.team_order=\"forward\"",
+                             "performance.team_order=\"last_first\"");
+}
+
 // performance.neighbor_list on the GPU: each lane of the force pass reads the neighbours
 // its lane of the density pass listed, in the order it found them, so a single-scale
 // run is the same bit for bit as with the search at the same lanes. One lane and "auto"

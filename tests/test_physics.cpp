@@ -508,6 +508,39 @@ TEST(BoundarySkip, SameStateBitForBitAsWalkingEverywhere) {
   }
 }
 
+// performance.team_order: the density and force passes hand the particles to their
+// threads from the last ("last_first") or from the first ("forward"); a particle's sums
+// do not depend on that, so the states are the same bit for bit (split_merge, where
+// "auto" is last_first, with a decision every 5 steps, and the small dam break, with 4
+// lanes per particle). A wrong mapping (a particle skipped, done twice or read past
+// the end) changes the state.
+TEST(TeamOrder, LastFirstSameStateBitForBitAsForward) {
+  register_builtin_strategies(StrategyRegistry::global());
+  struct Case {
+    const char* scene;
+    std::vector<std::string> sets;
+  };
+  const std::vector<Case> cases = {
+      {"/scenes/paper/split_merge.toml", {"resolution.target_count=4000", "adaptivity.decide_interval=5"}},
+      {"/scenes/tests/dam_break_small.toml", {"performance.lanes_per_particle=4"}}};
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.scene);
+    FrameSnapshot f[2];
+    for (int last = 0; last < 2; ++last) {
+      std::vector<std::string> sets = c.sets;
+      sets.push_back(std::string("performance.team_order=") + (last ? "\"last_first\"" : "\"forward\""));
+      auto w = World::create(load_scene(std::string(SPINDRIFT_SOURCE_DIR) + c.scene, sets), Backend::Cpu);
+      for (int k = 0; k < 60; ++k) w->step();
+      f[last] = w->snapshot();
+    }
+    ASSERT_EQ(f[0].count(), f[1].count());
+    EXPECT_EQ(f[0].id, f[1].id);
+    EXPECT_TRUE(same_bits(f[0].position, f[1].position));
+    EXPECT_TRUE(same_bits(f[0].velocity, f[1].velocity));
+    EXPECT_TRUE(same_bits(f[0].density, f[1].density));
+  }
+}
+
 // The counting sort's passes alone, against std::stable_sort of (key, index): random
 // keys over few cells (crowded ones among them), removed entries (the invalid key) and
 // entries past the total. The live region, its keys and the offsets are the stable

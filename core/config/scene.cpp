@@ -219,6 +219,13 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // a wall visits fewer wall candidates in more rows; 8 times the wall grid's offsets.
   sc.boundary_cells_per_h = int(p.get_int_in("boundary_cells_per_h", sc.boundary_cells_per_h, 1, 2));
   sc.staged_capacity = int(p.get_int_in("staged_capacity", sc.staged_capacity, 256, 8192));
+  // team_order: "auto" (last_first for adaptive worlds), "forward" or "last_first": the
+  // density and force passes start from the first or from the last particle of the
+  // sorted order (CUDA blocks start in index order; the results are the same bits).
+  if (p.has("team_order")) {
+    const std::string v = p.get_enum("team_order", {"auto", "forward", "last_first"});
+    sc.team_order = v == "auto" ? -1 : v == "last_first" ? 1 : 0;
+  }
   if (sc.staged_search && sc.lanes_per_particle > 1)
     p.fail("staged_search", "runs one thread per particle, but lanes_per_particle is " +
                                 std::to_string(sc.lanes_per_particle) +

@@ -168,6 +168,12 @@ struct SceneConfig {
   bool boundary_skip = true;
   // [performance] boundary_cells_per_h: the wall grids' cells are h_l / this (1 or 2).
   int boundary_cells_per_h = 1;
+  // [performance] team_order: which particle the density and force passes hand to the
+  // first thread group: 0 "forward" (particle 0 first), 1 "last_first" (the last one
+  // first), -1 "auto" (the default): last_first in adaptive worlds, whose sorted order
+  // ends with the level-1 particles and their wide searches, forward otherwise
+  // (WorldImpl::team_last_first). The same results bit for bit either way.
+  signed char team_order = -1;
   int staged_capacity = 3072;
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};

@@ -74,19 +74,6 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 #if SPH_TEAM_MIN_BLOCKS > 0 && (SPH_DENSITY_LANES_MIN_BLOCKS < 1 || SPH_FORCES_LANES_MIN_BLOCKS < 1)
 #error "SPH_DENSITY_LANES_MIN_BLOCKS and SPH_FORCES_LANES_MIN_BLOCKS must be at least 1"
 #endif
-// SPH_TEAM_ORDER (build-time): 1 (the default) hands particle n - 1 - i to thread group
-// i of a team kernel, 0 hands it particle i (team_kernel_dev). The blocks start in index
-// order, so with 1 the level-1 particles, which the sort puts last and whose searches are
-// the widest, start first and the light level-0 blocks fill the end of the launch. On
-// the H100 (27th session, bench/gpu_walk.sh MODE=order): split_merge 0.2745 against
-// 0.2895 ms/step, split_only 0.2746 against 0.2905, high_res 0.6615 against 0.6635,
-// low_res 0.1530 against 0.1516. The same results bit for bit (test_gpu_parity).
-#ifndef SPH_TEAM_ORDER
-#define SPH_TEAM_ORDER 1
-#endif
-#if SPH_TEAM_ORDER != 0 && SPH_TEAM_ORDER != 1
-#error "SPH_TEAM_ORDER must be 0 or 1"
-#endif
 // A wrapper (SkipListed, OverList) names the pass it runs as Wrapped and takes its bounds.
 template <int T, class F>
 constexpr int team_min_blocks() {
@@ -105,15 +92,15 @@ constexpr int team_min_blocks() {
 #define SPH_TEAM_BOUNDS(T, F)
 #endif
 template <int T, class F>
-__global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ count, F f) {
+__global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ count, F f, bool last_first) {
   const int64_t n = *count;
   const int lane = int(threadIdx.x) & (T - 1);
   const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << ((threadIdx.x & 31u) & ~unsigned(T - 1)));
   const int64_t stride = int64_t(gridDim.x) * blockDim.x;
   for (int64_t t = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; t / T < n; t += stride) {
-    // SPH_TEAM_ORDER 1: the last particles go to the first blocks (see its definition);
-    // a particle's sums do not depend on where it runs: either order gives the same bits.
-    const int i = SPH_TEAM_ORDER ? int(n - 1 - t / T) : int(t / T);
+    // last_first: the last particles go to the first blocks (for_each_team_dev); a
+    // particle's sums do not depend on where it runs, so either order gives the same bits.
+    const int i = last_first ? int(n - 1 - t / T) : int(t / T);
     typename F::Acc a{};
     RowSplit rows{lane, T - 1};
     f.gather(i, rows, a);
@@ -189,27 +176,31 @@ struct CudaExec {
     if (e != cudaSuccess) detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity));
   }
 
+  // last_first: thread group t takes particle n - 1 - t instead of t. Blocks start in
+  // index order, so the particles at the end of the order start first
+  // (performance.team_order); the results are the same bit for bit.
   template <class F>
-  static void for_each_team_dev(const char* name, const int* d_count, int64_t capacity, int lanes, const F& f) {
+  static void for_each_team_dev(const char* name, const int* d_count, int64_t capacity, int lanes, const F& f,
+                                bool last_first = false) {
     switch (lanes) {
-      case 1: return team_launch<1>(name, d_count, capacity, f);
-      case 2: return team_launch<2>(name, d_count, capacity, f);
-      case 4: return team_launch<4>(name, d_count, capacity, f);
-      case 8: return team_launch<8>(name, d_count, capacity, f);
-      case 16: return team_launch<16>(name, d_count, capacity, f);
-      case 32: return team_launch<32>(name, d_count, capacity, f);
+      case 1: return team_launch<1>(name, d_count, capacity, f, last_first);
+      case 2: return team_launch<2>(name, d_count, capacity, f, last_first);
+      case 4: return team_launch<4>(name, d_count, capacity, f, last_first);
+      case 8: return team_launch<8>(name, d_count, capacity, f, last_first);
+      case 16: return team_launch<16>(name, d_count, capacity, f, last_first);
+      case 32: return team_launch<32>(name, d_count, capacity, f, last_first);
       default: throw DeviceError(std::string(name) + ": lanes per particle must be 1, 2, 4, 8, 16 or 32, not " +
                                  std::to_string(lanes));
     }
   }
   template <int T, class F>
-  static void team_launch(const char* name, const int* d_count, int64_t capacity, const F& f) {
+  static void team_launch(const char* name, const int* d_count, int64_t capacity, const F& f, bool last_first) {
     if (capacity > 0) tally_launch(name);
     if (capacity <= 0 || detail::replaying()) return;
     int64_t want = (capacity * T + block - 1) / block;
     int64_t cap = int64_t(detail::sm_count()) * 16;
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::team_kernel_dev<T><<<grid, block, 0, detail::stream()>>>(d_count, f);
+    detail::team_kernel_dev<T><<<grid, block, 0, detail::stream()>>>(d_count, f, last_first);
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess)
       detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity) + " with " + std::to_string(T) +

@@ -353,13 +353,21 @@ class WorldImpl final : public World {
   // lanes(), or with heavy_lanes the listed particles apart with more lanes.
   template <class F>
   void team_pass(const char* name, const F& f) {
+    const bool last = team_last_first();
     if (heavy_lanes() <= 0) {
-      Exec::for_each_team_dev(name, d_live(), m_bound, lanes(), f);
+      Exec::for_each_team_dev(name, d_live(), m_bound, lanes(), f, last);
       return;
     }
-    Exec::for_each_team_dev(name, d_live(), m_bound, lanes(), SkipListed<F>{f, m_posh.data(), crossing_test()});
-    Exec::for_each_team_dev(name, m_heavy_count.data(), m_bound, heavy_lanes(), OverList<F>{f, m_heavy.data()});
+    Exec::for_each_team_dev(name, d_live(), m_bound, lanes(), SkipListed<F>{f, m_posh.data(), crossing_test()}, last);
+    Exec::for_each_team_dev(name, m_heavy_count.data(), m_bound, heavy_lanes(), OverList<F>{f, m_heavy.data()}, last);
   }
+  // performance.team_order: the density and force passes start from the last particle,
+  // "auto" in adaptive worlds: the sort puts the level-1 particles last, and their
+  // searches are the widest, so their blocks then start first and the level-0 ones fill
+  // the end of the launch (H100: split_merge 0.2745 against 0.2895 ms/step; single-scale
+  // scenes lose 0.7-1.9 % with it, so they keep the forward order; bench/RESULTS.md,
+  // 27th session).
+  bool team_last_first() const { return m_scene.team_order < 0 ? m_adaptive : m_scene.team_order == 1; }
 
   StrategyContext context() {
     StrategyContext c;
