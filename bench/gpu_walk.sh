@@ -21,10 +21,10 @@
 #     several lanes, split_merge's and low_res's teams of 4): the default build (8) against
 #     DL (default "10 12") and FL (default "9 10"): whole split_merge, low_res and
 #     high_res runs, then ncu of every kernel of a split_merge step in mid run
-#   source .device/prelude.sh && MODE=order bash bench/gpu_walk.sh   # (about 4 min)
+#   source .device/prelude.sh && MODE=order bash bench/gpu_walk.sh   # (about 3 min)
 #     performance.team_order "forward" against "last_first" (the density and force
 #     passes start from the last particle): its parity test, whole runs of the paper's
-#     scenes and dam_break_pillar, the 4M scene
+#     scenes and dam_break_pillar, the 4M scene, then ctest -L gpu (it builds every target)
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -98,6 +98,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     grep -hE "ptxas info.*team_kernel|spill" "$LOGD"/build_dl*.log "$LOGD"/build_fl*.log 2> /dev/null | head -5
     for rep in 1 2; do
       for t in $B $(for n in $DL; do echo $B-dl$n; done) $(for n in $FL; do echo $B-fl$n; done); do
+        [ -x "$t/bench/scene_bench" ] || { echo "== $t: no scene_bench (its build failed)"; continue; }
         SB=$t/bench/scene_bench
         echo "== $t (round $rep)"
         run $SM $W
@@ -141,7 +142,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"
     cmake -S . -B $B-li $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-lineinfo" > "$LOGD/cmake_li.log" 2>&1 &&
-      cmake --build $B-li -j 16 --target scene_bench > "$LOGD/build_li.log" 2>&1 || { echo "lineinfo build failed"; tail -20 "$LOGD/build_li.log"; }
+      cmake --build $B-li -j 16 --target scene_bench > "$LOGD/build_li.log" 2>&1 || { echo "lineinfo build failed"; tail -20 "$LOGD/build_li.log"; exit 1; }
     SB=$B-li/bench/scene_bench
     run $HR $W
     if command -v ncu > /dev/null; then

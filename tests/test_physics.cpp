@@ -511,9 +511,10 @@ TEST(BoundarySkip, SameStateBitForBitAsWalkingEverywhere) {
 // performance.team_order: the density and force passes hand the particles to their
 // threads from the last ("last_first") or from the first ("forward"); a particle's sums
 // do not depend on that, so the states are the same bit for bit (split_merge, where
-// "auto" is last_first, with a decision every 5 steps, and the small dam break, with 4
-// lanes per particle). A wrong mapping (a particle skipped, done twice or read past
-// the end) changes the state.
+// "auto" is last_first, with a decision every 5 steps, once more with the heavy
+// particles in launches of their own, and the small dam break, with 4 lanes per
+// particle). A wrong mapping (a particle skipped, done twice or read past the end)
+// changes the state.
 TEST(TeamOrder, LastFirstSameStateBitForBitAsForward) {
   register_builtin_strategies(StrategyRegistry::global());
   struct Case {
@@ -522,6 +523,8 @@ TEST(TeamOrder, LastFirstSameStateBitForBitAsForward) {
   };
   const std::vector<Case> cases = {
       {"/scenes/paper/split_merge.toml", {"resolution.target_count=4000", "adaptivity.decide_interval=5"}},
+      {"/scenes/paper/split_merge.toml",
+       {"resolution.target_count=4000", "adaptivity.decide_interval=5", "performance.heavy_lanes=8"}},
       {"/scenes/tests/dam_break_small.toml", {"performance.lanes_per_particle=4"}}};
   for (const Case& c : cases) {
     SCOPED_TRACE(c.scene);

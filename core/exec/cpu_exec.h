@@ -70,9 +70,9 @@ struct CpuExec {
   // the team is emulated: T gathers over the lanes' shares of the candidates, added in
   // the butterfly order of the GPU's xor shuffles, so that the CPU backend computes the
   // same sums in the same order as the GPU for every lanes_per_particle.
-  template <class F>
   // last_first: the GPU's thread group t takes particle n - 1 - t (performance.team_order);
   // here the loop runs in that order, with the same results.
+  template <class F>
   static void for_each_team_dev(const char* name, const int* d_count, int64_t capacity, int lanes,
                                 const F& f, bool last_first = false) {
     if (capacity <= 0) return;

@@ -42,7 +42,7 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 // pass: with 10 blocks per SM for every team kernel its phase took 0.334 instead of 0.375
 // ms/step in high_res on an H100, while the force pass took 0.430 instead of 0.411 and
 // split_merge (4 lanes) lost 7 % (26th session), so its bound is its own, at one lane
-// only; the other passes and lane counts keep SPH_TEAM_MIN_BLOCKS. 10 (the default): on
+// only (several lanes: SPH_DENSITY_LANES_MIN_BLOCKS below). 10 (the default): on
 // the H100 high_res 0.6715 against 0.6996 ms/step with 8, the 4M scene 4.91 against 5.04;
 // 12 is no faster than 8 and 16 slower (bench/gpu_walk.sh MODE=bounds).
 #ifndef SPH_DENSITY_MIN_BLOCKS
@@ -64,7 +64,8 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 // SPH_DENSITY_LANES_MIN_BLOCKS, SPH_FORCES_LANES_MIN_BLOCKS: the same two passes with
 // several lanes per particle (the adaptive scenes' teams of 4, the heavy particles'
 // launch), for sweeping them apart from the one-lane bounds (bench/gpu_walk.sh
-// MODE=lanes); both default to SPH_TEAM_MIN_BLOCKS.
+// MODE=lanes); both default to SPH_TEAM_MIN_BLOCKS. On the H100 (27th session)
+// density 10 and 12 and forces 9 and 10 make split_merge 2-5 % slower than 8.
 #ifndef SPH_DENSITY_LANES_MIN_BLOCKS
 #define SPH_DENSITY_LANES_MIN_BLOCKS SPH_TEAM_MIN_BLOCKS
 #endif

@@ -364,9 +364,9 @@ class WorldImpl final : public World {
   // performance.team_order: the density and force passes start from the last particle,
   // "auto" in adaptive worlds: the sort puts the level-1 particles last, and their
   // searches are the widest, so their blocks then start first and the level-0 ones fill
-  // the end of the launch (H100: split_merge 0.2745 against 0.2895 ms/step; single-scale
-  // scenes lose 0.7-1.9 % with it, so they keep the forward order; bench/RESULTS.md,
-  // 27th session).
+  // the end of the launch (H100: split_merge 0.2762 against 0.2895 ms/step; low_res,
+  // dam_break_pillar and the 4M scene lose 1.1-1.7 % with it and high_res is unchanged,
+  // so single-scale worlds keep the forward order; bench/RESULTS.md, 27th session).
   bool team_last_first() const { return m_scene.team_order < 0 ? m_adaptive : m_scene.team_order == 1; }
 
   StrategyContext context() {
