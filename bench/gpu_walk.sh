@@ -68,22 +68,32 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
          echo "build $sfx$n failed") &
     done
   }
-  # A launch-bound sweep: the default build against the builds of build_variants, then
-  # whole high_res runs (two rounds) and the 4M scene (first round).
-  bounds_sweep() {
-    local sfx=$1 macro=$2 list=$3 n t rep
-    build_variants "$sfx" "$macro" "$list"
-    wait
-    stamp "variants built"
+  # Two rounds over the builds $1 (a build whose scene_bench is missing is named and
+  # skipped): SB set to each build's scene_bench, then the function $2 with the round.
+  time_builds() {
+    local builds=$1 body=$2 rep t
     for rep in 1 2; do
-      for t in $B $(for n in $list; do echo $B-$sfx$n; done); do
+      for t in $builds; do
+        [ -x "$t/bench/scene_bench" ] || { echo "== $t: no scene_bench (its build failed)"; continue; }
         SB=$t/bench/scene_bench
         echo "== $t (round $rep)"
-        run $HR $W
-        [ $rep = 1 ] && run $HR $M
+        $body $rep
       done
     done
     SB=$B/bench/scene_bench
+  }
+  # A launch-bound sweep: the default build against the builds of build_variants, then
+  # whole high_res runs (two rounds) and the 4M scene (first round).
+  hr_runs() {
+    run $HR $W
+    [ $1 = 1 ] && run $HR $M
+  }
+  bounds_sweep() {
+    local sfx=$1 macro=$2 list=$3 n
+    build_variants "$sfx" "$macro" "$list"
+    wait
+    stamp "variants built"
+    time_builds "$B $(for n in $list; do echo $B-$sfx$n; done)" hr_runs
   }
   SM=scenes/paper/split_merge.toml
   LR=scenes/paper/low_res.toml
@@ -96,17 +106,12 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     wait
     stamp "variants built"
     grep -hE "ptxas info.*team_kernel|spill" "$LOGD"/build_dl*.log "$LOGD"/build_fl*.log 2> /dev/null | head -5
-    for rep in 1 2; do
-      for t in $B $(for n in $DL; do echo $B-dl$n; done) $(for n in $FL; do echo $B-fl$n; done); do
-        [ -x "$t/bench/scene_bench" ] || { echo "== $t: no scene_bench (its build failed)"; continue; }
-        SB=$t/bench/scene_bench
-        echo "== $t (round $rep)"
-        run $SM $W
-        run $LR $W
-        [ $rep = 1 ] && run $HR $W
-      done
-    done
-    SB=$B/bench/scene_bench
+    lanes_runs() {
+      run $SM $W
+      run $LR $W
+      [ $1 = 1 ] && run $HR $W
+    }
+    time_builds "$B $(for n in $DL; do echo $B-dl$n; done) $(for n in $FL; do echo $B-fl$n; done)" lanes_runs
     stamp "ncu: every kernel of a split_merge step in mid run"
     if command -v ncu > /dev/null; then
       timeout 240 ncu --clock-control none --launch-skip 12000 --launch-count 60 \
@@ -151,15 +156,11 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         timeout 240 ncu --clock-control none -k regex:team_kernel --launch-skip $((2 * st)) --launch-count 2 --set full \
           --import-source yes -o "$LOGD/late$st" -f $SB $HR --backend cuda --warmup 0 --steps $((st + 5)) \
           --set performance.cuda_graphs=false > "$LOGD/ncu_late$st.log" 2>&1 || tail -5 "$LOGD/ncu_late$st.log"
-        ncu -i "$LOGD/late$st.ncu-rep" --page details --print-details all > "$OUTD/late${st}_details.txt" 2>&1 ||
-          ncu -i "$LOGD/late$st.ncu-rep" --page details > "$OUTD/late${st}_details.txt" 2>&1
+        ncu -i "$LOGD/late$st.ncu-rep" --page details --print-details all > "$OUTD/late${st}_details.txt" 2>&1
         grep -E "team_kernel|Duration|Registers Per|Achieved Occupancy|Memory Throughput|Compute \(SM\)|Executed Ipc|Issue Slots Busy|No Eligible|Active Warps Per|Eligible Warps|Avg. Active Threads|Avg. Not Predicated|Branch Efficiency|Warp Cycles Per Issued|L1/TEX Hit|L2 Hit|Executed Instructions  " \
           "$OUTD/late${st}_details.txt" | sed -E 's/^(.{160}).*/\1/' | head -80
-        ncu -i "$LOGD/late$st.ncu-rep" --page source --csv --print-source cuda,sass > "$LOGD/late${st}_source.csv" 2>&1 ||
-          ncu -i "$LOGD/late$st.ncu-rep" --page source --csv --print-source sass > "$LOGD/late${st}_source.csv" 2>&1
-        head -c 300 "$LOGD/late${st}_source.csv"; echo
+        ncu -i "$LOGD/late$st.ncu-rep" --page source --csv --print-source cuda,sass > "$LOGD/late${st}_source.csv" 2>&1
         gzip -c "$LOGD/late${st}_source.csv" > "$OUTD/late${st}_source.csv.gz"
-        ls -la "$OUTD"
       done
     fi
   elif [ "$MODE" = fbounds ]; then

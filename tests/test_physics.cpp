@@ -470,35 +470,26 @@ TEST(BoundaryCells, HalfCellsChangeOnlyRounding) {
   EXPECT_GT(bytes[1], 6 * bytes[0]);
 }
 
-// performance.boundary_skip: a particle whose cell has no wall particle within reach
-// skips the walk of the wall grid, which would have visited only empty cells, so the
-// state is the same bit for bit with it off: the small dam break, the paper's column at
-// about 30k particles (whose interior cells are far from every wall), and split-and-merge
-// with the default supports and with "gather" ones (fine particles then search the fine
-// walls with up to h_L, the larger reach of near_flags).
-TEST(BoundarySkip, SameStateBitForBitAsWalkingEverywhere) {
+// A scene and its --set overrides, for expect_same_bits_with.
+struct BitCase {
+  const char* scene;
+  std::vector<std::string> sets;
+};
+// Each case run twice on the CPU backend for `steps` steps, with set_a and with set_b
+// added to its overrides: the same particles with the same positions, velocities and
+// densities bit for bit.
+static void expect_same_bits_with(const std::vector<BitCase>& cases, const std::string& set_a,
+                                  const std::string& set_b, int steps) {
   register_builtin_strategies(StrategyRegistry::global());
-  struct Case {
-    const char* scene;
-    std::vector<std::string> sets;
-  };
-  const std::vector<Case> cases = {
-      {"/scenes/tests/dam_break_small.toml", {}},
-      {"/scenes/paper/high_res.toml", {"resolution.target_count=30000"}},
-      {"/scenes/paper/split_merge.toml",
-       {"resolution.target_count=4000", "adaptivity.decide_interval=5", "strategies.split.type=\"surface_only\""}},
-      {"/scenes/paper/split_merge.toml",
-       {"resolution.target_count=4000", "adaptivity.decide_interval=5", "strategies.split.type=\"surface_only\"",
-        "physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"gather\""}}};
-  for (const Case& c : cases) {
+  for (const BitCase& c : cases) {
     SCOPED_TRACE(c.scene);
     FrameSnapshot f[2];
-    for (int skip = 0; skip < 2; ++skip) {
+    for (int k = 0; k < 2; ++k) {
       std::vector<std::string> sets = c.sets;
-      sets.push_back(std::string("performance.boundary_skip=") + (skip ? "true" : "false"));
+      sets.push_back(k ? set_b : set_a);
       auto w = World::create(load_scene(std::string(SPINDRIFT_SOURCE_DIR) + c.scene, sets), Backend::Cpu);
-      for (int k = 0; k < 80; ++k) w->step();
-      f[skip] = w->snapshot();
+      for (int s = 0; s < steps; ++s) w->step();
+      f[k] = w->snapshot();
     }
     ASSERT_EQ(f[0].count(), f[1].count());
     EXPECT_EQ(f[0].id, f[1].id);
@@ -506,6 +497,24 @@ TEST(BoundarySkip, SameStateBitForBitAsWalkingEverywhere) {
     EXPECT_TRUE(same_bits(f[0].velocity, f[1].velocity));
     EXPECT_TRUE(same_bits(f[0].density, f[1].density));
   }
+}
+
+// performance.boundary_skip: a particle whose cell has no wall particle within reach
+// skips the walk of the wall grid, which would have visited only empty cells, so the
+// state is the same bit for bit with it off: the small dam break, the paper's column at
+// about 30k particles (whose interior cells are far from every wall), and split-and-merge
+// with the default supports and with "gather" ones (fine particles then search the fine
+// walls with up to h_L, the larger reach of near_flags).
+TEST(BoundarySkip, SameStateBitForBitAsWalkingEverywhere) {
+  expect_same_bits_with(
+      {{"/scenes/tests/dam_break_small.toml", {}},
+       {"/scenes/paper/high_res.toml", {"resolution.target_count=30000"}},
+       {"/scenes/paper/split_merge.toml",
+        {"resolution.target_count=4000", "adaptivity.decide_interval=5", "strategies.split.type=\"surface_only\""}},
+       {"/scenes/paper/split_merge.toml",
+        {"resolution.target_count=4000", "adaptivity.decide_interval=5", "strategies.split.type=\"surface_only\"",
+         "physics.density_kernel=\"cubic_spline\"", "physics.mixed_kernel=\"gather\""}}},
+      "performance.boundary_skip=false", "performance.boundary_skip=true", 80);
 }
 
 // performance.team_order: the density and force passes hand the particles to their
@@ -516,32 +525,12 @@ TEST(BoundarySkip, SameStateBitForBitAsWalkingEverywhere) {
 // particle). A wrong mapping (a particle skipped, done twice or read past the end)
 // changes the state.
 TEST(TeamOrder, LastFirstSameStateBitForBitAsForward) {
-  register_builtin_strategies(StrategyRegistry::global());
-  struct Case {
-    const char* scene;
-    std::vector<std::string> sets;
-  };
-  const std::vector<Case> cases = {
-      {"/scenes/paper/split_merge.toml", {"resolution.target_count=4000", "adaptivity.decide_interval=5"}},
-      {"/scenes/paper/split_merge.toml",
-       {"resolution.target_count=4000", "adaptivity.decide_interval=5", "performance.heavy_lanes=8"}},
-      {"/scenes/tests/dam_break_small.toml", {"performance.lanes_per_particle=4"}}};
-  for (const Case& c : cases) {
-    SCOPED_TRACE(c.scene);
-    FrameSnapshot f[2];
-    for (int last = 0; last < 2; ++last) {
-      std::vector<std::string> sets = c.sets;
-      sets.push_back(std::string("performance.team_order=") + (last ? "\"last_first\"" : "\"forward\""));
-      auto w = World::create(load_scene(std::string(SPINDRIFT_SOURCE_DIR) + c.scene, sets), Backend::Cpu);
-      for (int k = 0; k < 60; ++k) w->step();
-      f[last] = w->snapshot();
-    }
-    ASSERT_EQ(f[0].count(), f[1].count());
-    EXPECT_EQ(f[0].id, f[1].id);
-    EXPECT_TRUE(same_bits(f[0].position, f[1].position));
-    EXPECT_TRUE(same_bits(f[0].velocity, f[1].velocity));
-    EXPECT_TRUE(same_bits(f[0].density, f[1].density));
-  }
+  expect_same_bits_with(
+      {{"/scenes/paper/split_merge.toml", {"resolution.target_count=4000", "adaptivity.decide_interval=5"}},
+       {"/scenes/paper/split_merge.toml",
+        {"resolution.target_count=4000", "adaptivity.decide_interval=5", "performance.heavy_lanes=8"}},
+       {"/scenes/tests/dam_break_small.toml", {"performance.lanes_per_particle=4"}}},
+      "performance.team_order=\"forward\"", "performance.team_order=\"last_first\"", 60);
 }
 
 // The counting sort's passes alone, against std::stable_sort of (key, index): random

@@ -8,7 +8,8 @@
 // waits on shared memory instead of L1/L2. Measured, it loses (off by default): high_res
 // 16 % slower on an H200, and slower even early in the run, where most tiles stage: on
 // Hopper L1 and shared memory are one array, and the walk is most likely bound by its
-// instructions rather than its loads (bench/RESULTS.md, 26th session). It stays as an option for other cards and scenes.
+// instructions rather than its loads (bench/RESULTS.md, 26th session). It stays as an
+// option for other cards and scenes.
 //
 // Window: the box of cells [lo, hi] that bounds the walks of all the tile's particles
 // (GridView::walk_box), as rows (cy, cz) of cells lo.x..hi.x. A row of cells is a
