@@ -25,6 +25,11 @@
 #     performance.team_order "forward" against "last_first" (the density and force
 #     passes start from the last particle): its parity test, whole runs of the paper's
 #     scenes and dam_break_pillar, the 4M scene, then ctest -L gpu (it builds every target)
+#   source .device/prelude.sh && MODE=group bash bench/gpu_walk.sh   # (about 5 min)
+#     performance.group_by_neighbors N (the particles with at least N neighbours in the
+#     last step first): its parity test, whole runs of the paper's scenes at several N and
+#     of low_res and dam_break_pillar, the 4M scene, ncu of late high_res steps with and
+#     without, then ctest -L gpu (it builds every target); NS overrides the N swept
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -35,7 +40,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late or order, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order or group, not '$MODE'" >&2; exit 2 ;; esac
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -46,7 +51,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   stamp "configure and build"
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
-  [ "$MODE" = order ] && TARGETS=all  # its ctest -L gpu needs every test
+  [ "$MODE" = order ] || [ "$MODE" = group ] && TARGETS=all  # their ctest -L gpu needs every test
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
@@ -144,6 +149,32 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     run $HR $M $TO='"last_first"'
     stamp "ctest -L gpu"
     timeout 120 ctest --test-dir $B -L gpu 2>&1 | tail -4
+  elif [ "$MODE" = group ]; then
+    # performance.group_by_neighbors: 0 (off) against N (the 28th session's first run).
+    stamp "parity tests"
+    $B/tests/test_gpu_parity --gtest_filter='*GroupByNeighbors*:*TeamOrder*' 2>&1 | grep -E "^\[  |Failure|max" | head -20
+    G="--set performance.group_by_neighbors"
+    NS=${NS:-"0 12 18 24 30"}
+    for rep in 1 2; do
+      stamp "whole runs, round $rep"
+      for n in $NS; do run $HR $W $G=$n; done
+      for n in $NS; do run $SM $W $G=$n; done
+    done
+    stamp "low_res, dam_break_pillar"
+    for sc in $LR scenes/dam_break_pillar.toml; do for n in 0 18 24; do run $sc $W $G=$n; done; done
+    stamp "4M particles"
+    for n in 0 18 24; do run $HR $M $G=$n; done
+    if command -v ncu > /dev/null; then
+      for n in 0 24; do
+        stamp "ncu, density and forces of high_res step 1500, group_by_neighbors $n"
+        timeout 200 ncu --clock-control none -k regex:team_kernel --launch-skip 3000 --launch-count 2 --set full \
+          $SB $HR --backend cuda --warmup 0 --steps 1505 --set performance.cuda_graphs=false $G=$n > "$LOGD/ncu_group$n.txt" 2>&1
+        grep -E "team_kernel|Duration|Achieved Occupancy|Memory Throughput|Executed Ipc|Avg. Active Threads|Avg. Not Predicated|L1/TEX Hit|L2 Hit|Executed Instructions  " \
+          "$LOGD/ncu_group$n.txt" | sed -E 's/^(.{160}).*/\1/' | head -40
+      done
+    fi
+    stamp "ctest -L gpu"
+    timeout 150 ctest --test-dir $B -L gpu 2>&1 | tail -6
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"
     cmake -S . -B $B-li $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-lineinfo" > "$LOGD/cmake_li.log" 2>&1 &&

@@ -376,6 +376,17 @@ TEST(GpuParity, TeamOrderLastFirstMatchesForward) {
                              "performance.team_order=\"last_first\"");
 }
 
+// performance.group_by_neighbors on the GPU: thread group t takes particle order[t], the
+// particles with at least 20 neighbours in the last step first; a schedule only, so the
+// single-scale run is the same bit for bit (split-and-merge within its tolerance). With
+// and without graphs.
+TEST(GpuParity, GroupByNeighborsMatchesTheSortedOrder) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  expect_same_in_both_scenes("grouped vs sorted order", "performance.group_by_neighbors=0",
+                             "performance.group_by_neighbors=20");
+}
+
 // performance.neighbor_list on the GPU: each lane of the force pass reads the neighbours
 // its lane of the density pass listed, in the order it found them, so a single-scale
 // run is the same bit for bit as with the search at the same lanes. One lane and "auto"

@@ -7,10 +7,13 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <numeric>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "core/algo/sort_scan.h"
 #include "core/config/scene.h"
 #include "core/exec/cpu_exec.h"
 #include "core/memory/buffer.h"
@@ -531,6 +534,60 @@ TEST(TeamOrder, LastFirstSameStateBitForBitAsForward) {
         {"resolution.target_count=4000", "adaptivity.decide_interval=5", "performance.heavy_lanes=8"}},
        {"/scenes/tests/dam_break_small.toml", {"performance.lanes_per_particle=4"}}},
       "performance.team_order=\"forward\"", "performance.team_order=\"last_first\"", 60);
+}
+
+// performance.group_by_neighbors: the density and force passes take the particles with
+// at least N neighbours in the last step first, then the others. A schedule only, so the
+// states are the same bit for bit: with either sort (their scratch arrays hold the order
+// in different buffers), with the adaptive scene's team_order and heavy lanes, and with
+// 4 lanes per particle. A wrong order (a particle skipped or done twice) changes the state.
+TEST(GroupByNeighbors, SameStateBitForBitAsTheSortedOrder) {
+  expect_same_bits_with(
+      {{"/scenes/tests/dam_break_small.toml", {"performance.sort=\"counting\""}},
+       {"/scenes/tests/dam_break_small.toml", {"performance.sort=\"radix\"", "performance.lanes_per_particle=4"}},
+       {"/scenes/paper/split_merge.toml", {"resolution.target_count=4000", "adaptivity.decide_interval=5"}},
+       {"/scenes/paper/split_merge.toml",
+        {"resolution.target_count=4000", "adaptivity.decide_interval=5", "performance.heavy_lanes=8"}}},
+      "performance.group_by_neighbors=0", "performance.group_by_neighbors=20", 60);
+}
+
+// The grouping's passes alone: flags from neighbour counts read through the permutation,
+// their scan, and the order: a permutation of the live particles with the flagged ones
+// first, each group ascending; entries past the live count are never flagged.
+TEST(GroupByNeighbors, PassesOrderTheFlaggedFirst) {
+  const int nb = 3000, live = 2700, min_nbrs = 25;
+  std::mt19937 rng(7);
+  std::vector<uint32_t> perm(nb);
+  std::iota(perm.begin(), perm.end(), 0u);
+  std::shuffle(perm.begin(), perm.end(), rng);
+  std::vector<int> nbrs(nb), flag(nb, -1), ex(nb), order(live, -1);
+  for (int& v : nbrs) v = int(rng() % 50);
+  int live_dev = live, first = -1;
+  GroupFlagPass fl{perm.data(), nbrs.data(), &live_dev, min_nbrs, flag.data()};
+  for (int i = 0; i < nb; ++i) fl(i);
+  Scanner<CpuExec> scan;
+  scan.exclusive_sum(flag.data(), ex.data(), nb, &first);
+  CpuExec::sync();
+  GroupOrderPass op{flag.data(), ex.data(), &first, order.data()};
+  for (int i = 0; i < live; ++i) op(i);
+  int want_first = 0;
+  for (int i = 0; i < nb; ++i) {
+    const bool heavy = i < live && nbrs[perm[i]] >= min_nbrs;
+    ASSERT_EQ(flag[i], heavy ? 1 : 0) << i;
+    want_first += heavy;
+  }
+  ASSERT_EQ(first, want_first);
+  ASSERT_GT(first, 0);
+  ASSERT_LT(first, live);
+  std::vector<char> seen(live, 0);
+  for (int t = 0; t < live; ++t) {
+    ASSERT_GE(order[t], 0) << t;
+    ASSERT_LT(order[t], live) << t;
+    ASSERT_FALSE(seen[order[t]]) << "particle " << order[t] << " twice";
+    seen[order[t]] = 1;
+    EXPECT_EQ(flag[order[t]], t < first ? 1 : 0) << t;
+    if (t > 0 && t != first) EXPECT_LT(order[t - 1], order[t]) << t;
+  }
 }
 
 // The counting sort's passes alone, against std::stable_sort of (key, index): random

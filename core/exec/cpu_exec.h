@@ -70,17 +70,18 @@ struct CpuExec {
   // the team is emulated: T gathers over the lanes' shares of the candidates, added in
   // the butterfly order of the GPU's xor shuffles, so that the CPU backend computes the
   // same sums in the same order as the GPU for every lanes_per_particle.
-  // last_first: the GPU's thread group t takes particle n - 1 - t (performance.team_order);
-  // here the loop runs in that order, with the same results.
+  // last_first: the GPU's thread group t takes particle n - 1 - t (performance.team_order),
+  // or order[t] where order is not null (performance.group_by_neighbors); here the loop
+  // runs in that order, with the same results.
   template <class F>
   static void for_each_team_dev(const char* name, const int* d_count, int64_t capacity, int lanes,
-                                const F& f, bool last_first = false) {
+                                const F& f, bool last_first = false, const int* order = nullptr) {
     if (capacity <= 0) return;
     tally_launch(name);
     if (lanes < 1) lanes = 1;
     if (lanes > 32 || (lanes & (lanes - 1)))
       throw DeviceError("lanes per particle must be 1, 2, 4, 8, 16 or 32, not " + std::to_string(lanes));
-    submit([d_count, lanes, f, last_first] { team_loop(*d_count, lanes, f, last_first); });
+    submit([d_count, lanes, f, last_first, order] { team_loop(*d_count, lanes, f, last_first, order); });
   }
 
   // A pass over tiles of F::kTile consecutive particles that share a block's memory
@@ -205,10 +206,10 @@ struct CpuExec {
     }
   }
   template <class F>
-  static void team_loop(int64_t n, int lanes, const F& f, bool last_first) {
+  static void team_loop(int64_t n, int lanes, const F& f, bool last_first, const int* order) {
 #pragma omp parallel for schedule(static)
     for (int64_t t = 0; t < n; ++t) {
-      const int64_t i = last_first ? n - 1 - t : t;  // the GPU's order of thread groups
+      const int64_t i = order ? order[t] : last_first ? n - 1 - t : t;  // the GPU's order of thread groups
       typename F::Acc a[32], b[32];
       for (int l = 0; l < lanes; ++l) {
         a[l] = typename F::Acc{};

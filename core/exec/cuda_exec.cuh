@@ -93,7 +93,8 @@ constexpr int team_min_blocks() {
 #define SPH_TEAM_BOUNDS(T, F)
 #endif
 template <int T, class F>
-__global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ count, F f, bool last_first) {
+__global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ count, F f, bool last_first,
+                                                      const int* __restrict__ order) {
   const int64_t n = *count;
   const int lane = int(threadIdx.x) & (T - 1);
   const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << ((threadIdx.x & 31u) & ~unsigned(T - 1)));
@@ -101,7 +102,8 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ co
   for (int64_t t = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; t / T < n; t += stride) {
     // last_first: the last particles go to the first blocks (for_each_team_dev); a
     // particle's sums do not depend on where it runs, so either order gives the same bits.
-    const int i = last_first ? int(n - 1 - t / T) : int(t / T);
+    // order (performance.group_by_neighbors): thread group t takes particle order[t].
+    const int i = order ? order[t / T] : last_first ? int(n - 1 - t / T) : int(t / T);
     typename F::Acc a{};
     RowSplit rows{lane, T - 1};
     f.gather(i, rows, a);
@@ -179,29 +181,32 @@ struct CudaExec {
 
   // last_first: thread group t takes particle n - 1 - t instead of t. Blocks start in
   // index order, so the particles at the end of the order start first
-  // (performance.team_order); the results are the same bit for bit.
+  // (performance.team_order). order, where not null: thread group t takes particle
+  // order[t], a permutation of [0, *d_count) (performance.group_by_neighbors). The
+  // results are the same bit for bit.
   template <class F>
   static void for_each_team_dev(const char* name, const int* d_count, int64_t capacity, int lanes, const F& f,
-                                bool last_first = false) {
+                                bool last_first = false, const int* order = nullptr) {
     switch (lanes) {
-      case 1: return team_launch<1>(name, d_count, capacity, f, last_first);
-      case 2: return team_launch<2>(name, d_count, capacity, f, last_first);
-      case 4: return team_launch<4>(name, d_count, capacity, f, last_first);
-      case 8: return team_launch<8>(name, d_count, capacity, f, last_first);
-      case 16: return team_launch<16>(name, d_count, capacity, f, last_first);
-      case 32: return team_launch<32>(name, d_count, capacity, f, last_first);
+      case 1: return team_launch<1>(name, d_count, capacity, f, last_first, order);
+      case 2: return team_launch<2>(name, d_count, capacity, f, last_first, order);
+      case 4: return team_launch<4>(name, d_count, capacity, f, last_first, order);
+      case 8: return team_launch<8>(name, d_count, capacity, f, last_first, order);
+      case 16: return team_launch<16>(name, d_count, capacity, f, last_first, order);
+      case 32: return team_launch<32>(name, d_count, capacity, f, last_first, order);
       default: throw DeviceError(std::string(name) + ": lanes per particle must be 1, 2, 4, 8, 16 or 32, not " +
                                  std::to_string(lanes));
     }
   }
   template <int T, class F>
-  static void team_launch(const char* name, const int* d_count, int64_t capacity, const F& f, bool last_first) {
+  static void team_launch(const char* name, const int* d_count, int64_t capacity, const F& f, bool last_first,
+                          const int* order) {
     if (capacity > 0) tally_launch(name);
     if (capacity <= 0 || detail::replaying()) return;
     int64_t want = (capacity * T + block - 1) / block;
     int64_t cap = int64_t(detail::sm_count()) * 16;
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::team_kernel_dev<T><<<grid, block, 0, detail::stream()>>>(d_count, f, last_first);
+    detail::team_kernel_dev<T><<<grid, block, 0, detail::stream()>>>(d_count, f, last_first, order);
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess)
       detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity) + " with " + std::to_string(T) +

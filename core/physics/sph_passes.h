@@ -308,6 +308,30 @@ struct LiveCountsPass {
   SPH_HD void operator()(int) const { *live = *total = *last_offset; }
 };
 
+// performance.group_by_neighbors (WorldImpl::group_order), after the reorder: flag[i] = 1
+// where sorted particle i is live and had at least min_nbrs neighbours in the last
+// density pass. The neighbour count is transient (the reorder skips it), so it is still
+// in the order before the sort, which perm (sorted position -> old index) maps back to.
+struct GroupFlagPass {
+  const uint32_t* perm;
+  const int* nbrs;
+  const int* live;
+  int min_nbrs;
+  int* flag;
+  SPH_HD void operator()(int i) const { flag[i] = i < *live && nbrs[perm[i]] >= min_nbrs ? 1 : 0; }
+};
+
+// The order the density and force passes take the live particles in: the flagged ones
+// first, at their offsets ex[i] of the exclusive scan of the flags, then the others, each
+// group in sorted order; `first` is the flagged count (the scan's total).
+struct GroupOrderPass {
+  const int* flag;
+  const int* ex;
+  const int* first;
+  int* order;
+  SPH_HD void operator()(int i) const { order[flag[i] ? ex[i] : *first + i - ex[i]] = i; }
+};
+
 // Green 2008 cell ranges from sorted keys; also counts the live particles. The core's
 // fluid grids use dense offsets instead (KeysPass counts); this serves grids that
 // strategies and tests build themselves.

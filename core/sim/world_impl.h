@@ -355,10 +355,11 @@ class WorldImpl final : public World {
   void team_pass(const char* name, const F& f) {
     const bool last = team_last_first();
     if (heavy_lanes() <= 0) {
-      Exec::for_each_team_dev(name, d_live(), m_bound, lanes(), f, last);
+      Exec::for_each_team_dev(name, d_live(), m_bound, lanes(), f, last, m_order);
       return;
     }
-    Exec::for_each_team_dev(name, d_live(), m_bound, lanes(), SkipListed<F>{f, m_posh.data(), crossing_test()}, last);
+    Exec::for_each_team_dev(name, d_live(), m_bound, lanes(), SkipListed<F>{f, m_posh.data(), crossing_test()}, last,
+                            m_order);
     Exec::for_each_team_dev(name, m_heavy_count.data(), m_bound, heavy_lanes(), OverList<F>{f, m_heavy.data()}, last);
   }
   // performance.team_order: the density and force passes start from the last particle,
@@ -368,6 +369,28 @@ class WorldImpl final : public World {
   // dam_break_pillar and the 4M scene lose 1.1-1.7 % with it and high_res is unchanged,
   // so single-scale worlds keep the forward order; bench/RESULTS.md, 27th session).
   bool team_last_first() const { return m_scene.team_order < 0 ? m_adaptive : m_scene.team_order == 1; }
+  // performance.group_by_neighbors = N > 0: after the reorder, the order in which the
+  // density and force passes take the live particles: first those that had at least N
+  // neighbours in the last density pass, then the others, each group in sorted order. In
+  // a splashed fluid a warp of consecutive particles mixes the bulk's long searches with
+  // the spray's short ones, and its lanes idle until the longest is done; grouped, a
+  // warp's particles have like search lengths and stay near each other in each group.
+  // A particle's sums do not depend on where it runs: the same state bit for bit. No
+  // memory of its own: the sort's scratch arrays, free after the reorder, hold the flags,
+  // their scan and the order (the permutation's array, read by the flags last).
+  const int* group_order() {
+    uint32_t* perm = m_scene.counting_sort ? m_vals_in.data() : m_vals.data();
+    int* ex = reinterpret_cast<int*>(m_scene.counting_sort ? m_vals.data() : m_vals_in.data());
+    int* flag = reinterpret_cast<int*>(m_keys_in.data());
+    const int nb = int(m_bound);
+    int* first = m_counters.data() + C_GROUP;
+    Exec::for_each("group flags", nb,
+                   GroupFlagPass{perm, m_store.template get<int>(F_NBRS), d_live(), m_scene.group_by_neighbors, flag});
+    m_order_scanner.exclusive_sum(flag, ex, nb, first);
+    int* order = reinterpret_cast<int*>(perm);
+    Exec::for_each_dev("group order", d_live(), m_bound, GroupOrderPass{flag, ex, first, order});
+    return order;
+  }
 
   StrategyContext context() {
     StrategyContext c;
@@ -500,6 +523,7 @@ class WorldImpl final : public World {
     auto t2 = lap(t1, m_scene.counting_sort ? m_times.keys_sort : m_times.cells);
     // 3. reorder every registered field into cell order (compacts removed particles).
     m_store.permute(perm, nb);
+    if (m_scene.group_by_neighbors > 0) m_order = group_order();  // reads perm, then overwrites it
     return lap(t2, m_times.reorder);
   }
 
@@ -998,6 +1022,7 @@ class WorldImpl final : public World {
     m_aux.reserve(m_capacity, "packed neighbour densities");
     m_cell_off.reserve(m_num_keys + 1, "cell offsets");
     m_cell_scanner.reserve(m_num_keys);
+    if (s.group_by_neighbors > 0) m_order_scanner.reserve(m_capacity);
     m_counters.reserve(kNumCounters, "counters");
     m_guard_record.reserve(kGuardRecordInts, "guard record");
     m_stats_acc.reserve(kNumStatsSlots, "statistics");
@@ -1183,6 +1208,8 @@ class WorldImpl final : public World {
   Buffer<unsigned long long, Exec> m_stats_acc;  // StatsSlot
   RadixSorter<Exec> m_sorter;
   Scanner<Exec> m_scanner;
+  Scanner<Exec> m_order_scanner;               // performance.group_by_neighbors
+  const int* m_order = nullptr;                // its order of the team passes, or null
   Scanner<Exec> m_cell_scanner;                // dense cell offsets (GridView::off)
   // Per key plus one: the keys pass counts particles per cell into it, and an exclusive
   // scan in place turns the counts into offsets, the last entry the live count.
