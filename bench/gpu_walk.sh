@@ -26,10 +26,11 @@
 #     passes start from the last particle): its parity test, whole runs of the paper's
 #     scenes and dam_break_pillar, the 4M scene, then ctest -L gpu (it builds every target)
 #   source .device/prelude.sh && MODE=group bash bench/gpu_walk.sh   # (about 5 min)
-#     performance.group_by_neighbors N (the particles with at least N neighbours in the
-#     last step first): its parity test, whole runs of the paper's scenes at several N and
-#     of low_res and dam_break_pillar, the 4M scene, ncu of late high_res steps with and
-#     without, then ctest -L gpu (it builds every target); NS overrides the N swept
+#     performance.team_groups "none" against "walls" (the particles next to a wall first)
+#     and "neighbors" (those with at least group_min_neighbors neighbours first): its
+#     parity test, whole runs of the paper's scenes, low_res and dam_break_pillar, the 4M
+#     scene, ncu of a late high_res step with and without, then ctest -L gpu (it builds
+#     every target)
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -150,27 +151,34 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "ctest -L gpu"
     timeout 120 ctest --test-dir $B -L gpu 2>&1 | tail -4
   elif [ "$MODE" = group ]; then
-    # performance.group_by_neighbors: 0 (off) against N (the 28th session's first run).
+    # performance.team_groups (the 28th session's first run of this mode).
     stamp "parity tests"
-    $B/tests/test_gpu_parity --gtest_filter='*GroupByNeighbors*:*TeamOrder*' 2>&1 | grep -E "^\[  |Failure|max" | head -20
-    G="--set performance.group_by_neighbors"
-    NS=${NS:-"0 12 18 24 30"}
+    $B/tests/test_gpu_parity --gtest_filter='*TeamGroups*:*TeamOrder*' 2>&1 | grep -E "^\[  |Failure|max" | head -20
+    G="--set performance.team_groups"
+    GN="--set performance.group_min_neighbors"
     for rep in 1 2; do
       stamp "whole runs, round $rep"
-      for n in $NS; do run $HR $W $G=$n; done
-      for n in $NS; do run $SM $W $G=$n; done
+      for sc in $HR $SM; do
+        run $sc $W $G='"none"'
+        run $sc $W $G='"walls"'
+        [ $rep = 1 ] && { run $sc $W $G='"neighbors"'; run $sc $W $G='"neighbors"' $GN=16; }
+      done
     done
-    stamp "low_res, dam_break_pillar"
-    for sc in $LR scenes/dam_break_pillar.toml; do for n in 0 18 24; do run $sc $W $G=$n; done; done
+    stamp "split_only, low_res, dam_break_pillar"
+    for sc in scenes/paper/split_only.toml $LR scenes/dam_break_pillar.toml; do
+      run $sc $W $G='"none"'
+      run $sc $W $G='"walls"'
+    done
     stamp "4M particles"
-    for n in 0 18 24; do run $HR $M $G=$n; done
+    run $HR $M $G='"none"'
+    run $HR $M $G='"walls"'
     if command -v ncu > /dev/null; then
-      for n in 0 24; do
-        stamp "ncu, density and forces of high_res step 1500, group_by_neighbors $n"
+      for g in none walls; do
+        stamp "ncu, density and forces of high_res step 1500, team_groups $g"
         timeout 200 ncu --clock-control none -k regex:team_kernel --launch-skip 3000 --launch-count 2 --set full \
-          $SB $HR --backend cuda --warmup 0 --steps 1505 --set performance.cuda_graphs=false $G=$n > "$LOGD/ncu_group$n.txt" 2>&1
+          $SB $HR --backend cuda --warmup 0 --steps 1505 --set performance.cuda_graphs=false $G=\"$g\" > "$LOGD/ncu_group_$g.txt" 2>&1
         grep -E "team_kernel|Duration|Achieved Occupancy|Memory Throughput|Executed Ipc|Avg. Active Threads|Avg. Not Predicated|L1/TEX Hit|L2 Hit|Executed Instructions  " \
-          "$LOGD/ncu_group$n.txt" | sed -E 's/^(.{160}).*/\1/' | head -40
+          "$LOGD/ncu_group_$g.txt" | sed -E 's/^(.{160}).*/\1/' | head -40
       done
     fi
     stamp "ctest -L gpu"

@@ -504,11 +504,17 @@ TEST(SceneConfig, PerformanceKeys) {
   msg = load_error(kBase, {"performance.team_order=\"backward\""});
   EXPECT_NE(msg.find("performance.team_order"), npos) << msg;
   EXPECT_NE(msg.find("last_first"), npos) << msg;
-  // group_by_neighbors: 0 (off) by default, a neighbour count N >= 0 otherwise.
-  EXPECT_EQ(load_scene_from_string(kBase, kFile).group_by_neighbors, 0);
-  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.group_by_neighbors=24"}).group_by_neighbors, 24);
-  msg = load_error(kBase, {"performance.group_by_neighbors=-1"});
-  EXPECT_NE(msg.find("performance.group_by_neighbors"), npos) << msg;
+  // team_groups: "none" (0) by default, "walls" 1, "neighbors" 2; group_min_neighbors 24.
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).team_groups, 0);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).group_min_neighbors, 24);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.team_groups=\"walls\""}).team_groups, 1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.team_groups=\"neighbors\""}).team_groups, 2);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.team_groups=\"none\""}).team_groups, 0);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.group_min_neighbors=12"}).group_min_neighbors, 12);
+  msg = load_error(kBase, {"performance.team_groups=\"cells\""});
+  EXPECT_NE(msg.find("performance.team_groups"), npos) << msg;
+  msg = load_error(kBase, {"performance.group_min_neighbors=-1"});
+  EXPECT_NE(msg.find("performance.group_min_neighbors"), npos) << msg;
   msg = load_error(kBase + "\n[output]\nbackground_writes = 1\n");
   EXPECT_NE(msg.find("output.background_writes"), npos) << msg;
   EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"output.background_writes=false"}).background_writes);

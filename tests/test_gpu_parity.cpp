@@ -376,15 +376,17 @@ TEST(GpuParity, TeamOrderLastFirstMatchesForward) {
                              "performance.team_order=\"last_first\"");
 }
 
-// performance.group_by_neighbors on the GPU: thread group t takes particle order[t], the
-// particles with at least 20 neighbours in the last step first; a schedule only, so the
-// single-scale run is the same bit for bit (split-and-merge within its tolerance). With
-// and without graphs.
-TEST(GpuParity, GroupByNeighborsMatchesTheSortedOrder) {
+// performance.team_groups on the GPU: thread group t takes particle order[t], the
+// particles next to a wall (or with at least 20 neighbours in the last step) first; a
+// schedule only, so the single-scale run is the same bit for bit (split-and-merge within
+// its tolerance). With and without graphs.
+TEST(GpuParity, TeamGroupsMatchTheSortedOrder) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());
-  expect_same_in_both_scenes("grouped vs sorted order", "performance.group_by_neighbors=0",
-                             "performance.group_by_neighbors=20");
+  expect_same_in_both_scenes("walls first vs sorted order", "performance.team_groups=\"none\"",
+                             "performance.team_groups=\"walls\"");
+  expect_same_in_both_scenes("neighbour groups vs sorted order", "performance.team_groups=\"none\"",
+                             "performance.team_groups=\"neighbors\"");
 }
 
 // performance.neighbor_list on the GPU: each lane of the force pass reads the neighbours

@@ -536,25 +536,29 @@ TEST(TeamOrder, LastFirstSameStateBitForBitAsForward) {
       "performance.team_order=\"forward\"", "performance.team_order=\"last_first\"", 60);
 }
 
-// performance.group_by_neighbors: the density and force passes take the particles with
-// at least N neighbours in the last step first, then the others. A schedule only, so the
-// states are the same bit for bit: with either sort (their scratch arrays hold the order
-// in different buffers), with the adaptive scene's team_order and heavy lanes, and with
-// 4 lanes per particle. A wrong order (a particle skipped or done twice) changes the state.
-TEST(GroupByNeighbors, SameStateBitForBitAsTheSortedOrder) {
-  expect_same_bits_with(
-      {{"/scenes/tests/dam_break_small.toml", {"performance.sort=\"counting\""}},
-       {"/scenes/tests/dam_break_small.toml", {"performance.sort=\"radix\"", "performance.lanes_per_particle=4"}},
-       {"/scenes/paper/split_merge.toml", {"resolution.target_count=4000", "adaptivity.decide_interval=5"}},
-       {"/scenes/paper/split_merge.toml",
-        {"resolution.target_count=4000", "adaptivity.decide_interval=5", "performance.heavy_lanes=8"}}},
-      "performance.group_by_neighbors=0", "performance.group_by_neighbors=20", 60);
+// performance.team_groups: the density and force passes take first the particles next to
+// a wall ("walls") or with at least N neighbours in the last step ("neighbors"), then the
+// others. A schedule only, so the states are the same bit for bit: with either sort
+// (their scratch arrays hold the order in different buffers), with the adaptive scene's
+// team_order and heavy lanes, and with 4 lanes per particle. A wrong order (a particle
+// skipped or done twice) changes the state.
+TEST(TeamGroups, SameStateBitForBitAsTheSortedOrder) {
+  const std::vector<BitCase> cases = {
+      {"/scenes/tests/dam_break_small.toml", {"performance.sort=\"counting\""}},
+      {"/scenes/tests/dam_break_small.toml", {"performance.sort=\"radix\"", "performance.lanes_per_particle=4"}},
+      {"/scenes/paper/split_merge.toml", {"resolution.target_count=4000", "adaptivity.decide_interval=5"}},
+      {"/scenes/paper/split_merge.toml",
+       {"resolution.target_count=4000", "adaptivity.decide_interval=5", "performance.heavy_lanes=8"}}};
+  expect_same_bits_with(cases, "performance.team_groups=\"none\"", "performance.team_groups=\"walls\"", 60);
+  std::vector<BitCase> by_nbrs = cases;
+  for (BitCase& c : by_nbrs) c.sets.push_back("performance.group_min_neighbors=20");
+  expect_same_bits_with(by_nbrs, "performance.team_groups=\"none\"", "performance.team_groups=\"neighbors\"", 60);
 }
 
 // The grouping's passes alone: flags from neighbour counts read through the permutation,
 // their scan, and the order: a permutation of the live particles with the flagged ones
 // first, each group ascending; entries past the live count are never flagged.
-TEST(GroupByNeighbors, PassesOrderTheFlaggedFirst) {
+TEST(TeamGroups, PassesOrderTheFlaggedFirst) {
   const int nb = 3000, live = 2700, min_nbrs = 25;
   std::mt19937 rng(7);
   std::vector<uint32_t> perm(nb);
@@ -563,7 +567,7 @@ TEST(GroupByNeighbors, PassesOrderTheFlaggedFirst) {
   std::vector<int> nbrs(nb), flag(nb, -1), ex(nb), order(live, -1);
   for (int& v : nbrs) v = int(rng() % 50);
   int live_dev = live, first = -1;
-  GroupFlagPass fl{perm.data(), nbrs.data(), &live_dev, min_nbrs, flag.data()};
+  GroupFlagPass fl{perm.data(), nbrs.data(), min_nbrs, nullptr, nullptr, BoundaryView{}, &live_dev, flag.data()};
   for (int i = 0; i < nb; ++i) fl(i);
   Scanner<CpuExec> scan;
   scan.exclusive_sum(flag.data(), ex.data(), nb, &first);

@@ -20,7 +20,7 @@ enum Counter : int {
   C_OVERFLOW = 4,  // set when a split or merge did not fit into the capacity
   C_SPLITS = 5,    // cumulative splits (parents) since the start
   C_MERGES = 6,    // cumulative merges (new low-resolution particles)
-  C_GROUP = 7,     // particles of the first group this step (performance.group_by_neighbors)
+  C_GROUP = 7,     // particles of the first group this step (performance.team_groups)
   kNumCounters = 8
 };
 

@@ -174,12 +174,15 @@ struct SceneConfig {
   // ends with the level-1 particles and their wide searches, forward otherwise
   // (WorldImpl::team_last_first). The same results bit for bit either way.
   signed char team_order = -1;
-  // [performance] group_by_neighbors: 0 (the default) hands the particles to the density
-  // and force passes in sorted order (or team_order's reverse). N > 0 hands out first
-  // those that had at least N neighbours in the last density pass, then the others, each
-  // group in sorted order (WorldImpl::group_order): a warp then holds particles of like
-  // search lengths. The same results bit for bit.
-  int group_by_neighbors = 0;
+  // [performance] team_groups: the order in which the density and force passes take the
+  // particles (WorldImpl::group_order). 0 "none" (the default): the sorted order (or
+  // team_order's reverse). 1 "walls": first those whose cell has a wall particle within
+  // reach (boundary_skip's flags), then the others; 2 "neighbors": first those that had at
+  // least group_min_neighbors neighbours in the last density pass. Each group keeps the
+  // sorted order, and a warp then holds particles with like searches. The same results
+  // bit for bit.
+  signed char team_groups = 0;
+  int group_min_neighbors = 24;
   int staged_capacity = 3072;
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
   Vec3d gravity{0.0, -9.81, 0.0};

@@ -71,7 +71,7 @@ struct CpuExec {
   // the butterfly order of the GPU's xor shuffles, so that the CPU backend computes the
   // same sums in the same order as the GPU for every lanes_per_particle.
   // last_first: the GPU's thread group t takes particle n - 1 - t (performance.team_order),
-  // or order[t] where order is not null (performance.group_by_neighbors); here the loop
+  // or order[t] where order is not null (performance.team_groups); here the loop
   // runs in that order, with the same results.
   template <class F>
   static void for_each_team_dev(const char* name, const int* d_count, int64_t capacity, int lanes,

@@ -102,7 +102,7 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ co
   for (int64_t t = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; t / T < n; t += stride) {
     // last_first: the last particles go to the first blocks (for_each_team_dev); a
     // particle's sums do not depend on where it runs, so either order gives the same bits.
-    // order (performance.group_by_neighbors): thread group t takes particle order[t].
+    // order (performance.team_groups): thread group t takes particle order[t].
     const int i = order ? order[t / T] : last_first ? int(n - 1 - t / T) : int(t / T);
     typename F::Acc a{};
     RowSplit rows{lane, T - 1};
@@ -182,7 +182,7 @@ struct CudaExec {
   // last_first: thread group t takes particle n - 1 - t instead of t. Blocks start in
   // index order, so the particles at the end of the order start first
   // (performance.team_order). order, where not null: thread group t takes particle
-  // order[t], a permutation of [0, *d_count) (performance.group_by_neighbors). The
+  // order[t], a permutation of [0, *d_count) (performance.team_groups). The
   // results are the same bit for bit.
   template <class F>
   static void for_each_team_dev(const char* name, const int* d_count, int64_t capacity, int lanes, const F& f,

@@ -308,17 +308,26 @@ struct LiveCountsPass {
   SPH_HD void operator()(int) const { *live = *total = *last_offset; }
 };
 
-// performance.group_by_neighbors (WorldImpl::group_order), after the reorder: flag[i] = 1
-// where sorted particle i is live and had at least min_nbrs neighbours in the last
-// density pass. The neighbour count is transient (the reorder skips it), so it is still
-// in the order before the sort, which perm (sorted position -> old index) maps back to.
+// performance.team_groups (WorldImpl::group_order), after the reorder: flag[i] = 1 where
+// sorted particle i is live and, with nbrs, had at least min_nbrs neighbours in the last
+// density pass, or else lies in a cell with a wall particle within reach of its level
+// (BoundaryLevel::may_be_near). The neighbour count is transient (the reorder skips it),
+// so it is still in the order before the sort, which perm (sorted position -> old index)
+// maps back to.
 struct GroupFlagPass {
   const uint32_t* perm;
-  const int* nbrs;
-  const int* live;
+  const int* nbrs;  // null: group by walls
   int min_nbrs;
+  const Vec3* pos;
+  const int8_t* level;
+  BoundaryView bnd;
+  const int* live;
   int* flag;
-  SPH_HD void operator()(int i) const { flag[i] = i < *live && nbrs[perm[i]] >= min_nbrs ? 1 : 0; }
+  SPH_HD void operator()(int i) const {
+    bool f = false;
+    if (i < *live) f = nbrs ? nbrs[perm[i]] >= min_nbrs : bnd.level[level[i]].may_be_near(pos[i]);
+    flag[i] = f ? 1 : 0;
+  }
 };
 
 // The order the density and force passes take the live particles in: the flagged ones

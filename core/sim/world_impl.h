@@ -369,23 +369,27 @@ class WorldImpl final : public World {
   // dam_break_pillar and the 4M scene lose 1.1-1.7 % with it and high_res is unchanged,
   // so single-scale worlds keep the forward order; bench/RESULTS.md, 27th session).
   bool team_last_first() const { return m_scene.team_order < 0 ? m_adaptive : m_scene.team_order == 1; }
-  // performance.group_by_neighbors = N > 0: after the reorder, the order in which the
-  // density and force passes take the live particles: first those that had at least N
-  // neighbours in the last density pass, then the others, each group in sorted order. In
-  // a splashed fluid a warp of consecutive particles mixes the bulk's long searches with
-  // the spray's short ones, and its lanes idle until the longest is done; grouped, a
-  // warp's particles have like search lengths and stay near each other in each group.
-  // A particle's sums do not depend on where it runs: the same state bit for bit. No
-  // memory of its own: the sort's scratch arrays, free after the reorder, hold the flags,
-  // their scan and the order (the permutation's array, read by the flags last).
+  // performance.team_groups: after the reorder, the order in which the density and force
+  // passes take the live particles: first those next to a wall ("walls": their cell has a
+  // wall particle within reach, and they walk the wall grid too) or with at least
+  // group_min_neighbors neighbours in the last density pass ("neighbors"), then the
+  // others, each group in sorted order. In sorted order a warp mixes particles that walk
+  // the wall grid with others that wait for them; grouped, a warp's particles have like
+  // searches and stay near each other within each group. A particle's sums do not depend
+  // on where it runs: the same state bit for bit. No memory of its own: the sort's scratch
+  // arrays, free after the reorder, hold the flags, their scan and the order (the
+  // permutation's array, which the flags read last).
   const int* group_order() {
     uint32_t* perm = m_scene.counting_sort ? m_vals_in.data() : m_vals.data();
     int* ex = reinterpret_cast<int*>(m_scene.counting_sort ? m_vals.data() : m_vals_in.data());
     int* flag = reinterpret_cast<int*>(m_keys_in.data());
     const int nb = int(m_bound);
     int* first = m_counters.data() + C_GROUP;
+    const bool by_nbrs = m_scene.team_groups == 2;
     Exec::for_each("group flags", nb,
-                   GroupFlagPass{perm, m_store.template get<int>(F_NBRS), d_live(), m_scene.group_by_neighbors, flag});
+                   GroupFlagPass{perm, by_nbrs ? m_store.template get<int>(F_NBRS) : nullptr,
+                                 m_scene.group_min_neighbors, m_store.template get<Vec3>(F_POS),
+                                 m_store.template get<int8_t>(F_LEVEL), m_bview, d_live(), flag});
     m_order_scanner.exclusive_sum(flag, ex, nb, first);
     int* order = reinterpret_cast<int*>(perm);
     Exec::for_each_dev("group order", d_live(), m_bound, GroupOrderPass{flag, ex, first, order});
@@ -523,7 +527,7 @@ class WorldImpl final : public World {
     auto t2 = lap(t1, m_scene.counting_sort ? m_times.keys_sort : m_times.cells);
     // 3. reorder every registered field into cell order (compacts removed particles).
     m_store.permute(perm, nb);
-    if (m_scene.group_by_neighbors > 0) m_order = group_order();  // reads perm, then overwrites it
+    if (m_scene.team_groups > 0) m_order = group_order();  // reads perm, then overwrites it
     return lap(t2, m_times.reorder);
   }
 
@@ -1022,7 +1026,7 @@ class WorldImpl final : public World {
     m_aux.reserve(m_capacity, "packed neighbour densities");
     m_cell_off.reserve(m_num_keys + 1, "cell offsets");
     m_cell_scanner.reserve(m_num_keys);
-    if (s.group_by_neighbors > 0) m_order_scanner.reserve(m_capacity);
+    if (s.team_groups > 0) m_order_scanner.reserve(m_capacity);
     m_counters.reserve(kNumCounters, "counters");
     m_guard_record.reserve(kGuardRecordInts, "guard record");
     m_stats_acc.reserve(kNumStatsSlots, "statistics");
@@ -1208,7 +1212,7 @@ class WorldImpl final : public World {
   Buffer<unsigned long long, Exec> m_stats_acc;  // StatsSlot
   RadixSorter<Exec> m_sorter;
   Scanner<Exec> m_scanner;
-  Scanner<Exec> m_order_scanner;               // performance.group_by_neighbors
+  Scanner<Exec> m_order_scanner;               // performance.team_groups
   const int* m_order = nullptr;                // its order of the team passes, or null
   Scanner<Exec> m_cell_scanner;                // dense cell offsets (GridView::off)
   // Per key plus one: the keys pass counts particles per cell into it, and an exclusive

@@ -1,0 +1,196 @@
+// A CPU model of the neighbour walk's warp efficiency under a schedule (experiment).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <string>
+#include <vector>
+#include "core/config/scene.h"
+#include "core/sim/world.h"
+#include "core/strategy/registry.h"
+#include "strategies/builtin.h"
+using namespace sph;
+int main(int argc, char** argv) {
+  std::string scene = argv[1];
+  int steps = std::atoi(argv[2]);
+  std::vector<std::string> sets;
+  for (int k = 3; k < argc; ++k) sets.push_back(argv[k]);
+  register_builtin_strategies(StrategyRegistry::global());
+  SceneConfig sc = load_scene(scene, sets);
+  auto w = World::create(sc, Backend::Cpu);
+  for (int s = 0; s < steps; ++s) {
+    w->step();
+    if (s % 100 == 0) fprintf(stderr, "step %d\n", s);
+  }
+  FrameSnapshot f = w->snapshot(kSnapPosition | kSnapH | kSnapNeighbors);
+  const int n = int(f.count());
+  float h = f.h[0];
+  float cell = h / 2;
+  float lo[3] = {1e30f, 1e30f, 1e30f}, hi[3] = {-1e30f, -1e30f, -1e30f};
+  for (int i = 0; i < n; ++i)
+    for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], f.position[3 * i + a]), hi[a] = std::max(hi[a], f.position[3 * i + a]);
+  int N[3];
+  for (int a = 0; a < 3; ++a) { lo[a] -= 3 * cell; N[a] = int((hi[a] - lo[a]) / cell) + 4; }
+  auto cidx = [&](int i, int a) { return int(std::floor((f.position[3 * i + a] - lo[a]) / cell)); };
+  std::vector<uint64_t> key(n);
+  for (int i = 0; i < n; ++i) key[i] = (uint64_t(cidx(i, 2)) * N[1] + cidx(i, 1)) * N[0] + cidx(i, 0);
+  std::vector<int> ord(n);
+  std::iota(ord.begin(), ord.end(), 0);
+  std::stable_sort(ord.begin(), ord.end(), [&](int a, int b) { return key[a] < key[b]; });
+  // cell counts (dense) -> prefix
+  size_t nc = size_t(N[0]) * N[1] * N[2];
+  std::vector<int> cnt(nc + 1, 0);
+  for (int i = 0; i < n; ++i) cnt[key[i]]++;
+  std::vector<int> pre(nc + 1, 0);
+  for (size_t c = 0; c < nc; ++c) pre[c + 1] = pre[c] + cnt[c];
+  // per sorted particle: candidates per row (25 rows), neighbours
+  std::vector<float> sx(3 * n);
+  std::vector<int> nb(n);
+  for (int t = 0; t < n; ++t) { for (int a = 0; a < 3; ++a) sx[3 * t + a] = f.position[3 * ord[t] + a]; nb[t] = f.neighbors[ord[t]]; }
+  std::vector<int> rowc(size_t(n) * 25), rowh(size_t(n) * 25);
+  for (int t = 0; t < n; ++t) {
+    int cx = int(std::floor((sx[3 * t] - lo[0]) / cell)), cy = int(std::floor((sx[3 * t + 1] - lo[1]) / cell)), cz = int(std::floor((sx[3 * t + 2] - lo[2]) / cell));
+    int r = 0;
+    for (int dz = -2; dz <= 2; ++dz)
+      for (int dy = -2; dy <= 2; ++dy, ++r) {
+        size_t a = (size_t(cz + dz) * N[1] + (cy + dy)) * N[0] + (cx - 2), b = a + 5;
+        int s = pre[a], e = pre[b];
+        rowc[size_t(t) * 25 + r] = e - s;
+        int hits = 0;
+        for (int j = s; j < e; ++j) {
+          float dx = sx[3 * j] - sx[3 * t], dy2 = sx[3 * j + 1] - sx[3 * t + 1], dz2 = sx[3 * j + 2] - sx[3 * t + 2];
+          if (dx * dx + dy2 * dy2 + dz2 * dz2 < h * h) ++hits;
+        }
+        rowh[size_t(t) * 25 + r] = hits;
+      }
+  }
+  // Boundary: cells of h, 9 rows of 3 cells; a particle walks them where a boundary
+  // particle lies in its 3x3x3 cells (boundary_skip's near flag, approximately).
+  StaticSnapshot B = w->boundary();
+  const int nbd = int(B.position.size() / 3);
+  float bc = h;
+  int M[3];
+  float blo[3];
+  for (int a = 0; a < 3; ++a) { blo[a] = lo[a] - 2 * bc; M[a] = int((hi[a] - blo[a]) / bc) + 4; }
+  auto bcell = [&](float x, int a) { int c = int(std::floor((x - blo[a]) / bc)); return c < 0 ? -1 : c >= M[a] ? -1 : c; };
+  size_t nbc = size_t(M[0]) * M[1] * M[2];
+  std::vector<int> bcnt(nbc, 0);
+  std::vector<std::vector<float>> bpts(nbc);
+  for (int b = 0; b < nbd; ++b) {
+    int c0 = bcell(B.position[3 * b], 0), c1 = bcell(B.position[3 * b + 1], 1), c2 = bcell(B.position[3 * b + 2], 2);
+    if (c0 < 0 || c1 < 0 || c2 < 0) continue;
+    size_t k = (size_t(c2) * M[1] + c1) * M[0] + c0;
+    bcnt[k]++;
+    for (int a = 0; a < 3; ++a) bpts[k].push_back(B.position[3 * b + a]);
+  }
+  std::vector<int> browc(size_t(n) * 9, 0), browh(size_t(n) * 9, 0);
+  std::vector<char> bnear(n, 0);
+  int nnear = 0;
+  for (int t = 0; t < n; ++t) {
+    int c0 = bcell(sx[3 * t], 0), c1 = bcell(sx[3 * t + 1], 1), c2 = bcell(sx[3 * t + 2], 2);
+    if (c0 < 1 || c1 < 1 || c2 < 1 || c0 >= M[0] - 1 || c1 >= M[1] - 1 || c2 >= M[2] - 1) continue;
+    int tot = 0, r = 0;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy, ++r) {
+        int c = 0, hh = 0;
+        for (int dx = -1; dx <= 1; ++dx) {
+          size_t k = (size_t(c2 + dz) * M[1] + (c1 + dy)) * M[0] + (c0 + dx);
+          c += bcnt[k];
+          for (size_t q = 0; q < bpts[k].size(); q += 3) {
+            float ex = bpts[k][q] - sx[3 * t], ey = bpts[k][q + 1] - sx[3 * t + 1], ez = bpts[k][q + 2] - sx[3 * t + 2];
+            if (ex * ex + ey * ey + ez * ez < h * h) ++hh;
+          }
+        }
+        browc[size_t(t) * 9 + r] = c;
+        browh[size_t(t) * 9 + r] = hh;
+        tot += c;
+      }
+    if (tot > 0) { bnear[t] = 1; ++nnear; }
+  }
+  printf("boundary particles %d, fluid particles near a wall %.3f\n", nbd, double(nnear) / n);
+  auto model = [&](const std::vector<int>& sched, const char* name) {
+    double cost = 0, work = 0, flat = 0, hwork = 0, bcost = 0, bwork = 0, bhits = 0, bwalks = 0;
+    for (int w0 = 0; w0 < n; w0 += 32) {
+      int m = std::min(32, n - w0);
+      double tot_max = 0;
+      for (int r = 0; r < 25; ++r) {
+        int mx = 0;
+        for (int l = 0; l < m; ++l) mx = std::max(mx, rowc[size_t(sched[w0 + l]) * 25 + r]);
+        cost += mx;
+      }
+      for (int l = 0; l < m; ++l) {
+        int tc = 0;
+        for (int r = 0; r < 25; ++r) { tc += rowc[size_t(sched[w0 + l]) * 25 + r]; hwork += rowh[size_t(sched[w0 + l]) * 25 + r]; }
+        work += tc;
+        tot_max = std::max(tot_max, double(tc));
+      }
+      flat += tot_max;
+      bool any = false;
+      for (int l = 0; l < m; ++l) any |= bnear[sched[w0 + l]] != 0;
+      if (any) {
+        bwalks += 1;
+        for (int r = 0; r < 9; ++r) {
+          int mx = 0;
+          for (int l = 0; l < m; ++l) {
+            int v = bnear[sched[w0 + l]] ? browc[size_t(sched[w0 + l]) * 9 + r] : 0;
+            mx = std::max(mx, v);
+            bwork += v;
+            bhits += bnear[sched[w0 + l]] ? browh[size_t(sched[w0 + l]) * 9 + r] : 0;
+          }
+          bcost += mx;
+        }
+      }
+    }
+    printf("%-16s fluid: iterations %.4g active %.2f flat %.2f hits/iter %.2f | walls: warps walking %.3f iterations %.4g active %.2f hits/iter %.2f | both: active %.2f\n",
+           name, cost, work / cost, work / flat, hwork / cost, bwalks / ((n + 31) / 32), bcost, bwork / std::max(bcost, 1.0),
+           bhits / std::max(bcost, 1.0), (work + bwork) / (cost + bcost));
+  };
+  printf("n %d  avg neighbours %.2f\n", n, std::accumulate(nb.begin(), nb.end(), 0.0) / n);
+  std::vector<int> hist(12, 0);
+  for (int v : nb) hist[std::min(v / 5, 11)]++;
+  for (int k = 0; k < 12; ++k) printf("nbrs %d-%d: %.3f\n", 5 * k, 5 * k + 4, double(hist[k]) / n);
+  std::vector<int> fw(n);
+  std::iota(fw.begin(), fw.end(), 0);
+  model(fw, "forward");
+  for (int thr : {8, 12, 16, 20, 24, 28, 32}) {
+    std::vector<int> g;
+    for (int t = 0; t < n; ++t) if (nb[t] >= thr) g.push_back(t);
+    for (int t = 0; t < n; ++t) if (nb[t] < thr) g.push_back(t);
+    char nm[64]; snprintf(nm, 64, "group %d", thr);
+    model(g, nm);
+  }
+  { // 3 groups
+    for (auto pr : std::vector<std::pair<int,int>>{{24, 12}, {28, 16}, {20, 10}}) {
+      std::vector<int> g;
+      for (int t = 0; t < n; ++t) if (nb[t] >= pr.first) g.push_back(t);
+      for (int t = 0; t < n; ++t) if (nb[t] < pr.first && nb[t] >= pr.second) g.push_back(t);
+      for (int t = 0; t < n; ++t) if (nb[t] < pr.second) g.push_back(t);
+      char nm[64]; snprintf(nm, 64, "3 groups %d/%d", pr.first, pr.second);
+      model(g, nm);
+    }
+  }
+  {
+    std::vector<int> g;
+    for (int t = 0; t < n; ++t) if (bnear[t]) g.push_back(t);
+    for (int t = 0; t < n; ++t) if (!bnear[t]) g.push_back(t);
+    model(g, "walls first");
+    std::vector<int> g2;
+    for (int t = 0; t < n; ++t) if (!bnear[t]) g2.push_back(t);
+    for (int t = 0; t < n; ++t) if (bnear[t]) g2.push_back(t);
+    model(g2, "walls last");
+    for (int thr : {16, 24}) {
+      std::vector<int> g3;
+      for (int t = 0; t < n; ++t) if (bnear[t]) g3.push_back(t);
+      for (int t = 0; t < n; ++t) if (!bnear[t] && nb[t] >= thr) g3.push_back(t);
+      for (int t = 0; t < n; ++t) if (!bnear[t] && nb[t] < thr) g3.push_back(t);
+      char nm[64]; snprintf(nm, 64, "walls, then %d", thr);
+      model(g3, nm);
+    }
+  }
+  { // full sort by neighbour count, stable
+    std::vector<int> g(n);
+    std::iota(g.begin(), g.end(), 0);
+    std::stable_sort(g.begin(), g.end(), [&](int a, int b) { return nb[a] > nb[b]; });
+    model(g, "sorted by count");
+  }
+}
