@@ -1,6 +1,21 @@
-// A CPU model of the neighbour walk's warp efficiency under a schedule (experiment).
+// A CPU model of the neighbour walk's warp efficiency on the GPU under several schedules
+// of the team passes (performance.team_groups; 28th session). It runs a scene on the
+// CPU backend for STEPS steps, then counts, for warps of 32 consecutive particles of
+// each schedule, the candidate-loop iterations of a row-synchronous walk: the fluid grid
+// (cells of h / 2, the 5 x 5 rows of 5 cells around a particle's cell) and the wall grid
+// (cells of h, 3 x 3 rows of 3 cells, walked by particles with a wall particle in their
+// 3 x 3 x 3 cells). "active" is the mean number of lanes with a candidate per iteration.
+// A model: it does not cull rows by the sphere, and its wall test is tighter than the
+// engine's near flags (core/neighbors/near_flags.h).
+//   build/bench/warp_model SCENE STEPS [KEY=VALUE ...]
+// The state after STEPS steps is kept in $WARP_MODEL_DIR (default /tmp) as
+// warp_model_<scene>_<STEPS>.bin and read from there on the next call with the same
+// arguments; ENGINE_GRID=1 puts the cells on the engine's grid (the domain's lower
+// corner less the margin, clamped at its faces) instead of the particles' bounding box.
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <numeric>
 #include <string>
@@ -11,6 +26,10 @@
 #include "strategies/builtin.h"
 using namespace sph;
 int main(int argc, char** argv) {
+  if (argc < 3) {
+    fprintf(stderr, "usage: warp_model SCENE STEPS [KEY=VALUE ...]\n");
+    return 2;
+  }
   std::string scene = argv[1];
   int steps = std::atoi(argv[2]);
   std::vector<std::string> sets;
@@ -18,11 +37,33 @@ int main(int argc, char** argv) {
   register_builtin_strategies(StrategyRegistry::global());
   SceneConfig sc = load_scene(scene, sets);
   auto w = World::create(sc, Backend::Cpu);
-  for (int s = 0; s < steps; ++s) {
-    w->step();
-    if (s % 100 == 0) fprintf(stderr, "step %d\n", s);
+  FrameSnapshot f;
+  const char* dir = getenv("WARP_MODEL_DIR");
+  std::string dump = std::string(dir ? dir : "/tmp") + "/warp_model_" + sc.name + "_" + std::to_string(steps);
+  for (std::string k : sets) {
+    for (char& c : k)
+      if (!std::isalnum(static_cast<unsigned char>(c)) && c != '.') c = '_';
+    dump += "_" + k;
   }
-  FrameSnapshot f = w->snapshot(kSnapPosition | kSnapH | kSnapNeighbors);
+  dump += ".bin";
+  if (FILE* in = fopen(dump.c_str(), "rb")) {
+    size_t n = 0;
+    fread(&n, sizeof n, 1, in);
+    f.position.resize(3 * n); f.h.resize(n); f.neighbors.resize(n); f.id.resize(n);
+    fread(f.position.data(), 4, 3 * n, in); fread(f.h.data(), 4, n, in); fread(f.neighbors.data(), 4, n, in);
+    fclose(in);
+  } else {
+    for (int s = 0; s < steps; ++s) {
+      w->step();
+      if (s % 100 == 0) fprintf(stderr, "step %d\n", s);
+    }
+    f = w->snapshot(kSnapPosition | kSnapH | kSnapNeighbors);
+    size_t n = f.count();
+    FILE* o = fopen(dump.c_str(), "wb");
+    fwrite(&n, sizeof n, 1, o);
+    fwrite(f.position.data(), 4, 3 * n, o); fwrite(f.h.data(), 4, n, o); fwrite(f.neighbors.data(), 4, n, o);
+    fclose(o);
+  }
   const int n = int(f.count());
   float h = f.h[0];
   float cell = h / 2;
@@ -30,8 +71,24 @@ int main(int argc, char** argv) {
   for (int i = 0; i < n; ++i)
     for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], f.position[3 * i + a]), hi[a] = std::max(hi[a], f.position[3 * i + a]);
   int N[3];
+  const bool clampg = getenv("ENGINE_GRID") != nullptr;
+  float margin = h * std::ceil((2.f * h + float(3 * sc.boundary_spacing_ratio * sc.spacing)) / h);
+  printf("particle extent y %.2f .. %.2f; above the grid top %.2f: %d\n", lo[1], hi[1], float(sc.domain_max[1] + 2 * margin), [&] { int c = 0; for (int i = 0; i < n; ++i) c += f.position[3 * i + 1] > sc.domain_max[1] + 2 * margin; return c; }());
   for (int a = 0; a < 3; ++a) { lo[a] -= 3 * cell; N[a] = int((hi[a] - lo[a]) / cell) + 4; }
-  auto cidx = [&](int i, int a) { return int(std::floor((f.position[3 * i + a] - lo[a]) / cell)); };
+  float glo[3]; int G[3];
+  for (int a = 0; a < 3; ++a) {
+    glo[a] = float(sc.domain_min[a] - margin);
+    double ext = sc.domain_max[a] - sc.domain_min[a] + 2.0 * margin + (a == 1 ? 2.0 * margin : 0.0);
+    G[a] = int(std::ceil(ext / cell));
+  }
+  auto cidx = [&](int i, int a) {
+    if (!clampg) return int(std::floor((f.position[3 * i + a] - lo[a]) / cell));
+    // the engine's clamped cell, shifted by 3 cells of padding for the model's rows
+    float t = std::floor((f.position[3 * i + a] - glo[a]) / cell);
+    int c = t >= 0.f ? (t < float(G[a] - 1) ? int(t) : G[a] - 1) : 0;
+    return c + 3 + int(std::floor((glo[a] - lo[a]) / cell));
+  };
+  if (clampg) for (int a = 0; a < 3; ++a) N[a] = std::max(N[a], G[a] + 3 + int(std::floor((glo[a] - lo[a]) / cell)) + 4);
   std::vector<uint64_t> key(n);
   for (int i = 0; i < n; ++i) key[i] = (uint64_t(cidx(i, 2)) * N[1] + cidx(i, 1)) * N[0] + cidx(i, 0);
   std::vector<int> ord(n);
@@ -49,7 +106,7 @@ int main(int argc, char** argv) {
   for (int t = 0; t < n; ++t) { for (int a = 0; a < 3; ++a) sx[3 * t + a] = f.position[3 * ord[t] + a]; nb[t] = f.neighbors[ord[t]]; }
   std::vector<int> rowc(size_t(n) * 25), rowh(size_t(n) * 25);
   for (int t = 0; t < n; ++t) {
-    int cx = int(std::floor((sx[3 * t] - lo[0]) / cell)), cy = int(std::floor((sx[3 * t + 1] - lo[1]) / cell)), cz = int(std::floor((sx[3 * t + 2] - lo[2]) / cell));
+    int cx = cidx(ord[t], 0), cy = cidx(ord[t], 1), cz = cidx(ord[t], 2);
     int r = 0;
     for (int dz = -2; dz <= 2; ++dz)
       for (int dy = -2; dy <= 2; ++dy, ++r) {
@@ -107,7 +164,20 @@ int main(int argc, char** argv) {
       }
     if (tot > 0) { bnear[t] = 1; ++nnear; }
   }
-  printf("boundary particles %d, fluid particles near a wall %.3f\n", nbd, double(nnear) / n);
+  // The engine's flags (near_flags: a wall particle within ceil(h / cell) + 1 = 2 cells
+  // along each axis): the particles that walk the wall grid's rows, found or not.
+  int nflag = 0;
+  for (int t = 0; t < n; ++t) {
+    int c0 = bcell(sx[3 * t], 0), c1 = bcell(sx[3 * t + 1], 1), c2 = bcell(sx[3 * t + 2], 2);
+    if (c0 < 2 || c1 < 2 || c2 < 2 || c0 >= M[0] - 2 || c1 >= M[1] - 2 || c2 >= M[2] - 2) { ++nflag; continue; }
+    bool v = false;
+    for (int dz = -2; dz <= 2 && !v; ++dz)
+      for (int dy = -2; dy <= 2 && !v; ++dy)
+        for (int dx = -2; dx <= 2 && !v; ++dx) v = bcnt[(size_t(c2 + dz) * M[1] + (c1 + dy)) * M[0] + (c0 + dx)] > 0;
+    nflag += v;
+  }
+  printf("boundary particles %d, fluid particles near a wall %.3f, flagged by the engine's near flags %.3f\n", nbd,
+         double(nnear) / n, double(nflag) / n);
   auto model = [&](const std::vector<int>& sched, const char* name) {
     double cost = 0, work = 0, flat = 0, hwork = 0, bcost = 0, bwork = 0, bhits = 0, bwalks = 0;
     for (int w0 = 0; w0 < n; w0 += 32) {
