@@ -52,7 +52,8 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   stamp "configure and build"
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
-  [ "$MODE" = order ] || [ "$MODE" = group ] && TARGETS=all  # their ctest -L gpu needs every test
+  QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only
+  [ "$MODE" = order ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
@@ -161,9 +162,16 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       for sc in $HR $SM; do
         run $sc $W $G='"none"'
         run $sc $W $G='"walls"'
-        [ $rep = 1 ] && { run $sc $W $G='"neighbors"'; run $sc $W $G='"neighbors"' $GN=16; }
+        [ $rep = 1 ] && [ "$QUICK" = 0 ] && { run $sc $W $G='"neighbors"'; run $sc $W $G='"neighbors"' $GN=16; }
       done
     done
+    if [ "$QUICK" = 1 ]; then
+      stamp "4M particles"
+      run $HR $M $G='"none"'
+      run $HR $M $G='"walls"'
+      stamp "done (QUICK=1)"
+      exit 0
+    fi
     stamp "split_only, low_res, dam_break_pillar"
     for sc in scenes/paper/split_only.toml $LR scenes/dam_break_pillar.toml; do
       run $sc $W $G='"none"'
