@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstdio>
 #include <numeric>
@@ -46,23 +47,33 @@ int main(int argc, char** argv) {
     dump += "_" + k;
   }
   dump += ".bin";
+  bool cached = false;
   if (FILE* in = fopen(dump.c_str(), "rb")) {
     size_t n = 0;
-    fread(&n, sizeof n, 1, in);
-    f.position.resize(3 * n); f.h.resize(n); f.neighbors.resize(n); f.id.resize(n);
-    fread(f.position.data(), 4, 3 * n, in); fread(f.h.data(), 4, n, in); fread(f.neighbors.data(), 4, n, in);
+    if (fread(&n, sizeof n, 1, in) == 1 && n > 0 && n < (size_t(1) << 31)) {
+      f.position.resize(3 * n); f.h.resize(n); f.neighbors.resize(n); f.id.resize(n);
+      cached = fread(f.position.data(), 4, 3 * n, in) == 3 * n && fread(f.h.data(), 4, n, in) == n &&
+               fread(f.neighbors.data(), 4, n, in) == n;
+    }
     fclose(in);
-  } else {
+    if (cached) fprintf(stderr, "state read from %s\n", dump.c_str());
+    else fprintf(stderr, "%s is not a complete state: running the scene\n", dump.c_str());
+  }
+  if (!cached) {
     for (int s = 0; s < steps; ++s) {
       w->step();
       if (s % 100 == 0) fprintf(stderr, "step %d\n", s);
     }
     f = w->snapshot(kSnapPosition | kSnapH | kSnapNeighbors);
     size_t n = f.count();
-    FILE* o = fopen(dump.c_str(), "wb");
-    fwrite(&n, sizeof n, 1, o);
-    fwrite(f.position.data(), 4, 3 * n, o); fwrite(f.h.data(), 4, n, o); fwrite(f.neighbors.data(), 4, n, o);
-    fclose(o);
+    if (FILE* o = fopen(dump.c_str(), "wb")) {
+      const bool ok = fwrite(&n, sizeof n, 1, o) == 1 && fwrite(f.position.data(), 4, 3 * n, o) == 3 * n &&
+                      fwrite(f.h.data(), 4, n, o) == n && fwrite(f.neighbors.data(), 4, n, o) == n;
+      if (fclose(o) != 0 || !ok) {
+        fprintf(stderr, "could not write %s (set WARP_MODEL_DIR to a writable directory)\n", dump.c_str());
+        std::remove(dump.c_str());
+      }
+    }
   }
   const int n = int(f.count());
   float h = f.h[0];
