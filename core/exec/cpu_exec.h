@@ -209,8 +209,7 @@ struct CpuExec {
   static void team_loop(int64_t n, int lanes, const F& f, bool last_first, const int* order) {
 #pragma omp parallel for schedule(static)
     for (int64_t t = 0; t < n; ++t) {
-      const int64_t r = last_first ? n - 1 - t : t;  // the GPU's order of thread groups
-      const int64_t i = order ? order[r] : r;
+      const int64_t i = order ? order[t] : last_first ? n - 1 - t : t;  // the GPU's order of thread groups
       typename F::Acc a[32], b[32];
       for (int l = 0; l < lanes; ++l) {
         a[l] = typename F::Acc{};

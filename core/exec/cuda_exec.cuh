@@ -102,10 +102,8 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ co
   for (int64_t t = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; t / T < n; t += stride) {
     // last_first: the last particles go to the first blocks (for_each_team_dev); a
     // particle's sums do not depend on where it runs, so either order gives the same bits.
-    // order (performance.team_groups): thread group t takes particle order[t], or with
-    // last_first order[n - 1 - t].
-    const int64_t r = last_first ? n - 1 - t / T : t / T;
-    const int i = order ? order[r] : int(r);
+    // order (performance.team_groups): thread group t takes particle order[t].
+    const int i = order ? order[t / T] : last_first ? int(n - 1 - t / T) : int(t / T);
     typename F::Acc a{};
     RowSplit rows{lane, T - 1};
     f.gather(i, rows, a);
