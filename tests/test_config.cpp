@@ -504,8 +504,17 @@ TEST(SceneConfig, PerformanceKeys) {
   msg = load_error(kBase, {"performance.team_order=\"backward\""});
   EXPECT_NE(msg.find("performance.team_order"), npos) << msg;
   EXPECT_NE(msg.find("last_first"), npos) << msg;
-  // team_groups: "none" (0) by default, "walls" 1, "neighbors" 2; group_min_neighbors 24.
-  EXPECT_EQ(load_scene_from_string(kBase, kFile).team_groups, 0);
+  // team_groups: "auto" (-1) by default, "none" 0, "walls" 1, "neighbors" 2;
+  // group_min_neighbors 24. "auto" is "walls" for single-scale CUDA worlds of at least
+  // 100,000 particles, "none" otherwise; explicit settings stay.
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).team_groups, -1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.team_groups=\"auto\""}).team_groups, -1);
+  EXPECT_EQ(SceneConfig::auto_team_groups(-1, true, false, 274625), 1);
+  EXPECT_EQ(SceneConfig::auto_team_groups(-1, true, false, 99999), 0);
+  EXPECT_EQ(SceneConfig::auto_team_groups(-1, true, true, 274625), 0);
+  EXPECT_EQ(SceneConfig::auto_team_groups(-1, false, false, 274625), 0);
+  EXPECT_EQ(SceneConfig::auto_team_groups(0, true, false, 274625), 0);
+  EXPECT_EQ(SceneConfig::auto_team_groups(2, false, true, 10), 2);
   EXPECT_EQ(load_scene_from_string(kBase, kFile).group_min_neighbors, 24);
   EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.team_groups=\"walls\""}).team_groups, 1);
   EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.team_groups=\"neighbors\""}).team_groups, 2);

@@ -226,12 +226,12 @@ void read_performance(const Params& root, SceneConfig& sc) {
     const std::string v = p.get_enum("team_order", {"auto", "forward", "last_first"});
     sc.team_order = v == "auto" ? -1 : v == "last_first" ? 1 : 0;
   }
-  // team_groups: "none", "walls" (particles next to a wall first) or "neighbors" (those
+  // team_groups: "auto", "none", "walls" (particles next to a wall first) or "neighbors" (those
   // with at least group_min_neighbors neighbours in the last density pass first): a
   // schedule of the density and force passes, the same results bit for bit.
   if (p.has("team_groups")) {
-    const std::string v = p.get_enum("team_groups", {"none", "walls", "neighbors"});
-    sc.team_groups = v == "walls" ? 1 : v == "neighbors" ? 2 : 0;
+    const std::string v = p.get_enum("team_groups", {"auto", "none", "walls", "neighbors"});
+    sc.team_groups = v == "auto" ? -1 : v == "walls" ? 1 : v == "neighbors" ? 2 : 0;
   }
   sc.group_min_neighbors = int(p.get_int_in("group_min_neighbors", sc.group_min_neighbors, 0, 100000));
   if (sc.staged_search && sc.lanes_per_particle > 1)

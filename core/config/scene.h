@@ -181,7 +181,9 @@ struct SceneConfig {
   // least group_min_neighbors neighbours in the last density pass. Each group keeps the
   // sorted order, and a warp then holds particles with like searches. The same results
   // bit for bit.
-  signed char team_groups = 0;
+  // -1 "auto" (the default): "walls" for single-scale scenes of at least
+  // kAutoTeamGroupsMin particles on the CUDA backend, "none" otherwise (auto_team_groups).
+  signed char team_groups = -1;
   int group_min_neighbors = 24;
   int staged_capacity = 3072;
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
@@ -229,6 +231,17 @@ struct SceneConfig {
     if (s.cuda_graphs < 0) s.cuda_graphs = cuda_backend ? 1 : 0;
     return s;
   }
+  // team_groups "auto" for a world on a backend with `particles` fluid particles at the
+  // start: "walls" (1) for single-scale scenes of at least kAutoTeamGroupsMin particles
+  // on the CUDA backend, else "none" (0). H200, 28th session: high_res (274,625) 7.0 %
+  // and the 3.9M-particle column 16.9 % faster with "walls"; low_res (32,768) 0.9 % and
+  // the adaptive scenes 3.7-5.2 % slower (the flags, scan and order cost about 25 us a
+  // step). Explicit settings are returned as they are.
+  static int auto_team_groups(int setting, bool cuda_backend, bool adaptive, int64_t particles) {
+    if (setting >= 0) return setting;
+    return cuda_backend && !adaptive && particles >= kAutoTeamGroupsMin ? 1 : 0;
+  }
+  static constexpr int64_t kAutoTeamGroupsMin = 100000;
   // "auto" on the CPU backend: 64 slots (bench/RESULTS.md, ninth session: the force pass
   // 1.8-1.9 times faster on the dam break, split_merge and high_res; 256 B per particle).
   static constexpr int kAutoNeighborListCpu = 64;

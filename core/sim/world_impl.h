@@ -1026,7 +1026,9 @@ class WorldImpl final : public World {
     m_aux.reserve(m_capacity, "packed neighbour densities");
     m_cell_off.reserve(m_num_keys + 1, "cell offsets");
     m_cell_scanner.reserve(m_num_keys);
-    if (s.team_groups > 0) m_order_scanner.reserve(m_capacity);
+    m_scene.team_groups = static_cast<signed char>(SceneConfig::auto_team_groups(m_scene.team_groups, Exec::backend == Backend::Cuda,
+                                                                     m_adaptive, n0));
+    if (m_scene.team_groups > 0) m_order_scanner.reserve(m_capacity);
     m_counters.reserve(kNumCounters, "counters");
     m_guard_record.reserve(kGuardRecordInts, "guard record");
     m_stats_acc.reserve(kNumStatsSlots, "statistics");
