@@ -235,7 +235,7 @@ struct SceneConfig {
   // start: "walls" (1) for single-scale scenes of at least kAutoTeamGroupsMin particles
   // on the CUDA backend, else "none" (0). H200, 28th session: high_res (274,625) 7.0 %
   // and the 3.9M-particle column 16.9 % faster with "walls"; low_res (32,768) 0.9 % and
-  // the adaptive scenes 3.7-5.2 % slower (the flags, scan and order cost about 25 us a
+  // the adaptive scenes 3.7-5.6 % slower (the flags, scan and order cost 17-28 us a
   // step). Explicit settings are returned as they are.
   static int auto_team_groups(int setting, bool cuda_backend, bool adaptive, int64_t particles) {
     if (setting >= 0) return setting;
