@@ -175,14 +175,14 @@ struct SceneConfig {
   // (WorldImpl::team_last_first). The same results bit for bit either way.
   signed char team_order = -1;
   // [performance] team_groups: the order in which the density and force passes take the
-  // particles (WorldImpl::group_order). 0 "none" (the default): the sorted order (or
-  // team_order's reverse). 1 "walls": first those whose cell has a wall particle within
-  // reach (boundary_skip's flags), then the others; 2 "neighbors": first those that had at
+  // particles (WorldImpl::group_order). 0 "none": the sorted order (or team_order's
+  // reverse). 1 "walls": first those whose cell has a wall particle within reach
+  // (boundary_skip's flags), then the others; 2 "neighbors": first those that had at
   // least group_min_neighbors neighbours in the last density pass. Each group keeps the
-  // sorted order, and a warp then holds particles with like searches. The same results
-  // bit for bit.
-  // -1 "auto" (the default): "walls" for single-scale scenes of at least
-  // kAutoTeamGroupsMin particles on the CUDA backend, "none" otherwise (auto_team_groups).
+  // sorted order, and a warp then holds particles with like searches; team_order no
+  // longer applies. The same results bit for bit. -1 "auto" (the default): "walls" for
+  // single-scale scenes of at least kAutoTeamGroupsMin particles on the CUDA backend,
+  // "none" otherwise (auto_team_groups; the world holds the resolved value).
   signed char team_groups = -1;
   int group_min_neighbors = 24;
   int staged_capacity = 3072;
