@@ -541,9 +541,12 @@ TEST(TeamOrder, LastFirstSameStateBitForBitAsForward) {
 // others. A schedule only, so the states are the same bit for bit: with either sort
 // (their scratch arrays hold the order in different buffers), with the adaptive scene's
 // team_order and heavy lanes, and with 4 lanes per particle. A wrong order (a particle
-// skipped or done twice) changes the state.
+// skipped or done twice) changes the state. In the small dam break every cell is within
+// reach of a wall, so "walls" keeps the sorted order there; the paper's column at about
+// 30k particles has about half its particles in such cells (bench/warp_model).
 TEST(TeamGroups, SameStateBitForBitAsTheSortedOrder) {
   const std::vector<BitCase> cases = {
+      {"/scenes/paper/high_res.toml", {"resolution.target_count=30000", "performance.sort=\"counting\""}},
       {"/scenes/tests/dam_break_small.toml", {"performance.sort=\"counting\""}},
       {"/scenes/tests/dam_break_small.toml", {"performance.sort=\"radix\"", "performance.lanes_per_particle=4"}},
       {"/scenes/paper/split_merge.toml", {"resolution.target_count=4000", "adaptivity.decide_interval=5"}},
