@@ -215,15 +215,21 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       run $sc $W $G='"none"'
       run $sc $W $G='"walls"'
     done
+    stamp "the 48-slot neighbour list"
+    for sc in $HR $SM; do
+      run $sc $W --set performance.neighbor_list=48
+    done
     stamp "4M particles"
     run $HR $M $G='"none"'
     run $HR $M $G='"walls"'
     if command -v ncu > /dev/null; then
-      for g in none walls; do
-        stamp "ncu per kernel, split_merge steps 1000-1020, team_groups $g"
+      for g in none walls list; do
+        stamp "ncu per kernel, split_merge steps 1000-1020, $g"
+        o="$G=\"$g\""
+        [ $g = list ] && o="--set performance.neighbor_list=48"
         timeout 120 ncu --clock-control none --profile-from-start off --print-summary per-kernel \
           --metrics gpu__time_duration.sum $SB $SM --backend cuda --warmup 1000 --steps 20 --profile \
-          --set performance.cuda_graphs=false $G=\"$g\" > "$OUTD/ncu_sm_$g.txt" 2>&1
+          --set performance.cuda_graphs=false $o > "$OUTD/ncu_sm_$g.txt" 2>&1
         grep -E "^  [a-zA-Z_].*\(|gpu__time_duration" "$OUTD/ncu_sm_$g.txt" | sed -E 's/^(.{150}).*/\1/' | head -80
       done
     fi

@@ -115,6 +115,10 @@ int main(int argc, char** argv) {
   std::vector<int> nb(n);
   for (int t = 0; t < n; ++t) { for (int a = 0; a < 3; ++a) sx[3 * t + a] = f.position[3 * ord[t] + a]; nb[t] = f.neighbors[ord[t]]; }
   std::vector<int> rowc(size_t(n) * 25), rowh(size_t(n) * 25);
+  // which of a row's candidates are neighbours (bit c: the c-th candidate of the row; rows
+  // of more than 64 candidates count their 64 first): the pair body runs on a warp's
+  // iteration c of a row where any lane has a neighbour at c
+  std::vector<uint64_t> rowm(size_t(n) * 25);
   for (int t = 0; t < n; ++t) {
     int cx = cidx(ord[t], 0), cy = cidx(ord[t], 1), cz = cidx(ord[t], 2);
     int r = 0;
@@ -124,11 +128,16 @@ int main(int argc, char** argv) {
         int s = pre[a], e = pre[b];
         rowc[size_t(t) * 25 + r] = e - s;
         int hits = 0;
+        uint64_t m = 0;
         for (int j = s; j < e; ++j) {
           float dx = sx[3 * j] - sx[3 * t], dy2 = sx[3 * j + 1] - sx[3 * t + 1], dz2 = sx[3 * j + 2] - sx[3 * t + 2];
-          if (dx * dx + dy2 * dy2 + dz2 * dz2 < h * h) ++hits;
+          if (dx * dx + dy2 * dy2 + dz2 * dz2 < h * h) {
+            ++hits;
+            if (j - s < 64) m |= uint64_t(1) << (j - s);
+          }
         }
         rowh[size_t(t) * 25 + r] = hits;
+        rowm[size_t(t) * 25 + r] = m;
       }
   }
   // Boundary: cells of h, 9 rows of 3 cells; a particle walks them where a boundary
@@ -189,14 +198,22 @@ int main(int argc, char** argv) {
   printf("boundary particles %d, fluid particles near a wall %.3f, flagged by the engine's near flags %.3f\n", nbd,
          double(nnear) / n, double(nflag) / n);
   auto model = [&](const std::vector<int>& sched, const char* name) {
-    double cost = 0, work = 0, flat = 0, hwork = 0, bcost = 0, bwork = 0, bhits = 0, bwalks = 0;
+    double cost = 0, work = 0, flat = 0, hwork = 0, body = 0, pre = 0, lmax = 0, bcost = 0, bwork = 0, bhits = 0, bwalks = 0;
     for (int w0 = 0; w0 < n; w0 += 32) {
       int m = std::min(32, n - w0);
       double tot_max = 0;
       for (int r = 0; r < 25; ++r) {
         int mx = 0;
-        for (int l = 0; l < m; ++l) mx = std::max(mx, rowc[size_t(sched[w0 + l]) * 25 + r]);
+        uint64_t any = 0;
+        int hm = 0;  // a distance pretest per row: the body as often as the row's busiest lane
+        for (int l = 0; l < m; ++l) {
+          hm = std::max(hm, rowh[size_t(sched[w0 + l]) * 25 + r]);
+          mx = std::max(mx, rowc[size_t(sched[w0 + l]) * 25 + r]);
+          any |= rowm[size_t(sched[w0 + l]) * 25 + r];
+        }
         cost += mx;
+        body += __builtin_popcountll(any);
+        pre += hm;
       }
       for (int l = 0; l < m; ++l) {
         int tc = 0;
@@ -205,6 +222,13 @@ int main(int argc, char** argv) {
         tot_max = std::max(tot_max, double(tc));
       }
       flat += tot_max;
+      int hmax = 0;  // a compact list: the warp runs the body as often as its busiest lane has neighbours
+      for (int l = 0; l < m; ++l) {
+        int hc = 0;
+        for (int r = 0; r < 25; ++r) hc += rowh[size_t(sched[w0 + l]) * 25 + r];
+        hmax = std::max(hmax, hc);
+      }
+      lmax += hmax;
       bool any = false;
       for (int l = 0; l < m; ++l) any |= bnear[sched[w0 + l]] != 0;
       if (any) {
@@ -221,8 +245,9 @@ int main(int argc, char** argv) {
         }
       }
     }
-    printf("%-16s fluid: iterations %.4g active %.2f flat %.2f hits/iter %.2f | walls: warps walking %.3f iterations %.4g active %.2f hits/iter %.2f | both: active %.2f\n",
-           name, cost, work / cost, work / flat, hwork / cost, bwalks / ((n + 31) / 32), bcost, bwork / std::max(bcost, 1.0),
+    printf("%-16s fluid: iterations %.4g active %.2f flat %.2f hits/iter %.2f body runs %.4g at %.2f (row pretest: %.4g at %.2f; list: %.4g at %.2f) | walls: warps walking %.3f iterations %.4g active %.2f hits/iter %.2f | both: active %.2f\n",
+           name, cost, work / cost, work / flat, hwork / cost, body, hwork / std::max(body, 1.0), pre, hwork / std::max(pre, 1.0), lmax,
+           hwork / std::max(lmax, 1.0), bwalks / ((n + 31) / 32), bcost, bwork / std::max(bcost, 1.0),
            bhits / std::max(bcost, 1.0), (work + bwork) / (cost + bcost));
   };
   printf("n %d  avg neighbours %.2f\n", n, std::accumulate(nb.begin(), nb.end(), 0.0) / n);
