@@ -198,7 +198,7 @@ int main(int argc, char** argv) {
   printf("boundary particles %d, fluid particles near a wall %.3f, flagged by the engine's near flags %.3f\n", nbd,
          double(nnear) / n, double(nflag) / n);
   auto model = [&](const std::vector<int>& sched, const char* name) {
-    double cost = 0, work = 0, flat = 0, hwork = 0, body = 0, pre = 0, lmax = 0, bcost = 0, bwork = 0, bhits = 0, bwalks = 0;
+    double cost = 0, work = 0, flat = 0, hwork = 0, body = 0, pre = 0, lmax = 0, adv = 0, bcost = 0, bwork = 0, bhits = 0, bwalks = 0;
     for (int w0 = 0; w0 < n; w0 += 32) {
       int m = std::min(32, n - w0);
       double tot_max = 0;
@@ -229,6 +229,28 @@ int main(int argc, char** argv) {
         hmax = std::max(hmax, hc);
       }
       lmax += hmax;
+      // A list of candidate ordinals read in one loop over a lane's neighbours, which
+      // advances the lane's row (an inner loop) until the row holds its next neighbour:
+      // the warp runs the inner loop as often as its furthest-advancing lane per outer
+      // iteration.
+      {
+        int cur[32] = {0}, left[32];
+        for (int l = 0; l < m; ++l) left[l] = rowh[size_t(sched[w0 + l]) * 25 + 0];
+        for (int t = 0; t < hmax; ++t) {
+          int amax = 0;
+          for (int l = 0; l < m; ++l) {
+            int a = 0;
+            while (cur[l] < 25 && left[l] == 0) {
+              ++cur[l];
+              ++a;
+              if (cur[l] < 25) left[l] = rowh[size_t(sched[w0 + l]) * 25 + cur[l]];
+            }
+            if (cur[l] < 25) --left[l];
+            amax = std::max(amax, a);
+          }
+          adv += amax;
+        }
+      }
       bool any = false;
       for (int l = 0; l < m; ++l) any |= bnear[sched[w0 + l]] != 0;
       if (any) {
@@ -245,9 +267,9 @@ int main(int argc, char** argv) {
         }
       }
     }
-    printf("%-16s fluid: iterations %.4g active %.2f flat %.2f hits/iter %.2f body runs %.4g at %.2f (row pretest: %.4g at %.2f; list: %.4g at %.2f) | walls: warps walking %.3f iterations %.4g active %.2f hits/iter %.2f | both: active %.2f\n",
+    printf("%-16s fluid: iterations %.4g active %.2f flat %.2f hits/iter %.2f body runs %.4g at %.2f (row pretest: %.4g at %.2f; list: %.4g at %.2f; ordinal list row advances %.4g) | walls: warps walking %.3f iterations %.4g active %.2f hits/iter %.2f | both: active %.2f\n",
            name, cost, work / cost, work / flat, hwork / cost, body, hwork / std::max(body, 1.0), pre, hwork / std::max(pre, 1.0), lmax,
-           hwork / std::max(lmax, 1.0), bwalks / ((n + 31) / 32), bcost, bwork / std::max(bcost, 1.0),
+           hwork / std::max(lmax, 1.0), adv, bwalks / ((n + 31) / 32), bcost, bwork / std::max(bcost, 1.0),
            bhits / std::max(bcost, 1.0), (work + bwork) / (cost + bcost));
   };
   printf("n %d  avg neighbours %.2f\n", n, std::accumulate(nb.begin(), nb.end(), 0.0) / n);

@@ -560,40 +560,52 @@ TEST(TeamGroups, SameStateBitForBitAsTheSortedOrder) {
 
 // The grouping's passes alone: flags from neighbour counts read through the permutation,
 // their scan, and the order: a permutation of the live particles with the flagged ones
-// first, each group ascending; entries past the live count are never flagged.
+// first, each group ascending; entries past the live count are never flagged. Both forms:
+// flags written by GroupFlagPass (the grouping by neighbours) and flags computed where
+// the scan and the order pass read them (the walls' form; here from the counts too, with
+// the order in an array of its own, so that it does not overwrite the permutation).
 TEST(TeamGroups, PassesOrderTheFlaggedFirst) {
-  const int nb = 3000, live = 2700, min_nbrs = 25;
-  std::mt19937 rng(7);
-  std::vector<uint32_t> perm(nb);
-  std::iota(perm.begin(), perm.end(), 0u);
-  std::shuffle(perm.begin(), perm.end(), rng);
-  std::vector<int> nbrs(nb), flag(nb, -1), ex(nb), order(live, -1);
-  for (int& v : nbrs) v = int(rng() % 50);
-  int live_dev = live, first = -1;
-  GroupFlagPass fl{perm.data(), nbrs.data(), min_nbrs, nullptr, nullptr, BoundaryView{}, &live_dev, flag.data()};
-  for (int i = 0; i < nb; ++i) fl(i);
-  Scanner<CpuExec> scan;
-  scan.exclusive_sum(flag.data(), ex.data(), nb, &first);
-  CpuExec::sync();
-  GroupOrderPass op{flag.data(), ex.data(), &first, order.data()};
-  for (int i = 0; i < live; ++i) op(i);
-  int want_first = 0;
-  for (int i = 0; i < nb; ++i) {
-    const bool heavy = i < live && nbrs[perm[i]] >= min_nbrs;
-    ASSERT_EQ(flag[i], heavy ? 1 : 0) << i;
-    want_first += heavy;
-  }
-  ASSERT_EQ(first, want_first);
-  ASSERT_GT(first, 0);
-  ASSERT_LT(first, live);
-  std::vector<char> seen(live, 0);
-  for (int t = 0; t < live; ++t) {
-    ASSERT_GE(order[t], 0) << t;
-    ASSERT_LT(order[t], live) << t;
-    ASSERT_FALSE(seen[order[t]]) << "particle " << order[t] << " twice";
-    seen[order[t]] = 1;
-    EXPECT_EQ(flag[order[t]], t < first ? 1 : 0) << t;
-    if (t > 0 && t != first) EXPECT_LT(order[t - 1], order[t]) << t;
+  for (const bool stored : {true, false}) {
+    SCOPED_TRACE(stored ? "flags stored" : "flags computed where read");
+    const int nb = 3000, live = 2700, min_nbrs = 25;
+    std::mt19937 rng(7);
+    std::vector<uint32_t> perm(nb);
+    std::iota(perm.begin(), perm.end(), 0u);
+    std::shuffle(perm.begin(), perm.end(), rng);
+    std::vector<int> nbrs(nb), flag(nb, -1), ex(nb, -1), order(live, -1);
+    for (int& v : nbrs) v = int(rng() % 50);
+    int live_dev = live, first = -1;
+    GroupFlag f{perm.data(), nbrs.data(), min_nbrs, nullptr, nullptr, BoundaryView{}, &live_dev};
+    if (stored) {
+      GroupFlagPass fl{f, flag.data()};
+      for (int i = 0; i < nb; ++i) fl(i);
+      f.flag = flag.data();
+    }
+    Scanner<CpuExec> scan;
+    scan.exclusive_sum_of(f, ex.data(), nb);
+    CpuExec::sync();
+    GroupOrderPass op{f, ex.data(), &first, order.data()};
+    for (int i = 0; i < live; ++i) op(i);
+    int want_first = 0;
+    for (int i = 0; i < nb; ++i) {
+      const bool heavy = i < live && nbrs[perm[i]] >= min_nbrs;
+      ASSERT_EQ(f(i), heavy ? 1 : 0) << i;
+      if (stored) ASSERT_EQ(flag[i], heavy ? 1 : 0) << i;
+      ASSERT_EQ(ex[i], want_first) << i;
+      want_first += heavy;
+    }
+    ASSERT_EQ(first, want_first);
+    ASSERT_GT(first, 0);
+    ASSERT_LT(first, live);
+    std::vector<char> seen(live, 0);
+    for (int t = 0; t < live; ++t) {
+      ASSERT_GE(order[t], 0) << t;
+      ASSERT_LT(order[t], live) << t;
+      ASSERT_FALSE(seen[order[t]]) << "particle " << order[t] << " twice";
+      seen[order[t]] = 1;
+      EXPECT_EQ(f(order[t]), t < first ? 1 : 0) << t;
+      if (t > 0 && t != first) EXPECT_LT(order[t - 1], order[t]) << t;
+    }
   }
 }
 

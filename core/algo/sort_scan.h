@@ -63,6 +63,20 @@ class Scanner<CpuExec> {
       *total = acc;
     });
   }
+  // out[i] = f(0) + ... + f(i - 1) for i < n (as the CUDA scanner: no total).
+  template <class F>
+  void exclusive_sum_of(const F& f, int* out, int n) {
+    if (!n) return;
+    tally_launch("exclusive scan (CUB)");
+    CpuExec::submit([f, out, n] {
+      int acc = 0;
+      for (int i = 0; i < n; ++i) {
+        const int v = f(i);
+        out[i] = acc;
+        acc += v;
+      }
+    });
+  }
   // data[i] = sum of the old data[0..i-1], in place (n <= the reserved capacity + 1).
   void exclusive_sum_in_place(int* data, int n) {
     if (!n) return;

@@ -1,8 +1,12 @@
 // CUB radix sort and scan with two-phase temp storage: queried and allocated once at
 // capacity, reused every step (no hidden allocations in the hot loop).
 #pragma once
+#include <stdexcept>
+
 #include <cub/device/device_radix_sort.cuh>
 #include <cub/device/device_scan.cuh>
+#include <thrust/iterator/counting_iterator.h>
+#include <thrust/iterator/transform_iterator.h>
 
 #include "core/algo/sort_scan.h"
 #include "core/exec/cuda_exec.cuh"
@@ -77,6 +81,22 @@ class Scanner<CudaExec> {
     // total = out[n-1] + in[n-1], computed on the device
     const int* o = out;
     CudaExec::for_each("scan total", 1, [=] __device__(int) { *total = o[n - 1] + in[n - 1]; });
+  }
+  // out[i] = f(0) + ... + f(i - 1) for i < n, the values computed by the scan as it reads
+  // them (no array of its own, no total): f is a device functor int(int) that must give
+  // the same value for the same i wherever it is called (the pass after reads it again).
+  template <class F>
+  void exclusive_sum_of(const F& f, int* out, int n) {
+    if (n) tally_launch("exclusive scan (CUB)");
+    if (detail::replaying() || n == 0) return;
+    auto in = thrust::make_transform_iterator(thrust::counting_iterator<int>(0), f);
+    size_t bytes = 0;
+    detail::cuda_check(cub::DeviceScan::ExclusiveSum(nullptr, bytes, in, out, n), "scan size query");
+    if (bytes > m_bytes || size_t(n) > m_cap + 1)
+      throw std::logic_error("exclusive_sum_of: " + std::to_string(n) + " values need " + std::to_string(bytes) +
+                             " bytes of scan storage, " + std::to_string(m_bytes) + " reserved");
+    detail::cuda_check(cub::DeviceScan::ExclusiveSum(m_temp.data(), bytes, in, out, n, detail::stream()),
+                       "exclusive scan of values");
   }
   // data[i] = sum of the old data[0..i-1], in place (CUB scans in place when the input and
   // output are the same; n <= the reserved capacity + 1).

@@ -308,13 +308,16 @@ struct LiveCountsPass {
   SPH_HD void operator()(int) const { *live = *total = *last_offset; }
 };
 
-// performance.team_groups (WorldImpl::group_order), after the reorder: flag[i] = 1 where
+// performance.team_groups (WorldImpl::group_order), after the reorder: flag(i) = 1 where
 // sorted particle i is live and, with nbrs, had at least min_nbrs neighbours in the last
 // density pass, or else lies in a cell with a wall particle within reach of its level
 // (BoundaryLevel::may_be_near). The neighbour count is transient (the reorder skips it),
 // so it is still in the order before the sort, which perm (sorted position -> old index)
-// maps back to.
-struct GroupFlagPass {
+// maps back to. With `flag` set it reads what GroupFlagPass wrote there instead: the
+// grouping by neighbours needs that, because the order pass overwrites perm. The walls'
+// flags are computed where they are read (the scan and the order pass), with no flag
+// pass or array.
+struct GroupFlag {
   const uint32_t* perm;
   const int* nbrs;  // null: group by walls
   int min_nbrs;
@@ -322,23 +325,34 @@ struct GroupFlagPass {
   const int8_t* level;
   BoundaryView bnd;
   const int* live;
-  int* flag;
-  SPH_HD void operator()(int i) const {
+  const int* flag = nullptr;  // the flags GroupFlagPass wrote (grouping by neighbours)
+  SPH_HD int operator()(int i) const {
+    if (flag) return flag[i];
     bool f = false;
     if (i < *live) f = nbrs ? nbrs[perm[i]] >= min_nbrs : bnd.level[level[i]].may_be_near(pos[i]);
-    flag[i] = f ? 1 : 0;
+    return f ? 1 : 0;
   }
+};
+struct GroupFlagPass {
+  GroupFlag f;  // its own flag unset
+  int* flag;
+  SPH_HD void operator()(int i) const { flag[i] = f(i); }
 };
 
 // The order the density and force passes take the live particles in: the flagged ones
 // first, at their offsets ex[i] of the exclusive scan of the flags, then the others, each
-// group in sorted order; `first` is the flagged count (the scan's total).
+// group in sorted order. The flagged count (the scan's total) goes to *first.
 struct GroupOrderPass {
-  const int* flag;
+  GroupFlag flag;
   const int* ex;
-  const int* first;
+  int* first;
   int* order;
-  SPH_HD void operator()(int i) const { order[flag[i] ? ex[i] : *first + i - ex[i]] = i; }
+  SPH_HD void operator()(int i) const {  // i < *flag.live
+    const int last = *flag.live - 1;
+    const int nf = ex[last] + flag(last);
+    if (i == 0) *first = nf;
+    order[flag(i) ? ex[i] : nf + i - ex[i]] = i;
+  }
 };
 
 // Green 2008 cell ranges from sorted keys; also counts the live particles. The core's

@@ -377,22 +377,25 @@ class WorldImpl final : public World {
   // the wall grid with others that wait for them; grouped, a warp's particles have like
   // searches and stay near each other within each group. A particle's sums do not depend
   // on where it runs: the same state bit for bit. No memory of its own: the sort's scratch
-  // arrays, free after the reorder, hold the flags, their scan and the order (the
-  // permutation's array, which the flags read last).
+  // arrays, free after the reorder, hold the scan and the order (the permutation's
+  // array), and with "neighbors" the flags (which read the permutation: they come first).
+  // "walls" computes its flags where the scan and the order pass read them: a scan and a
+  // scatter, two launches fewer than a flag pass, a scan and its total.
   const int* group_order() {
     uint32_t* perm = m_scene.counting_sort ? m_vals_in.data() : m_vals.data();
     int* ex = reinterpret_cast<int*>(m_scene.counting_sort ? m_vals.data() : m_vals_in.data());
-    int* flag = reinterpret_cast<int*>(m_keys_in.data());
     const int nb = int(m_bound);
-    int* first = m_counters.data() + C_GROUP;
     const bool by_nbrs = m_scene.team_groups == 2;
-    Exec::for_each("group flags", nb,
-                   GroupFlagPass{perm, by_nbrs ? m_store.template get<int>(F_NBRS) : nullptr,
-                                 m_scene.group_min_neighbors, m_store.template get<Vec3>(F_POS),
-                                 m_store.template get<int8_t>(F_LEVEL), m_bview, d_live(), flag});
-    m_order_scanner.exclusive_sum(flag, ex, nb, first);
+    GroupFlag f{perm, by_nbrs ? m_store.template get<int>(F_NBRS) : nullptr, m_scene.group_min_neighbors,
+                m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL), m_bview, d_live()};
+    if (by_nbrs) {  // the flags first: the order pass overwrites perm, which they read
+      int* flag = reinterpret_cast<int*>(m_keys_in.data());
+      Exec::for_each("group flags", nb, GroupFlagPass{f, flag});
+      f.flag = flag;
+    }
+    m_order_scanner.exclusive_sum_of(f, ex, nb);
     int* order = reinterpret_cast<int*>(perm);
-    Exec::for_each_dev("group order", d_live(), m_bound, GroupOrderPass{flag, ex, first, order});
+    Exec::for_each_dev("group order", d_live(), m_bound, GroupOrderPass{f, ex, m_counters.data() + C_GROUP, order});
     return order;
   }
 
