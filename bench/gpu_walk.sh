@@ -31,10 +31,10 @@
 #     parity test, whole runs of the paper's scenes, low_res and dam_break_pillar, the 4M
 #     scene, ncu of a late high_res step with and without, then ctest -L gpu (it builds
 #     every target)
-#   source .device/prelude.sh && MODE=adapt bash bench/gpu_walk.sh   # (about 9 min)
-#     team_groups "none" against "walls": parity, whole runs of the paper's scenes and
-#     low_res, the 4M scene, ncu per-kernel times of 20 split_merge steps in mid run for
-#     each, then ctest -L gpu (it builds every target)
+#   source .device/prelude.sh && MODE=adapt bash bench/gpu_walk.sh   # (about 10 min)
+#     team_groups "none" against "walls": parity, whole runs of high_res and split_merge,
+#     the 48-slot list, the 4M scene, ncu per-kernel times of 20 split_merge steps in mid
+#     run for each, split_only and low_res, then every target and ctest -L gpu
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -57,7 +57,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only
-  [ "$MODE" = order ] || [ "$MODE" = adapt ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
+  [ "$MODE" = order ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
@@ -196,30 +196,21 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "ctest -L gpu"
     timeout 150 ctest --test-dir $B -L gpu 2>&1 | tail -6
   elif [ "$MODE" = adapt ]; then
-    # 29th session: team_groups "none" against "walls" on the H100 (the 28th session had
-    # only an H200), and whether the walls-first order shortens the adaptive scenes' team
-    # passes at all (ncu per-kernel summary of 20 steps in mid run, graphs off), then
-    # ctest -L gpu (every target).
+    # 29th session: team_groups "none" against "walls" (flags computed where read, 20cc984),
+    # whether the walls-first order shortens the adaptive scenes' team passes at all (ncu
+    # per-kernel summary of 20 steps in mid run, graphs off), the 48-slot list, then every
+    # other target and ctest -L gpu with what is left of the call. The most wanted first.
     stamp "parity tests"
     $B/tests/test_gpu_parity --gtest_filter='*TeamGroups*:*TeamOrder*' 2>&1 | grep -E "^\[  |Failure|max" | head -20
     G="--set performance.team_groups"
-    for rep in 1 2; do
-      stamp "whole runs, round $rep"
-      for sc in $HR $SM; do
-        run $sc $W $G='"none"'
-        run $sc $W $G='"walls"'
-      done
-    done
-    stamp "split_only, low_res"
-    for sc in scenes/paper/split_only.toml $LR; do
+    stamp "whole runs, round 1"
+    for sc in $HR $SM; do
       run $sc $W $G='"none"'
       run $sc $W $G='"walls"'
     done
-    stamp "the 48-slot neighbour list"
-    for sc in $HR $SM; do
-      run $sc $W --set performance.neighbor_list=48
-    done
-    stamp "4M particles"
+    stamp "the 48-slot neighbour list, 4M particles"
+    run $HR $W --set performance.neighbor_list=48
+    run $SM $W --set performance.neighbor_list=48
     run $HR $M $G='"none"'
     run $HR $M $G='"walls"'
     if command -v ncu > /dev/null; then
@@ -227,14 +218,25 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         stamp "ncu per kernel, split_merge steps 1000-1020, $g"
         o="$G=\"$g\""
         [ $g = list ] && o="--set performance.neighbor_list=48"
-        timeout 120 ncu --clock-control none --profile-from-start off --print-summary per-kernel \
+        timeout 100 ncu --clock-control none --profile-from-start off --print-summary per-kernel \
           --metrics gpu__time_duration.sum $SB $SM --backend cuda --warmup 1000 --steps 20 --profile \
           --set performance.cuda_graphs=false $o > "$OUTD/ncu_sm_$g.txt" 2>&1
         grep -E "^  [a-zA-Z_].*\(|gpu__time_duration" "$OUTD/ncu_sm_$g.txt" | sed -E 's/^(.{150}).*/\1/' | head -80
       done
     fi
-    stamp "ctest -L gpu"
-    timeout 170 ctest --test-dir $B -L gpu 2>&1 | tail -8
+    stamp "whole runs, round 2"
+    for sc in $HR $SM; do
+      run $sc $W $G='"none"'
+      run $sc $W $G='"walls"'
+    done
+    stamp "split_only, low_res"
+    for sc in scenes/paper/split_only.toml $LR; do
+      run $sc $W $G='"none"'
+      run $sc $W $G='"walls"'
+    done
+    stamp "every target, ctest -L gpu"
+    cmake --build $B -j 16 > "$LOGD/build_all.log" 2>&1 || grep -E "error" -A3 "$LOGD/build_all.log" | head -20
+    timeout 150 ctest --test-dir $B -L gpu 2>&1 | tail -8
     stamp "done"
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"
