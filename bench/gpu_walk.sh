@@ -34,7 +34,8 @@
 #   source .device/prelude.sh && MODE=adapt bash bench/gpu_walk.sh   # (about 10 min)
 #     team_groups "none" against "walls": parity, whole runs of high_res and split_merge,
 #     the 48-slot list, the 4M scene, ncu per-kernel times of 20 split_merge steps in mid
-#     run for each, split_only and low_res, then every target and ctest -L gpu
+#     run for each, split_only and low_res, then every target and ctest -L gpu (QUICK=1:
+#     up to the ncu of "none" and "walls", about 5 min)
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -56,7 +57,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   stamp "configure and build"
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
-  QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only
+  QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
   [ "$MODE" = order ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
@@ -214,7 +215,9 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     run $HR $M $G='"none"'
     run $HR $M $G='"walls"'
     if command -v ncu > /dev/null; then
-      for g in none walls list; do
+      NCUS="none walls list"
+      [ "$QUICK" = 1 ] && NCUS="none walls"
+      for g in $NCUS; do
         stamp "ncu per kernel, split_merge steps 1000-1020, $g"
         o="$G=\"$g\""
         [ $g = list ] && o="--set performance.neighbor_list=48"
@@ -224,6 +227,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         grep -E "^  [a-zA-Z_].*\(|gpu__time_duration" "$OUTD/ncu_sm_$g.txt" | sed -E 's/^(.{150}).*/\1/' | head -80
       done
     fi
+    [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
     stamp "whole runs, round 2"
     for sc in $HR $SM; do
       run $sc $W $G='"none"'
