@@ -5,6 +5,11 @@
 // (cells of h / 2, the 5 x 5 rows of 5 cells around a particle's cell) and the wall grid
 // (cells of h, 3 x 3 rows of 3 cells, walked by particles with a wall particle in their
 // 3 x 3 x 3 cells). "active" is the mean number of lanes with a candidate per iteration.
+// "body runs" (29th session) counts a warp's iterations of a row where any lane's
+// candidate is a neighbour, which is where the pair body runs, against a distance
+// pretest per row (the body as often as the row's busiest lane has neighbours) and a
+// compact list read in one loop (as often as the warp's busiest lane), and the row
+// advances a list of candidate ordinals would need to find its neighbours' rows.
 // A model: it does not cull rows by the sphere, and its wall test is tighter than the
 // engine's near flags (core/neighbors/near_flags.h).
 //   build/bench/warp_model SCENE STEPS [KEY=VALUE ...]
