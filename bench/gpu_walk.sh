@@ -35,7 +35,8 @@
 #     team_groups "none" against "walls": parity, whole runs of high_res and split_merge,
 #     the 48-slot list, the 4M scene, ncu per-kernel times of 20 split_merge steps in mid
 #     run for each, split_only and low_res, then every target and ctest -L gpu (QUICK=1:
-#     up to the ncu of "none" and "walls", about 5 min)
+#     up to the ncu of "none" and "walls", about 5 min; QUICK=2: parity, high_res,
+#     split_merge and 4M only, about 3 min)
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -209,11 +210,13 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       run $sc $W $G='"none"'
       run $sc $W $G='"walls"'
     done
-    stamp "the 48-slot neighbour list, 4M particles"
-    run $HR $W --set performance.neighbor_list=48
-    run $SM $W --set performance.neighbor_list=48
+    stamp "4M particles"
     run $HR $M $G='"none"'
     run $HR $M $G='"walls"'
+    [ "$QUICK" = 2 ] && { stamp "done (QUICK=2)"; exit 0; }
+    stamp "the 48-slot neighbour list"
+    run $HR $W --set performance.neighbor_list=48
+    run $SM $W --set performance.neighbor_list=48
     if command -v ncu > /dev/null; then
       NCUS="none walls list"
       [ "$QUICK" = 1 ] && NCUS="none walls"
