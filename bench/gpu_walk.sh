@@ -68,6 +68,14 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     echo "-- $*"
     $SB "$@" 2>&1 | grep -E "particles|ms/step|phases|staged|per particle|rror|failure"
   }
+  # Whole runs of each scene given, team_groups "none" then "walls" (modes group, adapt).
+  none_walls() {
+    local sc
+    for sc in "$@"; do
+      run $sc $W --set performance.team_groups='"none"'
+      run $sc $W --set performance.team_groups='"walls"'
+    done
+  }
   HR=scenes/paper/high_res.toml
   W="--backend cuda --warmup 0 --steps 2000"
   M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
@@ -179,10 +187,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       exit 0
     fi
     stamp "split_only, low_res, dam_break_pillar"
-    for sc in scenes/paper/split_only.toml $LR scenes/dam_break_pillar.toml; do
-      run $sc $W $G='"none"'
-      run $sc $W $G='"walls"'
-    done
+    none_walls scenes/paper/split_only.toml $LR scenes/dam_break_pillar.toml
     stamp "4M particles"
     run $HR $M $G='"none"'
     run $HR $M $G='"walls"'
@@ -206,10 +211,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     $B/tests/test_gpu_parity --gtest_filter='*TeamGroups*:*TeamOrder*' 2>&1 | grep -E "^\[  |Failure|max" | head -20
     G="--set performance.team_groups"
     stamp "whole runs, round 1"
-    for sc in $HR $SM; do
-      run $sc $W $G='"none"'
-      run $sc $W $G='"walls"'
-    done
+    none_walls $HR $SM
     stamp "4M particles"
     run $HR $M $G='"none"'
     run $HR $M $G='"walls"'
@@ -232,15 +234,9 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     fi
     [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
     stamp "whole runs, round 2"
-    for sc in $HR $SM; do
-      run $sc $W $G='"none"'
-      run $sc $W $G='"walls"'
-    done
+    none_walls $HR $SM
     stamp "split_only, low_res"
-    for sc in scenes/paper/split_only.toml $LR; do
-      run $sc $W $G='"none"'
-      run $sc $W $G='"walls"'
-    done
+    none_walls scenes/paper/split_only.toml $LR
     stamp "every target, ctest -L gpu"
     cmake --build $B -j 16 > "$LOGD/build_all.log" 2>&1 || grep -E "error" -A3 "$LOGD/build_all.log" | head -20
     timeout 150 ctest --test-dir $B -L gpu 2>&1 | tail -8

@@ -146,14 +146,14 @@ int main(int argc, char** argv) {
       }
   }
   {  // how far into its rows a particle's neighbours lie (a list of (row, offset) bytes)
-    int over[9] = {0};
+    int over[6] = {0};
     for (int t = 0; t < n; ++t) {
       int mx = 0;
       for (int r = 0; r < 25; ++r) {
         uint64_t m = rowm[size_t(t) * 25 + r];
         if (m) mx = std::max(mx, 63 - __builtin_clzll(m));
       }
-      for (int b = 0; b < 9; ++b) over[b] += mx >= (1 << b);
+      for (int b = 2; b < 6; ++b) over[b] += mx >= (1 << b);
     }
     printf("particles with a neighbour at row offset >= 4: %.4f, >= 8: %.4f, >= 16: %.4f, >= 32: %.4f\n",
            double(over[2]) / n, double(over[3]) / n, double(over[4]) / n, double(over[5]) / n);

@@ -343,15 +343,15 @@ struct GroupFlagPass {
 // first, at their offsets ex[i] of the exclusive scan of the flags, then the others, each
 // group in sorted order. The flagged count (the scan's total) goes to *first.
 struct GroupOrderPass {
-  GroupFlag flag;
+  GroupFlag f;
   const int* ex;
   int* first;
   int* order;
-  SPH_HD void operator()(int i) const {  // i < *flag.live
-    const int last = *flag.live - 1;
-    const int nf = ex[last] + flag(last);
+  SPH_HD void operator()(int i) const {  // i < *f.live
+    const int last = *f.live - 1;
+    const int nf = ex[last] + f(last);  // the scan's total, a broadcast read in every thread
     if (i == 0) *first = nf;
-    order[flag(i) ? ex[i] : nf + i - ex[i]] = i;
+    order[f(i) ? ex[i] : nf + i - ex[i]] = i;
   }
 };
 
