@@ -37,6 +37,11 @@
 #     run for each, split_only and low_res, then every target and ctest -L gpu (QUICK=1:
 #     up to the ncu of "none" and "walls", about 5 min; QUICK=2: parity, high_res,
 #     split_merge and 4M only, about 3 min)
+#   source .device/prelude.sh && MODE=rows bash bench/gpu_walk.sh    # (about 6 min)
+#     performance.neighbor_list "row_bits" against the search: its parity tests, whole
+#     high_res runs with team_groups none and walls (two rounds), the 4M scene, split_merge
+#     none and walls, ncu per kernel of late high_res steps, then every target and
+#     ctest -L gpu (QUICK=1: up to the ncu)
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -47,7 +52,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group or adapt, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt or rows, not '$MODE'" >&2; exit 2 ;; esac
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -240,6 +245,44 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "every target, ctest -L gpu"
     cmake --build $B -j 16 > "$LOGD/build_all.log" 2>&1 || grep -E "error" -A3 "$LOGD/build_all.log" | head -20
     timeout 150 ctest --test-dir $B -L gpu 2>&1 | tail -8
+    stamp "done"
+  elif [ "$MODE" = rows ]; then
+    # 30th session: performance.neighbor_list = "row_bits" (a bit per candidate of the
+    # search's rows, in the reorder's free scratch) against the search, both groupings;
+    # parity first, then whole runs, 4M, ncu per kernel of late high_res steps, the
+    # adaptive scenes' none/walls (the 29th session's wanted figures), then ctest -L gpu.
+    stamp "parity tests"
+    $B/tests/test_gpu_parity --gtest_filter='*RowBits*:*TeamGroups*' 2>&1 | grep -E "^\[  |Failure|max" | head -24
+    G="--set performance.team_groups"
+    RB="--set performance.neighbor_list=\"row_bits\""
+    for rep in 1 2; do
+      stamp "high_res, round $rep"
+      for g in none walls; do
+        run $HR $W $G="\"$g\""
+        run $HR $W $G="\"$g\"" $RB
+      done
+    done
+    stamp "4M particles"
+    run $HR $M $G='"walls"'
+    run $HR $M $G='"walls"' $RB
+    run $HR $M $G='"none"' $RB
+    stamp "the adaptive scenes, none and walls"
+    none_walls $SM
+    if command -v ncu > /dev/null; then
+      for v in search row_bits; do
+        stamp "ncu per kernel, high_res steps 1500-1510, walls, $v"
+        o=""
+        [ $v = row_bits ] && o="$RB"
+        timeout 100 ncu --clock-control none --profile-from-start off --print-summary per-kernel \
+          --metrics gpu__time_duration.sum $SB $HR --backend cuda --warmup 1500 --steps 10 --profile \
+          --set performance.cuda_graphs=false $G='"walls"' $o > "$OUTD/ncu_hr_$v.txt" 2>&1
+        grep -E "^  [a-zA-Z_].*\(|gpu__time_duration" "$OUTD/ncu_hr_$v.txt" | sed -E 's/^(.{150}).*/\1/' | head -60
+      done
+    fi
+    [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
+    stamp "every target, ctest -L gpu"
+    cmake --build $B -j 16 > "$LOGD/build_all.log" 2>&1 || grep -E "error" -A3 "$LOGD/build_all.log" | head -20
+    timeout 200 ctest --test-dir $B -L gpu 2>&1 | tail -8
     stamp "done"
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"

@@ -458,7 +458,17 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("performance.neighbor_list"), npos) << msg;
   msg = load_error(kBase, {"performance.neighbor_list=\"many\""});
   EXPECT_NE(msg.find("key 'performance.neighbor_list'"), npos) << msg;
+  EXPECT_NE(msg.find("row_bits"), npos) << msg;  // the message lists the choices
   EXPECT_NE(msg.find("\"auto\""), npos) << msg;
+  const SceneConfig rb = load_scene_from_string(kBase, kFile, {"performance.neighbor_list=\"row_bits\""});
+  EXPECT_TRUE(rb.neighbor_row_bits());
+  EXPECT_EQ(rb.neighbor_list_slots(false), 0);  // no slots: the bits instead
+  EXPECT_EQ(rb.neighbor_list_slots(true), 0);
+  msg = load_error(kBase, {"performance.neighbor_list=\"row_bits\"", "performance.lanes_per_particle=4"});
+  EXPECT_NE(msg.find("key 'performance.neighbor_list'"), npos) << msg;
+  EXPECT_NE(msg.find("lanes_per_particle"), npos) << msg;
+  msg = load_error(kBase, {"performance.neighbor_list=\"row_bits\"", "performance.staged_search=true"});
+  EXPECT_NE(msg.find("staged_search"), npos) << msg;
   const SceneConfig off = load_scene_from_string(kBase, kFile, {"performance.neighbor_list=0"});
   EXPECT_EQ(off.neighbor_list_slots(false), 0);
   EXPECT_EQ(off.neighbor_list_slots(true), 0);

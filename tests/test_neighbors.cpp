@@ -368,3 +368,119 @@ TEST(NearFlags, NoSkippedSearchCouldReachAnOccupiedCell) {
     EXPECT_GT(skipped, 10000);
   }
 }
+
+// performance.neighbor_list = "row_bits": what the density pass records per neighbour
+// (GridView::for_each_candidate_rows, RowBitsWriter) and what the force pass visits
+// (for_each_row_bit) must be the neighbours of the search, in its order, for every
+// particle whose bits did not overflow; the overflowed ones must be marked (they search
+// again). The words are laid out as the reorder's scratch gives them (ParticleStore::
+// scratch_words: planes of steps 1, 2 and 3). Uniform points (bits fit), clustered points
+// (some offsets beyond 7), points outside the grid (clamped into border cells), and cells
+// of h / 3 (boxes of 7 x 7 rows: every particle overflows but some at the grid's faces).
+namespace {
+struct RowBitsCounts {
+  int listed = 0, overflowed = 0;
+};
+void check_row_bits(const std::vector<Vec3>& pts, float h, int ncell, int cells_per_h, RowBitsCounts& c) {
+  std::vector<int8_t> level(pts.size(), 0);
+  Built b = build(pts, level, h, Vec3{0, 0, 0}, ncell, cells_per_h);
+  const int n = int(pts.size());
+  const GridView g{b.geom[0], nullptr, nullptr, b.off.data()};
+  // Seven words per particle: one plane of step 1, two of step 2, three of step 3, one of step 1.
+  std::vector<uint32_t> w1(static_cast<size_t>(n)), w2(2 * static_cast<size_t>(n)), w3(3 * static_cast<size_t>(n)),
+      w4(static_cast<size_t>(n));
+  RowBitsView B;
+  uint32_t* base[RowBitsView::kWords] = {w1.data(), w2.data(), w2.data() + 1, w3.data(), w3.data() + 1, w3.data() + 2,
+                                         w4.data()};
+  const int step[RowBitsView::kWords] = {1, 2, 2, 3, 3, 3, 1};
+  for (int w = 0; w < RowBitsView::kWords; ++w) {
+    B.base[w] = base[w];
+    B.step[w] = step[w];
+  }
+  std::fill(w1.begin(), w1.end(), 0xdeadbeefu);  // garbage, as a scratch array holds
+  std::fill(w2.begin(), w2.end(), 0xdeadbeefu);
+  std::fill(w3.begin(), w3.end(), 0xdeadbeefu);
+  std::fill(w4.begin(), w4.end(), 0xdeadbeefu);
+  std::vector<std::vector<uint32_t>> searched(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) {  // the density pass: every particle's bits first
+    const Vec3 x = b.sorted[size_t(i)];
+    RowBitsWriter wr{B, i};
+    std::vector<uint32_t> again;
+    g.for_each_candidate_rows(x, h, [&](uint32_t j, int row, uint32_t o) {
+      if (length2(x - b.sorted[j]) < h * h) {
+        searched[size_t(i)].push_back(j);
+        wr.add(row, o);
+      }
+    });
+    wr.finish();
+    // The same candidates in the same order as the one-lane search.
+    g.for_each_candidate(x, h, [&](uint32_t j) {
+      if (length2(x - b.sorted[j]) < h * h) again.push_back(j);
+    });
+    ASSERT_EQ(again, searched[size_t(i)]) << "particle " << i;
+  }
+  for (int i = 0; i < n; ++i) {  // the force pass
+    Int3 lo, hi;
+    g.walk_box(b.sorted[size_t(i)], h, lo, hi);
+    std::vector<uint32_t> read;
+    if (for_each_row_bit(B, i, g, lo, [&](uint32_t j) { read.push_back(j); })) {
+      ++c.listed;
+      ASSERT_EQ(read, searched[size_t(i)]) << "particle " << i;
+    } else {
+      ++c.overflowed;
+      EXPECT_TRUE(read.empty());
+    }
+  }
+}
+}  // namespace
+
+TEST(NeighborRowBits, VisitTheSearchsNeighboursInItsOrder) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  std::normal_distribution<float> gs(0.f, 0.15f);
+  std::vector<Vec3> uniform, clustered;
+  for (int i = 0; i < 3000; ++i) uniform.push_back({u(rng), u(rng), u(rng)});
+  for (int i = 0; i < 40; ++i) uniform.push_back({-0.2f + 0.01f * float(i), 1.3f, 0.5f});  // beyond the grid
+  for (int i = 0; i < 3000; ++i) clustered.push_back({0.5f + gs(rng), 0.5f + gs(rng), 0.5f + gs(rng)});
+  {
+    SCOPED_TRACE("uniform, cells of h / 2");
+    RowBitsCounts c;
+    ASSERT_NO_FATAL_FAILURE(check_row_bits(uniform, 0.1f, 10, 2, c));
+    EXPECT_GT(c.listed, 2900);  // nearly all fit
+  }
+  {
+    SCOPED_TRACE("clustered, cells of h / 2");
+    RowBitsCounts c;
+    ASSERT_NO_FATAL_FAILURE(check_row_bits(clustered, 0.1f, 10, 2, c));
+    EXPECT_GT(c.listed, 0);
+    EXPECT_GT(c.overflowed, 100);  // crowded rows: offsets beyond 7
+  }
+  {
+    SCOPED_TRACE("uniform, cells of h / 3 (7 x 7 rows)");
+    RowBitsCounts c;
+    ASSERT_NO_FATAL_FAILURE(check_row_bits(uniform, 0.1f, 10, 3, c));
+    EXPECT_GT(c.overflowed, 2500);  // all but some clamped at the grid's faces, whose boxes shrink
+  }
+}
+
+// The reorder's scratch offers the seven words a single-scale world's row bits need,
+// each plane within its array and no two planes the same.
+TEST(NeighborRowBits, SingleScaleScratchHoldsSevenWords) {
+  ParticleStore<CpuExec> store;
+  for (int f : {int(F_BORN), int(F_SURFACE), int(F_ENERGY), int(F_DECISION)}) store.disable_field(f);
+  store.allocate(100);
+  uint32_t* base[8];
+  int step[8];
+  const int n = store.scratch_words(base, step, 8);
+  ASSERT_GE(n, RowBitsView::kWords);
+  std::set<const uint32_t*> seen;
+  for (int k = 0; k < n; ++k) {
+    EXPECT_TRUE(step[k] == 1 || step[k] == 2 || step[k] == 3);
+    EXPECT_TRUE(seen.insert(base[k]).second);
+  }
+  // Writing every word of every particle through the view leaves the fields alone.
+  for (int i = 0; i < 100; ++i) store.template get<float>(F_MASS)[i] = float(i);
+  for (int k = 0; k < n; ++k)
+    for (int i = 0; i < 100; ++i) base[k][int64_t(i) * step[k]] = 0xffffffffu;
+  for (int i = 0; i < 100; ++i) EXPECT_EQ(store.template get<float>(F_MASS)[i], float(i));
+}

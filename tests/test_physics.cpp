@@ -435,6 +435,44 @@ TEST(NeighborList, SameStateBitForBitAsTheSearch) {
   }
 }
 
+// performance.neighbor_list = "row_bits": the force pass visits the neighbours the
+// density pass recorded as row bits (in the reorder's free scratch, so no memory of its
+// own), in the search's order: the same state bit for bit as the search at one lane,
+// with the fused forces-and-integration pass and the separate one. The dam break and
+// the dam break with the pillar (low_res, reduced), whose splash puts some particles'
+// neighbours beyond the bits (they search). An adaptive scene is refused, naming the key.
+TEST(NeighborRowBits, SameStateBitForBitAsTheSearch) {
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* rel : {"scenes/tests/dam_break_small.toml", "scenes/paper/low_res.toml"}) {
+    for (const char* fuse : {"true", "false"}) {
+      SCOPED_TRACE(std::string(rel) + ", fuse_integrate " + fuse);
+      std::vector<std::string> sets = {std::string("performance.fuse_integrate=") + fuse};
+      if (std::string(rel).find("low_res") != std::string::npos) sets.push_back("resolution.target_count=6000");
+      FrameSnapshot f[2];
+      size_t bytes[2];
+      for (int v = 0; v < 2; ++v) {
+        std::vector<std::string> s = sets;
+        s.push_back(v ? "performance.neighbor_list=\"row_bits\"" : "performance.neighbor_list=0");
+        s.push_back("performance.lanes_per_particle=1");
+        auto w = World::create(load_small(rel, s), Backend::Cpu);
+        for (int k = 0; k < 150; ++k) w->step();
+        f[v] = w->snapshot();
+        bytes[v] = w->device_bytes();
+      }
+      EXPECT_EQ(f[0].neighbors, f[1].neighbors);
+      ASSERT_NO_FATAL_FAILURE(expect_same_state(f[0], f[1]));
+      EXPECT_EQ(bytes[0], bytes[1]);  // the scratch holds the bits
+    }
+  }
+  try {
+    World::create(load_small("scenes/paper/split_merge.toml", {"performance.neighbor_list=\"row_bits\""}),
+                  Backend::Cpu);
+    ADD_FAILURE() << "an adaptive scene with row bits was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("performance.neighbor_list"), std::string::npos) << e.what();
+  }
+}
+
 // The same on a restored mixed-scale state without decisions (tests/neighbor_list_exact.h):
 // every step takes the fused forces-and-integration pass, also with heavy lanes.
 TEST(NeighborList, ExactOnARestoredMixedScaleState) { expect_neighbor_list_exact_on_mixed_scale_state(Backend::Cpu); }

@@ -199,8 +199,15 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // "auto" (the default, -1 here): 64 slots on the CPU backend, off on the CUDA backend
   // (48 slots: high_res -19 % on an H200, split_merge unchanged, +192 B per particle;
   // bench/RESULTS.md, 21st session) (SceneConfig::neighbor_list_slots).
-  if (is_auto(p, "neighbor_list", "\"auto\", 0 (off) or a number of slots in [8, 1024]")) {
-    sc.neighbor_list = -1;
+  // "row_bits" (-2 here, SceneConfig::kNeighborRowBits): single-scale scenes, one lane per
+  // particle: a bit per candidate of each row of the search, 28 B per particle that the
+  // reorder's free scratch holds (core/physics/sph_passes.h, RowBitsView).
+  if (p.has("neighbor_list") && p.is_string("neighbor_list")) {
+    const std::string v = p.get_string("neighbor_list");
+    if (v != "auto" && v != "row_bits")
+      p.fail("neighbor_list", "must be \"auto\", \"row_bits\", 0 (off) or a number of slots in [8, 1024], not \"" +
+                                  v + "\"");
+    sc.neighbor_list = v == "auto" ? -1 : SceneConfig::kNeighborRowBits;
   } else if (p.has("neighbor_list")) {
     sc.neighbor_list = int(p.get_int_in("neighbor_list", 0, 0, 1024));
     if (sc.neighbor_list > 0 && sc.neighbor_list < 8)
@@ -238,6 +245,15 @@ void read_performance(const Params& root, SceneConfig& sc) {
     p.fail("staged_search", "runs one thread per particle, but lanes_per_particle is " +
                                 std::to_string(sc.lanes_per_particle) +
                                 "; set lanes_per_particle = 1 or \"auto\", or staged_search = false");
+  if (sc.neighbor_list == SceneConfig::kNeighborRowBits) {
+    if (sc.lanes_per_particle > 1)
+      p.fail("neighbor_list", "\"row_bits\" serves one lane per particle, but lanes_per_particle is " +
+                                  std::to_string(sc.lanes_per_particle) +
+                                  "; set lanes_per_particle = 1 or \"auto\", or another neighbor_list");
+    if (sc.staged_search)
+      p.fail("neighbor_list", "\"row_bits\" and staged_search = true exclude each other (the staged density pass "
+                              "walks shared memory); set one of them off");
+  }
   // A particle's lanes share its slots ("auto" takes at most 8 lanes, which 8 slots serve).
   // "auto" slots (64) serve any lanes (at most 32).
   const int most_lanes = std::max(sc.lanes_per_particle, sc.heavy_lanes);

@@ -152,7 +152,8 @@ struct SceneConfig {
   // particle's T lanes get slots / T each; a lane with more neighbours than fit searches
   // again. -1 = "auto" (the default): kAutoNeighborListCpu slots on the CPU backend,
   // where the list is measured faster, off on the CUDA backend until timed there
-  // (World resolves it; neighbor_list_slots()).
+  // (World resolves it; neighbor_list_slots()). kNeighborRowBits (-2) = "row_bits": one
+  // bit per candidate of the search's rows instead of slots (single-scale worlds).
   int neighbor_list = -1;
   // [performance] staged_search: the density pass of a single-scale world searches a
   // shared-memory copy of the cells around each block of 256 particles
@@ -221,8 +222,12 @@ struct SceneConfig {
   double fluid_height() const;  // highest fluid top above the tank floor (m)
   // The neighbour-list slots a world on this backend uses (neighbor_list, "auto" resolved).
   int neighbor_list_slots(bool cuda_backend) const {
+    if (neighbor_list == kNeighborRowBits) return 0;
     return neighbor_list >= 0 ? neighbor_list : (cuda_backend ? 0 : kAutoNeighborListCpu);
   }
+  // neighbor_list = "row_bits": the row bits instead of slots (single-scale worlds).
+  static constexpr int kNeighborRowBits = -2;
+  bool neighbor_row_bits() const { return neighbor_list == kNeighborRowBits; }
   // This scene with the "auto" performance settings that World resolves when it is made
   // (sort, cuda_graphs) set for a backend; neighbor_list stays as given (neighbor_list_slots()).
   SceneConfig resolved_for(bool cuda_backend) const {

@@ -90,6 +90,34 @@ struct GridView {
     uint32_t k0, k1;
     while (next_row(w, k0, k1)) visit(w.row_y, w.row_z, w.row_xl, w.row_xh);
   }
+  // One lane's for_each_candidate (the same candidates in the same order) that also
+  // names where each candidate lies in the walk box of for_each_candidate(x, r):
+  // f(j, row, o) with row = (cy - lo.y) + kRowBitsSpan (cz - lo.z), the row of cells
+  // (cy, cz) of the box [lo, hi] (walk_box), and o = j - (the first candidate of the row's
+  // whole box range lo.x..hi.x), so that j = row_base(lo, row) + o. row is kRowBitsRows
+  // (none) where the box has more than kRowBitsSpan rows along y or z. Needs the dense
+  // offsets (off). The neighbour row bits (performance.neighbor_list = "row_bits",
+  // core/physics/sph_passes.h) record (row, o) for the force pass.
+  static constexpr int kRowBitsSpan = 5;
+  static constexpr int kRowBitsRows = kRowBitsSpan * kRowBitsSpan;
+  template <class F>
+  SPH_HD SPH_INLINE void for_each_candidate_rows(Vec3 x, float r, F&& f) const {
+    RowWalk w = row_walk(x, r);
+    const bool fits = w.hi.y - w.lo.y < kRowBitsSpan && w.hi.z - w.lo.z < kRowBitsSpan;
+    uint32_t k0, k1;
+    while (next_row(w, k0, k1)) {
+      const uint32_t s = off[k0], e = off[k1 + 1];
+      const uint32_t b = off[g.key_offset + g.linear(w.lo.x, w.row_y, w.row_z)];
+      const int row = fits ? (w.row_y - w.lo.y) + kRowBitsSpan * (w.row_z - w.lo.z) : kRowBitsRows;
+      for (uint32_t j = s; j < e; ++j) f(j, row, j - b);
+    }
+  }
+  // The first candidate of row `row` of the walk box whose lower corner is lo (see
+  // for_each_candidate_rows).
+  SPH_HD SPH_INLINE uint32_t row_base(Int3 lo, int row) const {
+    const int ry = row % kRowBitsSpan, rz = row / kRowBitsSpan;
+    return off[g.key_offset + g.linear(lo.x, lo.y + ry, lo.z + rz)];
+  }
   // The cells [lo, hi] that bound every row for_each_candidate(x, r) visits.
   SPH_HD SPH_INLINE void walk_box(Vec3 x, float r, Int3& lo, Int3& hi) const {
     const RowWalk w = row_walk(x, r);

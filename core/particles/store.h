@@ -158,6 +158,24 @@ class ParticleStore {
     }
     m_backwards = !m_backwards;
   }
+  // The reorder's scratch as 32-bit words per particle, for data that lives from one
+  // reorder to the next (performance.neighbor_list = "row_bits"): what a scratch array
+  // holds after permute() is the fields' old order, which nothing reads. Fills base[k]
+  // and step[k] (word k of particle i at base[k][i * step[k]]) for up to max words, the
+  // 4-, 8- and 12-byte arrays giving one, two and three; returns how many. The arrays
+  // swap with the fields at every permute(), so call it after the step's reorder.
+  int scratch_words(uint32_t** base, int* step, int max) {
+    int n = 0;
+    for (int c = 1; c < 4; ++c) {
+      const int words = int(kSlotBytes[c] / 4);
+      for (auto& b : m_scratch[c])
+        for (int w = 0; w < words && n < max; ++w, ++n) {
+          base[n] = reinterpret_cast<uint32_t*>(b.data()) + w;
+          step[n] = words;
+        }
+    }
+    return n;
+  }
   // Every array the reorder reads or writes, fields then scratch, in a fixed order. The
   // reorder swaps fields with scratch arrays, so these pointers tell which arrays a step
   // will use (World::step keys its recorded CUDA graphs by them).

@@ -378,6 +378,105 @@ struct CellRangesPass {
   }
 };
 
+// performance.neighbor_list = "row_bits" (single-scale worlds, one lane per particle): a
+// neighbour list of one bit per candidate, no index stored. The density pass's walk box
+// (GridView::walk_box) has at most 5 x 5 rows of cells (cells of h / 2), and a
+// neighbour lies at offset o of its row's whole range (GridView::for_each_candidate_rows);
+// neighbour (row, o) with o < 8 sets bit 8 row + o of the particle's 200 bits, held in
+// seven 32-bit words. The force pass visits the set bits in order, loading a row's first
+// candidate once per row with a neighbour: the same j in the same order as the search,
+// so the same sums bit for bit, in one loop over the particle's neighbours (the pair
+// body at nearly full warps; bench/RESULTS.md, 29th session) and 28 B per particle.
+// The words need no memory of their own where the particle store's reorder scratch,
+// free between the reorder and the next step's, has seven words per particle
+// (ParticleStore::scratch_words); word w of particle i is base[w][i * step[w]]. A
+// particle with a neighbour beyond o = 7 or a box of more rows sets kRowBitsOverflow
+// and searches in the force pass.
+struct RowBitsView {
+  static constexpr int kWords = 7;    // 25 rows of 8 bits, rounded up to words
+  static constexpr int kPerRow = 8;   // bits per row: offsets 0..7
+  uint32_t* base[kWords] = {};
+  int step[kWords] = {};
+  // Word w of particle i (w need not be known at compile time: a chain of selects, not an
+  // indexed load of the kernel's parameters).
+  SPH_HD SPH_INLINE uint32_t* at(int w, int i) const {
+    uint32_t* p = base[0];
+    int s = step[0];
+#if defined(__CUDACC__)
+#pragma unroll
+#endif
+    for (int k = 1; k < kWords; ++k)
+      if (w == k) {
+        p = base[k];
+        s = step[k];
+      }
+    return p + int64_t(i) * s;
+  }
+};
+constexpr uint32_t kRowBitsOverflow = 0x80000000u;  // in word 6 (rows 25-27 do not exist): search
+// Writes one particle's row bits as the density pass accepts its neighbours, rows in the
+// walk's (increasing) order: each word is stored once, when the walk has passed it.
+struct RowBitsWriter {
+  const RowBitsView& B;
+  int i;
+  int w = 0;
+  uint32_t m = 0;
+  bool over = false;
+  SPH_HD SPH_INLINE void add(int row, uint32_t o) {
+    if (row >= GridView::kRowBitsRows || o >= uint32_t(RowBitsView::kPerRow)) {
+      over = true;
+      return;
+    }
+    const int wi = row >> 2;  // four rows per word
+    while (w < wi) {
+      *B.at(w, i) = m;
+      m = 0u;
+      ++w;
+    }
+    m |= 1u << (((row & 3) << 3) + int(o));
+  }
+  SPH_HD SPH_INLINE void finish() {
+    while (w < RowBitsView::kWords - 1) {
+      *B.at(w, i) = m;
+      m = 0u;
+      ++w;
+    }
+    *B.at(RowBitsView::kWords - 1, i) = over ? (m | kRowBitsOverflow) : m;
+  }
+};
+// Calls f(j) for the neighbours particle i's row bits name, in order, or returns false
+// (nothing called) where its density pass overflowed. lo: the corner of i's walk box.
+template <class F>
+SPH_HD SPH_INLINE bool for_each_row_bit(const RowBitsView& B, int i, const GridView& g, Int3 lo, F&& f) {
+  const uint32_t top = *B.at(RowBitsView::kWords - 1, i);
+  if (top & kRowBitsOverflow) return false;
+  int w = 0, cur = -1;
+  uint32_t m = *B.at(0, i), first = 0u;
+  for (;;) {
+    while (m == 0u && w < RowBitsView::kWords - 1) {
+      ++w;
+      m = w == RowBitsView::kWords - 1 ? top : *B.at(w, i);
+    }
+    if (m == 0u) break;
+#if defined(__CUDA_ARCH__)
+    const int bit = __ffs(int(m)) - 1;
+#else
+    const int bit = __builtin_ctz(m);
+#endif
+    m &= m - 1u;
+    const int row = 4 * w + (bit >> 3);
+    if (row != cur) {
+      cur = row;
+      first = g.row_base(lo, row);
+    }
+    f(first + uint32_t(bit & 7));
+  }
+  return true;
+}
+
+// The neighbour lists a density pass writes for its force pass (template argument kList).
+enum : int { kListOff = 0, kListSlots = 1, kListRowBits = 2 };
+
 // Packed copies of what a neighbour contributes, rebuilt every step after the sort, so
 // that the neighbour loops of DensityPass and ForcesPass make three 128-bit loads per
 // candidate instead of about twelve scalar ones (issue 8):
@@ -388,15 +487,16 @@ struct NeighborPack {
   Vec4* posh = nullptr;
   Vec4* velw = nullptr;
   Vec4* aux = nullptr;
-  // performance.neighbor_list: with T lanes per particle, lane l of DensityPassT<true>
+  // performance.neighbor_list: with T lanes per particle, lane l of DensityPassT<kListSlots>
   // writes its k-th accepted neighbour (within max(h_i, h_j), in its search order, i
   // itself included) to slot k T + l, list[(k T + l) * stride + i], for k < slots / T;
   // then kListEnd after the last one if there is room, or kListOverflow in its first slot
-  // if it accepted more than fit. ForcesPassT<true>'s lane l reads its slots back
+  // if it accepted more than fit. ForcesPassT<kListSlots>'s lane l reads its slots back
   // instead of searching its share of the cells, or searches where it finds the mark.
   uint32_t* list = nullptr;
   int slots = 0;
   int64_t stride = 0;  // the particle capacity: slot k of every particle is one row
+  RowBitsView bits;    // performance.neighbor_list = "row_bits" (RowBitsWriter)
 };
 constexpr uint32_t kListEnd = 0xffffffffu;       // no further neighbour for this lane
 constexpr uint32_t kListOverflow = 0xfffffffeu;  // this lane's neighbours did not fit: search
@@ -465,9 +565,9 @@ SPH_HD SPH_INLINE float clamp_norm(float f) { return f < 0.25f ? 0.25f : (f > 4.
 
 // Team pass (Exec::for_each_team_dev): gather() sums over the rows of neighbour cells
 // that this lane owns, finish() runs once per particle on the team's total.
-// kList (performance.neighbor_list): also writes each lane's neighbours into the
-// NeighborPack list for the force pass.
-template <bool kList>
+// kList (performance.neighbor_list): kListSlots also writes each lane's neighbours into
+// the NeighborPack list for the force pass, kListRowBits their row bits (one lane).
+template <int kList>
 struct DensityPassT {
   ParticleView P;
   GridView grids[2];
@@ -478,15 +578,25 @@ struct DensityPassT {
   using Acc = TeamAcc<3>;  // density, F_i * 3, neighbour count (including i)
   static constexpr bool kDensityTeam = true;  // its own launch bounds (SPH_DENSITY_MIN_BLOCKS)
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
-    gather_with(i, rows, acc, [&](Vec3 x, float h, auto&& body) {
-      for_each_fluid_near(grids, C, x, h, rows, K.posh, [&](uint32_t j) {
-        body(j, load4(K.posh, j), [&] { return load_w(K.velw, j); });
+    if constexpr (kList == kListRowBits) {  // single-scale, one lane (World::row_bits_on)
+      RowBitsWriter wr{K.bits, i};
+      gather_with(i, rows, acc, [&](Vec3 x, float h, auto&& body) {
+        grids[0].for_each_candidate_rows(x, fluid_search_radius(C, 0, x, h), [&](uint32_t j, int row, uint32_t o) {
+          if (body(j, load4(K.posh, j), [&] { return load_w(K.velw, j); })) wr.add(row, o);
+        });
       });
-    });
+      wr.finish();
+    } else {
+      gather_with(i, rows, acc, [&](Vec3 x, float h, auto&& body) {
+        for_each_fluid_near(grids, C, x, h, rows, K.posh, [&](uint32_t j) {
+          body(j, load4(K.posh, j), [&] { return load_w(K.velw, j); });
+        });
+      });
+    }
   }
   // gather() with the fluid candidates from fluid(x, hi, body): body(j, posh_j, mass) for
   // every candidate j in the search's order, mass() giving Lambda_j m_j (StagedDensityPass
-  // passes them from shared memory).
+  // passes them from shared memory); body returns whether j is a neighbour.
   template <class Fluid>
   SPH_HD SPH_INLINE void gather_with(int i, RowSplit& rows, Acc& acc, const Fluid& fluid) const {
     Vec3 xi = P.pos[i];
@@ -503,13 +613,15 @@ struct DensityPassT {
         rho += mj * w_density_sum(r2, hi, hj, C.density_kernel);  // Eq. 4, 6, 8 (gather: own support)
         if (C.grad_correction && r2 > 0.f)
           tr -= mj * dot(d, grad_pressure_avg(d, sqrtf(r2), hi, hj, C.density_kernel));
-        if constexpr (kList) {
+        if constexpr (kList == kListSlots) {
           if (nb < list_per_lane(K, rows)) K.list[list_slot(K, nb, rows, i)] = j;
         }
         ++nb;
+        return true;
       }
+      return false;
     });
-    if constexpr (kList) {
+    if constexpr (kList == kListSlots) {
       const int per_lane = list_per_lane(K, rows);
       if (nb < per_lane) K.list[list_slot(K, nb, rows, i)] = kListEnd;
       else if (nb > per_lane && per_lane > 0) K.list[list_slot(K, 0, rows, i)] = kListOverflow;
@@ -554,7 +666,7 @@ struct DensityPassT {
   }
 };
 
-using DensityPass = DensityPassT<false>;
+using DensityPass = DensityPassT<kListOff>;
 
 // The density pass over tiles with a staged search (core/neighbors/staged.h,
 // performance.staged_search; Exec::for_each_tile_dev): single-scale worlds, one thread
@@ -562,7 +674,7 @@ using DensityPass = DensityPassT<false>;
 // and weight from the window; the boundary, and tiles whose window does not fit, search
 // global memory. The same candidates in the same order: the sums of DensityPassT bit for
 // bit (the neighbour list too).
-template <bool kList>
+template <int kList>
 struct StagedDensityPass {
   DensityPassT<kList> d;
   StagedWindow<1, 1> win;  // posh; Lambda m
@@ -600,8 +712,9 @@ struct StagedDensityPass {
 
 // kList (performance.neighbor_list): each lane's fluid neighbours come from the list the
 // density pass's lane wrote (the same j in the same order, so the same sums bit for bit)
-// where they fitted in its slots; otherwise, and for the boundary, the search.
-template <bool kList>
+// where they fitted in its slots (kListSlots) or in its row bits (kListRowBits);
+// otherwise, and for the boundary, the search.
+template <int kList>
 struct ForcesPassT {
   ParticleView P;
   GridView grids[2];
@@ -653,7 +766,12 @@ struct ForcesPassT {
       }
     };
     bool listed = false;
-    if constexpr (kList) {
+    if constexpr (kList == kListRowBits) {
+      Int3 lo, hi3;
+      grids[0].walk_box(xi, fluid_search_radius(C, 0, xi, hi), lo, hi3);
+      listed = for_each_row_bit(K.bits, i, grids[0], lo, pair);
+    }
+    if constexpr (kList == kListSlots) {
       const int per_lane = list_per_lane(K, rows);
       if (per_lane > 0 && K.list[list_slot(K, 0, rows, i)] != kListOverflow) {
         for (int k = 0; k < per_lane; ++k) {
@@ -700,7 +818,7 @@ struct ForcesPassT {
   }
 };
 
-using ForcesPass = ForcesPassT<false>;
+using ForcesPass = ForcesPassT<kListOff>;
 
 // Symplectic Euler (velocity first), the Eq. 10 velocity limit, and the Eq. 7 blend update.
 struct IntegratePass {

@@ -117,10 +117,12 @@ class WorldImpl final : public World {
     // Nothing runs between the forces and the integration on this step: one fused pass
     // (its time counts as forces; performance.fuse_integrate).
     const bool fused = m_scene.fuse_integrate && !decide && !(m_adaptive && m_blending->has_step_hook());
-    if (use_list())
-      forces_pass<true>(P, integ, fused);
+    if (m_row_bits)
+      forces_pass<kListRowBits>(P, integ, fused);
+    else if (use_list())
+      forces_pass<kListSlots>(P, integ, fused);
     else
-      forces_pass<false>(P, integ, fused);
+      forces_pass<kListOff>(P, integ, fused);
     if (fused) {
       lap(t4, m_times.forces);
       finish_step();
@@ -259,13 +261,28 @@ class WorldImpl final : public World {
   }
 
   NeighborPack pack() {
-    NeighborPack k{m_posh.data(), m_velw.data(), m_aux.data()};
+    NeighborPack k;
+    k.posh = m_posh.data();
+    k.velw = m_velw.data();
+    k.aux = m_aux.data();
     if (use_list()) {
       k.list = m_nlist.data();
       k.slots = m_list_slots;
       k.stride = int64_t(m_capacity);
     }
+    if (m_row_bits) row_bits_view(k.bits);
     return k;
+  }
+  // performance.neighbor_list = "row_bits": the words of the reorder's scratch (which
+  // swaps with the fields at every reorder, so they are looked up for every pass), or
+  // the world's own where the scratch has fewer than seven per particle.
+  void row_bits_view(RowBitsView& v) {
+    constexpr int W = RowBitsView::kWords;
+    if (!m_nbits.data() && m_store.scratch_words(v.base, v.step, W) == W) return;
+    for (int w = 0; w < W; ++w) {
+      v.base[w] = m_nbits.data() + size_t(w) * m_capacity;
+      v.step[w] = 1;
+    }
   }
   // performance.neighbor_list: the force pass reads the neighbours the density pass
   // listed (each lane its own, NeighborPack).
@@ -280,7 +297,7 @@ class WorldImpl final : public World {
   // per particle, and the force pass must read the neighbour list with the same lanes.
   int lanes() const {
     if (m_lanes > 0) return m_lanes;
-    if (staged_on()) return 1;
+    if (staged_on() || m_row_bits) return 1;
     return auto_lanes();
   }
   int auto_lanes() const {
@@ -305,20 +322,22 @@ class WorldImpl final : public World {
     }
     if (staged_on()) {
       if (use_list())
-        staged_density_pass<true>(P);
+        staged_density_pass<kListSlots>(P);
       else
-        staged_density_pass<false>(P);
+        staged_density_pass<kListOff>(P);
       return;
     }
-    if (use_list())
-      density_pass<true>(P);
+    if (m_row_bits)
+      density_pass<kListRowBits>(P);
+    else if (use_list())
+      density_pass<kListSlots>(P);
     else
-      density_pass<false>(P);
+      density_pass<kListOff>(P);
   }
   // performance.staged_search: single-scale worlds only (the tile's window covers the
   // level-0 grid), one thread per particle.
   bool staged_on() const { return m_scene.staged_search && m_consts.num_levels == 1; }
-  template <bool kList>
+  template <int kList>
   void staged_density_pass(const ParticleView& P) {
     const int cap = m_scene.staged_capacity;
     const StagedDensityPass<kList> f{
@@ -328,13 +347,13 @@ class WorldImpl final : public World {
   }
   // The density pass, listing each particle's neighbours for the force pass with kList
   // (performance.neighbor_list).
-  template <bool kList>
+  template <int kList>
   void density_pass(const ParticleView& P) {
     team_pass("density", DensityPassT<kList>{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()});
   }
   // The force pass (Eqs. 1-3, 6, 8), reading the density pass's neighbour list with kList;
   // with `fused` each particle is integrated at its end (ForcesIntegratePassT).
-  template <bool kList>
+  template <int kList>
   void forces_pass(const ParticleView& P, const IntegratePass& integ, bool fused) {
     const ForcesPassT<kList> f{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
     if (fused)
@@ -1023,6 +1042,16 @@ class WorldImpl final : public World {
     m_posh.reserve(m_capacity, "packed neighbour positions");
     m_list_slots = s.neighbor_list_slots(Exec::backend == Backend::Cuda);  // "auto" resolved
     if (m_list_slots > 0) m_nlist.reserve(m_capacity * size_t(m_list_slots), "neighbour list");
+    // neighbor_list = "row_bits": single-scale worlds (one grid, one lane per particle).
+    m_row_bits = s.neighbor_row_bits();
+    if (m_row_bits && levels > 1)
+      throw ConfigError(s.file + ": key 'performance.neighbor_list': \"row_bits\" serves single-scale scenes (one "
+                                 "grid), but this scene is adaptive; use \"auto\", 0 or a number of slots");
+    if (m_row_bits) {
+      RowBitsView v;
+      if (m_store.scratch_words(v.base, v.step, RowBitsView::kWords) < RowBitsView::kWords)
+        m_nbits.reserve(m_capacity * RowBitsView::kWords, "neighbour row bits");
+    }
     m_velw.reserve(m_capacity, "packed neighbour velocities");
     m_staged_tally.reserve(2, "staged tile counts");
     Exec::fill_bytes(m_staged_tally.data(), 0, 2 * sizeof(unsigned long long));
@@ -1213,6 +1242,8 @@ class WorldImpl final : public World {
   Buffer<uint32_t, Exec> m_nlist;            // NeighborPack::list (performance.neighbor_list)
   Buffer<unsigned long long, Exec> m_staged_tally;  // staged_counts()
   int m_list_slots = 0;                      // its slots per particle ("auto" resolved), 0: off
+  Buffer<uint32_t, Exec> m_nbits;            // NeighborPack::bits where the scratch lacks words
+  bool m_row_bits = false;                   // performance.neighbor_list = "row_bits"
   Buffer<int, Exec> m_counters;
   Buffer<unsigned long long, Exec> m_stats_acc;  // StatsSlot
   RadixSorter<Exec> m_sorter;
