@@ -107,7 +107,8 @@ struct GridView {
     uint32_t k0, k1;
     while (next_row(w, k0, k1)) {
       const uint32_t s = off[k0], e = off[k1 + 1];
-      const uint32_t b = off[g.key_offset + g.linear(w.lo.x, w.row_y, w.row_z)];
+      // (Most rows keep the box's whole x range: their first candidate is s.)
+      const uint32_t b = w.row_xl == w.lo.x ? s : off[g.key_offset + g.linear(w.lo.x, w.row_y, w.row_z)];
       const int row = fits ? (w.row_y - w.lo.y) + kRowBitsSpan * (w.row_z - w.lo.z) : kRowBitsRows;
       for (uint32_t j = s; j < e; ++j) f(j, row, j - b);
     }
