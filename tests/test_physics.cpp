@@ -471,6 +471,15 @@ TEST(NeighborRowBits, SameStateBitForBitAsTheSearch) {
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("performance.neighbor_list"), std::string::npos) << e.what();
   }
+  // A SceneConfig made in code with lanes the bits cannot serve (the loader refuses it).
+  SceneConfig lanes4 = load_small("scenes/tests/dam_break_small.toml", {"performance.neighbor_list=\"row_bits\""});
+  lanes4.lanes_per_particle = 4;
+  try {
+    World::create(lanes4, Backend::Cpu);
+    ADD_FAILURE() << "row bits with 4 lanes per particle were accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("lanes_per_particle"), std::string::npos) << e.what();
+  }
 }
 
 // The same on a restored mixed-scale state without decisions (tests/neighbor_list_exact.h):

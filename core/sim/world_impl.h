@@ -1047,6 +1047,10 @@ class WorldImpl final : public World {
     if (m_row_bits && levels > 1)
       throw ConfigError(s.file + ": key 'performance.neighbor_list': \"row_bits\" serves single-scale scenes (one "
                                  "grid), but this scene is adaptive; use \"auto\", 0 or a number of slots");
+    // (The scene loader refuses these too; a SceneConfig built in code passes here.)
+    if (m_row_bits && (s.lanes_per_particle > 1 || s.staged_search))
+      throw ConfigError(s.file + ": key 'performance.neighbor_list': \"row_bits\" needs one lane per particle and "
+                                 "the global search; set lanes_per_particle = 1 or \"auto\" and staged_search = false");
     if (m_row_bits) {
       RowBitsView v;
       if (m_store.scratch_words(v.base, v.step, RowBitsView::kWords) < RowBitsView::kWords)
