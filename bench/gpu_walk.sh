@@ -248,34 +248,36 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "done"
   elif [ "$MODE" = rows ]; then
     # 30th session: performance.neighbor_list = "row_bits" (a bit per candidate of the
-    # search's rows, in the reorder's free scratch) against the search, both groupings;
-    # parity first, then whole runs, 4M, ncu per kernel of late high_res steps, the
-    # adaptive scenes' none/walls (the 29th session's wanted figures), then ctest -L gpu.
+    # search's rows, in the reorder's free scratch; "auto" on CUDA for single-scale scenes
+    # of one lane) against the search (neighbor_list = 0), with team_groups none and walls
+    # (the walls' flags stored again); parity first, then whole runs, 4M, the adaptive
+    # scenes, ncu per kernel of late high_res steps, then ctest -L gpu.
     stamp "parity tests"
     $B/tests/test_gpu_parity --gtest_filter='*RowBits*:*TeamGroups*' 2>&1 | grep -E "^\[  |Failure|max" | head -24
     G="--set performance.team_groups"
     RB="--set performance.neighbor_list=\"row_bits\""
+    NL="--set performance.neighbor_list=0"
     for rep in 1 2; do
       stamp "high_res, round $rep"
-      for g in none walls; do
-        run $HR $W $G="\"$g\""
-        run $HR $W $G="\"$g\"" $RB
-      done
+      run $HR $W $G='"walls"' $NL
+      run $HR $W
+      run $HR $W $G='"none"' $RB
     done
     stamp "4M particles"
-    run $HR $M $G='"walls"'
-    run $HR $M $G='"walls"' $RB
-    run $HR $M $G='"none"' $RB
-    stamp "the adaptive scenes, none and walls"
+    run $HR $M $NL
+    run $HR $M
+    stamp "the adaptive scenes, none and walls; low_res and dam_break_pillar (defaults)"
     none_walls $SM
+    run $LR $W
+    run scenes/dam_break_pillar.toml $W
     if command -v ncu > /dev/null; then
       for v in search row_bits; do
-        stamp "ncu per kernel, high_res steps 1500-1510, walls, $v"
-        o=""
+        stamp "ncu per kernel, high_res steps 1500-1510, $v"
+        o="$NL"
         [ $v = row_bits ] && o="$RB"
         timeout 100 ncu --clock-control none --profile-from-start off --print-summary per-kernel \
           --metrics gpu__time_duration.sum $SB $HR --backend cuda --warmup 1500 --steps 10 --profile \
-          --set performance.cuda_graphs=false $G='"walls"' $o > "$OUTD/ncu_hr_$v.txt" 2>&1
+          --set performance.cuda_graphs=false $o > "$OUTD/ncu_hr_$v.txt" 2>&1
         grep -E "^  [a-zA-Z_].*\(|gpu__time_duration" "$OUTD/ncu_hr_$v.txt" | sed -E 's/^(.{150}).*/\1/' | head -60
       done
     fi

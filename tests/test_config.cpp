@@ -522,6 +522,18 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_EQ(SceneConfig::auto_team_groups(-1, true, false, 274625), 1);
   EXPECT_EQ(SceneConfig::auto_team_groups(-1, true, false, 99999), 0);
   EXPECT_EQ(SceneConfig::auto_team_groups(-1, true, true, 274625), 0);
+  // neighbor_list "auto" gives the row bits on CUDA, single-scale, one lane, no staging.
+  const int rbits = SceneConfig::kNeighborRowBits;
+  EXPECT_TRUE(SceneConfig::auto_row_bits(-1, true, false, false, 0, 1));
+  EXPECT_TRUE(SceneConfig::auto_row_bits(-1, true, false, false, 1, 4));
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, false, false, 0, 4));  // auto lanes choose 4
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, false, false, 2, 1));
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, false, false, false, 0, 1));  // CPU: 64 slots
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, true, false, 0, 1));    // adaptive
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, false, true, 0, 1));    // staged search
+  EXPECT_FALSE(SceneConfig::auto_row_bits(48, true, false, false, 0, 1));   // slots given
+  EXPECT_FALSE(SceneConfig::auto_row_bits(0, true, false, false, 0, 1));    // off
+  EXPECT_TRUE(SceneConfig::auto_row_bits(rbits, false, false, false, 0, 4));   // asked for
   EXPECT_EQ(SceneConfig::auto_team_groups(-1, false, false, 274625), 0);
   EXPECT_EQ(SceneConfig::auto_team_groups(0, true, false, 274625), 0);
   EXPECT_EQ(SceneConfig::auto_team_groups(2, false, true, 10), 2);

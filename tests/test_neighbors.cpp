@@ -373,8 +373,7 @@ TEST(NearFlags, NoSkippedSearchCouldReachAnOccupiedCell) {
 // (GridView::for_each_candidate_rows, RowBitsWriter) and what the force pass visits
 // (for_each_row_bit) must be the neighbours of the search, in its order, for every
 // particle whose bits did not overflow; the overflowed ones must be marked (they search
-// again). The words are laid out as the reorder's scratch gives them (ParticleStore::
-// scratch_words: planes of steps 1, 2 and 3). Uniform points (bits fit), clustered points
+// again). Uniform points (bits fit), clustered points
 // (some offsets beyond 7), points outside the grid (clamped into border cells), and cells
 // of h / 3 (boxes of 7 x 7 rows: every particle overflows but some at the grid's faces).
 namespace {
@@ -386,21 +385,10 @@ void check_row_bits(const std::vector<Vec3>& pts, float h, int ncell, int cells_
   Built b = build(pts, level, h, Vec3{0, 0, 0}, ncell, cells_per_h);
   const int n = int(pts.size());
   const GridView g{b.geom[0], nullptr, nullptr, b.off.data()};
-  // Seven words per particle: one plane of step 1, two of step 2, three of step 3, one of step 1.
-  std::vector<uint32_t> w1(static_cast<size_t>(n)), w2(2 * static_cast<size_t>(n)), w3(3 * static_cast<size_t>(n)),
-      w4(static_cast<size_t>(n));
+  // Seven planes of one word per particle, holding garbage as a scratch array does.
+  std::vector<std::vector<uint32_t>> planes(RowBitsView::kWords, std::vector<uint32_t>(static_cast<size_t>(n), 0xdeadbeefu));
   RowBitsView B;
-  uint32_t* base[RowBitsView::kWords] = {w1.data(), w2.data(), w2.data() + 1, w3.data(), w3.data() + 1, w3.data() + 2,
-                                         w4.data()};
-  const int step[RowBitsView::kWords] = {1, 2, 2, 3, 3, 3, 1};
-  for (int w = 0; w < RowBitsView::kWords; ++w) {
-    B.base[w] = base[w];
-    B.step[w] = step[w];
-  }
-  std::fill(w1.begin(), w1.end(), 0xdeadbeefu);  // garbage, as a scratch array holds
-  std::fill(w2.begin(), w2.end(), 0xdeadbeefu);
-  std::fill(w3.begin(), w3.end(), 0xdeadbeefu);
-  std::fill(w4.begin(), w4.end(), 0xdeadbeefu);
+  for (int w = 0; w < RowBitsView::kWords; ++w) B.base[w] = planes[size_t(w)].data();
   std::vector<std::vector<uint32_t>> searched(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {  // the density pass: every particle's bits first
     const Vec3 x = b.sorted[size_t(i)];
@@ -463,24 +451,30 @@ TEST(NeighborRowBits, VisitTheSearchsNeighboursInItsOrder) {
   }
 }
 
-// The reorder's scratch offers the seven words a single-scale world's row bits need,
-// each plane within its array and no two planes the same.
+// The reorder's scratch offers the seven planes a single-scale world's row bits need,
+// each within one scratch array and no two overlapping, and writing all of them leaves
+// the fields alone.
 TEST(NeighborRowBits, SingleScaleScratchHoldsSevenWords) {
   ParticleStore<CpuExec> store;
   for (int f : {int(F_BORN), int(F_SURFACE), int(F_ENERGY), int(F_DECISION)}) store.disable_field(f);
-  store.allocate(100);
+  const int cap = 100;
+  store.allocate(cap);
   uint32_t* base[8];
-  int step[8];
-  const int n = store.scratch_words(base, step, 8);
+  const int n = store.scratch_words(base, 8);
   ASSERT_GE(n, RowBitsView::kWords);
-  std::set<const uint32_t*> seen;
-  for (int k = 0; k < n; ++k) {
-    EXPECT_TRUE(step[k] == 1 || step[k] == 2 || step[k] == 3);
-    EXPECT_TRUE(seen.insert(base[k]).second);
+  std::vector<uint32_t*> sorted(base, base + n);
+  std::sort(sorted.begin(), sorted.end());
+  for (int k = 1; k < n; ++k) EXPECT_GE(sorted[size_t(k)] - sorted[size_t(k) - 1], cap) << "planes overlap";
+  for (int i = 0; i < cap; ++i) {
+    store.template get<float>(F_MASS)[i] = float(i);
+    store.template get<Vec3>(F_POS)[i] = Vec3{float(i), 1.f, 2.f};
+    store.template get<int64_t>(F_ID)[i] = i;
   }
-  // Writing every word of every particle through the view leaves the fields alone.
-  for (int i = 0; i < 100; ++i) store.template get<float>(F_MASS)[i] = float(i);
   for (int k = 0; k < n; ++k)
-    for (int i = 0; i < 100; ++i) base[k][int64_t(i) * step[k]] = 0xffffffffu;
-  for (int i = 0; i < 100; ++i) EXPECT_EQ(store.template get<float>(F_MASS)[i], float(i));
+    for (int i = 0; i < cap; ++i) base[k][i] = 0xffffffffu;
+  for (int i = 0; i < cap; ++i) {
+    EXPECT_EQ(store.template get<float>(F_MASS)[i], float(i));
+    EXPECT_EQ(store.template get<Vec3>(F_POS)[i].x, float(i));
+    EXPECT_EQ(store.template get<int64_t>(F_ID)[i], i);
+  }
 }

@@ -225,7 +225,8 @@ struct SceneConfig {
     if (neighbor_list == kNeighborRowBits) return 0;
     return neighbor_list >= 0 ? neighbor_list : (cuda_backend ? 0 : kAutoNeighborListCpu);
   }
-  // neighbor_list = "row_bits": the row bits instead of slots (single-scale worlds).
+  // neighbor_list = "row_bits": the row bits instead of slots (single-scale worlds; "auto"
+  // may resolve to them too on the CUDA backend, auto_row_bits).
   static constexpr int kNeighborRowBits = -2;
   bool neighbor_row_bits() const { return neighbor_list == kNeighborRowBits; }
   // This scene with the "auto" performance settings that World resolves when it is made
@@ -247,6 +248,17 @@ struct SceneConfig {
     return cuda_backend && !adaptive && particles >= kAutoTeamGroupsMin ? 1 : 0;
   }
   static constexpr int64_t kAutoTeamGroupsMin = 100000;
+  // neighbor_list resolved to the row bits: "row_bits", or "auto" on the CUDA backend for
+  // a single-scale world without the staged search that runs one lane per particle
+  // anyway (lanes_per_particle 1, or "auto" (0) choosing 1: auto_lanes, the world's
+  // choice), where they win (H200: high_res -10 %, 4M -8 %; bench/RESULTS.md, 30th
+  // session). Slots given as a number keep the slots.
+  static bool auto_row_bits(int neighbor_list, bool cuda_backend, bool adaptive, bool staged, int lanes_setting,
+                            int auto_lanes) {
+    if (neighbor_list == kNeighborRowBits) return true;
+    if (neighbor_list != -1 || !cuda_backend || adaptive || staged) return false;
+    return lanes_setting == 1 || (lanes_setting == 0 && auto_lanes == 1);
+  }
   // "auto" on the CPU backend: 64 slots (bench/RESULTS.md, ninth session: the force pass
   // 1.8-1.9 times faster on the dam break, split_merge and high_res; 256 B per particle).
   static constexpr int kAutoNeighborListCpu = 64;

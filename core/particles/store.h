@@ -158,21 +158,19 @@ class ParticleStore {
     }
     m_backwards = !m_backwards;
   }
-  // The reorder's scratch as 32-bit words per particle, for data that lives from one
-  // reorder to the next (performance.neighbor_list = "row_bits"): what a scratch array
-  // holds after permute() is the fields' old order, which nothing reads. Fills base[k]
-  // and step[k] (word k of particle i at base[k][i * step[k]]) for up to max words, the
-  // 4-, 8- and 12-byte arrays giving one, two and three; returns how many. The arrays
+  // The reorder's scratch as planes of one 32-bit word per particle, for data that lives
+  // from one reorder to the next (performance.neighbor_list = "row_bits"): what a scratch
+  // array holds after permute() is the fields' old order, which nothing reads, so its
+  // bytes may be laid out anew: an array of B-byte elements is B / 4 planes of capacity
+  // words (word i of plane k at base[k][i], coalesced). Fills up to max planes, the 4-,
+  // 8- and 12-byte arrays giving one, two and three each; returns how many. The arrays
   // swap with the fields at every permute(), so call it after the step's reorder.
-  int scratch_words(uint32_t** base, int* step, int max) {
+  int scratch_words(uint32_t** base, int max) {
     int n = 0;
     for (int c = 1; c < 4; ++c) {
-      const int words = int(kSlotBytes[c] / 4);
+      const size_t words = kSlotBytes[c] / 4;
       for (auto& b : m_scratch[c])
-        for (int w = 0; w < words && n < max; ++w, ++n) {
-          base[n] = reinterpret_cast<uint32_t*>(b.data()) + w;
-          step[n] = words;
-        }
+        for (size_t w = 0; w < words && n < max; ++w) base[n++] = reinterpret_cast<uint32_t*>(b.data()) + w * m_capacity;
     }
     return n;
   }

@@ -314,9 +314,9 @@ struct LiveCountsPass {
 // (BoundaryLevel::may_be_near). The neighbour count is transient (the reorder skips it),
 // so it is still in the order before the sort, which perm (sorted position -> old index)
 // maps back to. With `flag` set it reads what GroupFlagPass wrote there instead: the
-// grouping by neighbours needs that, because the order pass overwrites perm. The walls'
-// flags are computed where they are read (the scan and the order pass), with no flag
-// pass or array.
+// grouping by neighbours needs that, because the order pass overwrites perm, and the
+// walls' flags are faster stored too (computed inside CUB's scan they cost 37 us a step
+// on high_res, bench/RESULTS.md, 30th session). Unset, it computes the flag (tests).
 struct GroupFlag {
   const uint32_t* perm;
   const int* nbrs;  // null: group by walls
@@ -389,28 +389,23 @@ struct CellRangesPass {
 // body at nearly full warps; bench/RESULTS.md, 29th session) and 28 B per particle.
 // The words need no memory of their own where the particle store's reorder scratch,
 // free between the reorder and the next step's, has seven words per particle
-// (ParticleStore::scratch_words); word w of particle i is base[w][i * step[w]]. A
+// (ParticleStore::scratch_words); word w of particle i is base[w][i]. A
 // particle with a neighbour beyond o = 7 or a box of more rows sets kRowBitsOverflow
 // and searches in the force pass.
 struct RowBitsView {
   static constexpr int kWords = 7;    // 25 rows of 8 bits, rounded up to words
   static constexpr int kPerRow = 8;   // bits per row: offsets 0..7
-  uint32_t* base[kWords] = {};
-  int step[kWords] = {};
+  uint32_t* base[kWords] = {};  // planes of one word per particle of capacity
   // Word w of particle i (w need not be known at compile time: a chain of selects, not an
   // indexed load of the kernel's parameters).
   SPH_HD SPH_INLINE uint32_t* at(int w, int i) const {
     uint32_t* p = base[0];
-    int s = step[0];
 #if defined(__CUDACC__)
 #pragma unroll
 #endif
     for (int k = 1; k < kWords; ++k)
-      if (w == k) {
-        p = base[k];
-        s = step[k];
-      }
-    return p + int64_t(i) * s;
+      if (w == k) p = base[k];
+    return p + i;
   }
 };
 constexpr uint32_t kRowBitsOverflow = 0x80000000u;  // in word 6 (rows 25-27 do not exist): search

@@ -278,11 +278,8 @@ class WorldImpl final : public World {
   // the world's own where the scratch has fewer than seven per particle.
   void row_bits_view(RowBitsView& v) {
     constexpr int W = RowBitsView::kWords;
-    if (!m_nbits.data() && m_store.scratch_words(v.base, v.step, W) == W) return;
-    for (int w = 0; w < W; ++w) {
-      v.base[w] = m_nbits.data() + size_t(w) * m_capacity;
-      v.step[w] = 1;
-    }
+    if (!m_nbits.data() && m_store.scratch_words(v.base, W) == W) return;
+    for (int w = 0; w < W; ++w) v.base[w] = m_nbits.data() + size_t(w) * m_capacity;
   }
   // performance.neighbor_list: the force pass reads the neighbours the density pass
   // listed (each lane its own, NeighborPack).
@@ -398,8 +395,7 @@ class WorldImpl final : public World {
   // on where it runs: the same state bit for bit. No memory of its own: the sort's scratch
   // arrays, free after the reorder, hold the scan and the order (the permutation's
   // array), and with "neighbors" the flags (which read the permutation: they come first).
-  // "walls" computes its flags where the scan and the order pass read them: a scan and a
-  // scatter, two launches fewer than a flag pass, a scan and its total.
+  // Both store their flags first (a flag pass, then the scan and the scatter read them).
   const int* group_order() {
     uint32_t* perm = m_scene.counting_sort ? m_vals_in.data() : m_vals.data();
     int* ex = reinterpret_cast<int*>(m_scene.counting_sort ? m_vals.data() : m_vals_in.data());
@@ -407,7 +403,11 @@ class WorldImpl final : public World {
     const bool by_nbrs = m_scene.team_groups == 2;
     GroupFlag f{perm, by_nbrs ? m_store.template get<int>(F_NBRS) : nullptr, m_scene.group_min_neighbors,
                 m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL), m_bview, d_live()};
-    if (by_nbrs) {  // the flags first: the order pass overwrites perm, which they read
+    // The flags first, stored: "neighbors" reads perm, which the order pass overwrites,
+    // and computed inside the scan (CUB over a transform iterator, 20cc984) the walls'
+    // flags cost 37 us a step on high_res, where the flag pass and a scan of the stored
+    // flags cost about 15 (H200, bench/RESULTS.md, 30th session).
+    {
       int* flag = reinterpret_cast<int*>(m_keys_in.data());
       Exec::for_each("group flags", nb, GroupFlagPass{f, flag});
       f.flag = flag;
@@ -1043,7 +1043,8 @@ class WorldImpl final : public World {
     m_list_slots = s.neighbor_list_slots(Exec::backend == Backend::Cuda);  // "auto" resolved
     if (m_list_slots > 0) m_nlist.reserve(m_capacity * size_t(m_list_slots), "neighbour list");
     // neighbor_list = "row_bits": single-scale worlds (one grid, one lane per particle).
-    m_row_bits = s.neighbor_row_bits();
+    m_row_bits = SceneConfig::auto_row_bits(s.neighbor_list, Exec::backend == Backend::Cuda, levels > 1,
+                                            s.staged_search, s.lanes_per_particle, auto_lanes());
     if (m_row_bits && levels > 1)
       throw ConfigError(s.file + ": key 'performance.neighbor_list': \"row_bits\" serves single-scale scenes (one "
                                  "grid), but this scene is adaptive; use \"auto\", 0 or a number of slots");
@@ -1053,7 +1054,7 @@ class WorldImpl final : public World {
                                  "the global search; set lanes_per_particle = 1 or \"auto\" and staged_search = false");
     if (m_row_bits) {
       RowBitsView v;
-      if (m_store.scratch_words(v.base, v.step, RowBitsView::kWords) < RowBitsView::kWords)
+      if (m_store.scratch_words(v.base, RowBitsView::kWords) < RowBitsView::kWords)
         m_nbits.reserve(m_capacity * RowBitsView::kWords, "neighbour row bits");
     }
     m_velw.reserve(m_capacity, "packed neighbour velocities");
