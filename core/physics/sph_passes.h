@@ -333,6 +333,13 @@ struct GroupFlag {
     return f ? 1 : 0;
   }
 };
+// The stored flags as the scan's values (Scanner::exclusive_sum_of): a functor of one
+// pointer, where GroupFlag, which holds the boundary views, made CUB's scan take 25 us on
+// high_res against 10 for a scan of ints (H200, ncu, bench/RESULTS.md, 30th session).
+struct IntsAt {
+  const int* p;
+  SPH_HD int operator()(int i) const { return p[i]; }
+};
 struct GroupFlagPass {
   GroupFlag f;  // its own flag unset
   int* flag;

@@ -405,14 +405,12 @@ class WorldImpl final : public World {
                 m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL), m_bview, d_live()};
     // The flags first, stored: "neighbors" reads perm, which the order pass overwrites,
     // and computed inside the scan (CUB over a transform iterator, 20cc984) the walls'
-    // flags cost 37 us a step on high_res, where the flag pass and a scan of the stored
-    // flags cost about 15 (H200, bench/RESULTS.md, 30th session).
-    {
-      int* flag = reinterpret_cast<int*>(m_keys_in.data());
-      Exec::for_each("group flags", nb, GroupFlagPass{f, flag});
-      f.flag = flag;
-    }
-    m_order_scanner.exclusive_sum_of(f, ex, nb);
+    // flags cost 37 us a step on high_res, against 5 for the flag pass and 10 for a scan
+    // of stored ints (H200, bench/RESULTS.md, 30th session).
+    int* flag = reinterpret_cast<int*>(m_keys_in.data());
+    Exec::for_each("group flags", nb, GroupFlagPass{f, flag});
+    f.flag = flag;
+    m_order_scanner.exclusive_sum_of(IntsAt{flag}, ex, nb);
     int* order = reinterpret_cast<int*>(perm);
     Exec::for_each_dev("group order", d_live(), m_bound, GroupOrderPass{f, ex, m_counters.data() + C_GROUP, order});
     return order;
