@@ -460,14 +460,22 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("key 'performance.neighbor_list'"), npos) << msg;
   EXPECT_NE(msg.find("row_bits"), npos) << msg;  // the message lists the choices
   EXPECT_NE(msg.find("\"auto\""), npos) << msg;
-  const SceneConfig rb = load_scene_from_string(kBase, kFile, {"performance.neighbor_list=\"row_bits\""});
+  msg = load_error(kBase, {"performance.neighbor_list=\"row_bits\""});  // cells of h (the default)
+  EXPECT_NE(msg.find("cells_per_h"), npos) << msg;
+  msg = load_error(kBase, {"performance.neighbor_list=\"row_bits\"", "performance.cells_per_h=2",
+                           "adaptivity.enabled=true"});
+  EXPECT_NE(msg.find("single-scale"), npos) << msg;
+  const SceneConfig rb =
+      load_scene_from_string(kBase, kFile, {"performance.neighbor_list=\"row_bits\"", "performance.cells_per_h=2"});
   EXPECT_TRUE(rb.neighbor_row_bits());
   EXPECT_EQ(rb.neighbor_list_slots(false), 0);  // no slots: the bits instead
   EXPECT_EQ(rb.neighbor_list_slots(true), 0);
-  msg = load_error(kBase, {"performance.neighbor_list=\"row_bits\"", "performance.lanes_per_particle=4"});
+  msg = load_error(kBase, {"performance.neighbor_list=\"row_bits\"", "performance.cells_per_h=2",
+                           "performance.lanes_per_particle=4"});
   EXPECT_NE(msg.find("key 'performance.neighbor_list'"), npos) << msg;
   EXPECT_NE(msg.find("lanes_per_particle"), npos) << msg;
-  msg = load_error(kBase, {"performance.neighbor_list=\"row_bits\"", "performance.staged_search=true"});
+  msg = load_error(kBase, {"performance.neighbor_list=\"row_bits\"", "performance.cells_per_h=2",
+                           "performance.staged_search=true"});
   EXPECT_NE(msg.find("staged_search"), npos) << msg;
   const SceneConfig off = load_scene_from_string(kBase, kFile, {"performance.neighbor_list=0"});
   EXPECT_EQ(off.neighbor_list_slots(false), 0);
@@ -524,16 +532,18 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_EQ(SceneConfig::auto_team_groups(-1, true, true, 274625), 0);
   // neighbor_list "auto" gives the row bits on CUDA, single-scale, one lane, no staging.
   const int rbits = SceneConfig::kNeighborRowBits;
-  EXPECT_TRUE(SceneConfig::auto_row_bits(-1, true, false, false, 0, 1));
-  EXPECT_TRUE(SceneConfig::auto_row_bits(-1, true, false, false, 1, 4));
-  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, false, false, 0, 4));  // auto lanes choose 4
-  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, false, false, 2, 1));
-  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, false, false, false, 0, 1));  // CPU: 64 slots
-  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, true, false, 0, 1));    // adaptive
-  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, false, true, 0, 1));    // staged search
-  EXPECT_FALSE(SceneConfig::auto_row_bits(48, true, false, false, 0, 1));   // slots given
-  EXPECT_FALSE(SceneConfig::auto_row_bits(0, true, false, false, 0, 1));    // off
-  EXPECT_TRUE(SceneConfig::auto_row_bits(rbits, false, false, false, 0, 4));   // asked for
+  EXPECT_TRUE(SceneConfig::auto_row_bits(-1, true, false, false, 2, 0, 1));
+  EXPECT_TRUE(SceneConfig::auto_row_bits(-1, true, false, false, 2, 1, 4));
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, false, false, 2, 0, 4));  // auto lanes choose 4
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, false, false, 2, 2, 1));
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, false, false, false, 2, 0, 1));  // CPU: 64 slots
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, true, false, 2, 0, 1));    // adaptive
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, false, true, 2, 0, 1));    // staged search
+  EXPECT_FALSE(SceneConfig::auto_row_bits(48, true, false, false, 2, 0, 1));   // slots given
+  EXPECT_FALSE(SceneConfig::auto_row_bits(0, true, false, false, 2, 0, 1));    // off
+  EXPECT_TRUE(SceneConfig::auto_row_bits(rbits, false, false, false, 2, 0, 4));   // asked for
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, false, false, 1, 0, 1));  // cells of h: the bits rarely fit
+  EXPECT_FALSE(SceneConfig::auto_row_bits(-1, true, false, false, 3, 0, 1));  // cells of h / 3: 7 x 7 rows
   EXPECT_EQ(SceneConfig::auto_team_groups(-1, false, false, 274625), 0);
   EXPECT_EQ(SceneConfig::auto_team_groups(0, true, false, 274625), 0);
   EXPECT_EQ(SceneConfig::auto_team_groups(2, false, true, 10), 2);

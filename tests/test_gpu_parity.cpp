@@ -417,7 +417,8 @@ TEST(GpuParity, NeighborListMatchesTheSearch) {
 // performance.neighbor_list = "row_bits" on the GPU: the force pass visits the row bits
 // the density pass set, in the search's order, so a single-scale run is the same bit for
 // bit as with the search at one lane, with and without graphs. Both small single-scale
-// scenes (the dam break with the pillar has particles whose bits overflow and search).
+// scenes, with the bits' search cells of h / 2 (the dam break with the pillar has
+// particles whose bits overflow and search).
 TEST(GpuParity, NeighborRowBitsMatchTheSearch) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());
@@ -425,9 +426,10 @@ TEST(GpuParity, NeighborRowBitsMatchTheSearch) {
     for (const char* graphs : {"false", "true"}) {
       SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs);
       const std::string g = std::string("performance.cuda_graphs=") + graphs;
+      const std::string c = "performance.cells_per_h=2";  // the bits' cells of h / 2
       expect_same_run(std::string("row bits vs search (cuda_graphs ") + graphs + ")", scene,
-                      {"performance.neighbor_list=0", "performance.lanes_per_particle=1", g},
-                      {"performance.neighbor_list=\"row_bits\"", g});
+                      {"performance.neighbor_list=0", "performance.lanes_per_particle=1", c, g},
+                      {"performance.neighbor_list=\"row_bits\"", c, g});
     }
   }
 }

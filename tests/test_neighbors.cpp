@@ -465,16 +465,34 @@ TEST(NeighborRowBits, SingleScaleScratchHoldsSevenWords) {
   std::vector<uint32_t*> sorted(base, base + n);
   std::sort(sorted.begin(), sorted.end());
   for (int k = 1; k < n; ++k) EXPECT_GE(sorted[size_t(k)] - sorted[size_t(k) - 1], cap) << "planes overlap";
-  for (int i = 0; i < cap; ++i) {
-    store.template get<float>(F_MASS)[i] = float(i);
-    store.template get<Vec3>(F_POS)[i] = Vec3{float(i), 1.f, 2.f};
-    store.template get<int64_t>(F_ID)[i] = i;
-  }
+  // Every field a single-scale world holds keeps its values (under ASan, in CI, a plane
+  // beyond its scratch array would also fail here).
+  auto fill = [&](bool check) {
+    for (int i = 0; i < cap; ++i) {
+      const float f = float(i);
+      if (!check) {
+        store.template get<Vec3>(F_POS)[i] = Vec3{f, 1.f, 2.f};
+        store.template get<Vec3>(F_VEL)[i] = Vec3{3.f, f, 4.f};
+        store.template get<float>(F_MASS)[i] = f;
+        store.template get<float>(F_H)[i] = 2.f * f;
+        store.template get<float>(F_BLEND)[i] = 3.f * f;
+        store.template get<int8_t>(F_LEVEL)[i] = int8_t(i % 2);
+        store.template get<int8_t>(F_STATE)[i] = int8_t(i % 3);
+        store.template get<int64_t>(F_ID)[i] = i;
+        continue;
+      }
+      EXPECT_EQ(store.template get<Vec3>(F_POS)[i].x, f);
+      EXPECT_EQ(store.template get<Vec3>(F_VEL)[i].y, f);
+      EXPECT_EQ(store.template get<float>(F_MASS)[i], f);
+      EXPECT_EQ(store.template get<float>(F_H)[i], 2.f * f);
+      EXPECT_EQ(store.template get<float>(F_BLEND)[i], 3.f * f);
+      EXPECT_EQ(store.template get<int8_t>(F_LEVEL)[i], int8_t(i % 2));
+      EXPECT_EQ(store.template get<int8_t>(F_STATE)[i], int8_t(i % 3));
+      EXPECT_EQ(store.template get<int64_t>(F_ID)[i], i);
+    }
+  };
+  fill(false);
   for (int k = 0; k < n; ++k)
     for (int i = 0; i < cap; ++i) base[k][i] = 0xffffffffu;
-  for (int i = 0; i < cap; ++i) {
-    EXPECT_EQ(store.template get<float>(F_MASS)[i], float(i));
-    EXPECT_EQ(store.template get<Vec3>(F_POS)[i].x, float(i));
-    EXPECT_EQ(store.template get<int64_t>(F_ID)[i], i);
-  }
+  fill(true);
 }

@@ -439,14 +439,16 @@ TEST(NeighborList, SameStateBitForBitAsTheSearch) {
 // density pass recorded as row bits (in the reorder's free scratch, so no memory of its
 // own), in the search's order: the same state bit for bit as the search at one lane,
 // with the fused forces-and-integration pass and the separate one. The dam break and
-// the dam break with the pillar (low_res, reduced), whose splash puts some particles'
-// neighbours beyond the bits (they search). An adaptive scene is refused, naming the key.
+// the dam break with the pillar (low_res, reduced), with search cells of h / 2, where
+// nearly every particle's neighbours fit the bits (the splash puts some beyond them: they
+// search). An adaptive scene is refused, naming the key.
 TEST(NeighborRowBits, SameStateBitForBitAsTheSearch) {
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* rel : {"scenes/tests/dam_break_small.toml", "scenes/paper/low_res.toml"}) {
     for (const char* fuse : {"true", "false"}) {
       SCOPED_TRACE(std::string(rel) + ", fuse_integrate " + fuse);
-      std::vector<std::string> sets = {std::string("performance.fuse_integrate=") + fuse};
+      // Search cells of h / 2, which the bits need (the scenes' default cells of h are refused).
+      std::vector<std::string> sets = {std::string("performance.fuse_integrate=") + fuse, "performance.cells_per_h=2"};
       if (std::string(rel).find("low_res") != std::string::npos) sets.push_back("resolution.target_count=6000");
       FrameSnapshot f[2];
       size_t bytes[2];
@@ -472,7 +474,8 @@ TEST(NeighborRowBits, SameStateBitForBitAsTheSearch) {
     EXPECT_NE(std::string(e.what()).find("performance.neighbor_list"), std::string::npos) << e.what();
   }
   // A SceneConfig made in code with lanes the bits cannot serve (the loader refuses it).
-  SceneConfig lanes4 = load_small("scenes/tests/dam_break_small.toml", {"performance.neighbor_list=\"row_bits\""});
+  SceneConfig lanes4 = load_small("scenes/tests/dam_break_small.toml",
+                                  {"performance.neighbor_list=\"row_bits\"", "performance.cells_per_h=2"});
   lanes4.lanes_per_particle = 4;
   try {
     World::create(lanes4, Backend::Cpu);

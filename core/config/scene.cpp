@@ -211,8 +211,8 @@ void read_performance(const Params& root, SceneConfig& sc) {
   } else if (p.has("neighbor_list")) {
     sc.neighbor_list = int(p.get_int_in("neighbor_list", 0, 0, 1024));
     if (sc.neighbor_list > 0 && sc.neighbor_list < 8)
-      p.fail("neighbor_list", "must be \"auto\", 0 (off) or at least 8 slots (a settled particle has about 30 "
-                              "neighbours), not " + std::to_string(sc.neighbor_list));
+      p.fail("neighbor_list", "must be \"auto\", \"row_bits\", 0 (off) or at least 8 slots (a settled particle "
+                              "has about 30 neighbours), not " + std::to_string(sc.neighbor_list));
   }
   // staged_search: the density pass of a single-scale world over blocks of 256 particles
   // that copy the cells around them into shared memory once (core/neighbors/staged.h).
@@ -246,6 +246,13 @@ void read_performance(const Params& root, SceneConfig& sc) {
                                 std::to_string(sc.lanes_per_particle) +
                                 "; set lanes_per_particle = 1 or \"auto\", or staged_search = false");
   if (sc.neighbor_list == SceneConfig::kNeighborRowBits) {
+    if (sc.adaptivity.enabled)
+      p.fail("neighbor_list", "\"row_bits\" serves single-scale scenes (one grid), but adaptivity.enabled is true; "
+                              "use \"auto\", 0 or a number of slots");
+    if (sc.cells_per_h != 2)
+      p.fail("neighbor_list", "\"row_bits\" needs search cells of h / 2 (its 5 x 5 rows of 8 candidates), but "
+                              "cells_per_h is " + std::to_string(sc.cells_per_h) +
+                              "; set performance.cells_per_h = 2, or another neighbor_list");
     if (sc.lanes_per_particle > 1)
       p.fail("neighbor_list", "\"row_bits\" serves one lane per particle, but lanes_per_particle is " +
                                   std::to_string(sc.lanes_per_particle) +

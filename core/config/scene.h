@@ -249,14 +249,15 @@ struct SceneConfig {
   }
   static constexpr int64_t kAutoTeamGroupsMin = 100000;
   // neighbor_list resolved to the row bits: "row_bits", or "auto" on the CUDA backend for
-  // a single-scale world without the staged search that runs one lane per particle
+  // a single-scale world with search cells of h / 2 (cells_per_h 2; with other cells
+  // the bits rarely fit) and without the staged search that runs one lane per particle
   // anyway (lanes_per_particle 1, or "auto" (0) choosing 1: auto_lanes, the world's
-  // choice), where they win (H200: high_res -10 %, 4M -8 %; bench/RESULTS.md, 30th
+  // choice), where they win (H200: high_res -15 %, 4M -8 %; bench/RESULTS.md, 30th
   // session). Slots given as a number keep the slots.
-  static bool auto_row_bits(int neighbor_list, bool cuda_backend, bool adaptive, bool staged, int lanes_setting,
-                            int auto_lanes) {
+  static bool auto_row_bits(int neighbor_list, bool cuda_backend, bool adaptive, bool staged, int cells_per_h,
+                            int lanes_setting, int auto_lanes) {
     if (neighbor_list == kNeighborRowBits) return true;
-    if (neighbor_list != -1 || !cuda_backend || adaptive || staged) return false;
+    if (neighbor_list != -1 || !cuda_backend || adaptive || staged || cells_per_h != 2) return false;
     return lanes_setting == 1 || (lanes_setting == 0 && auto_lanes == 1);
   }
   // "auto" on the CPU backend: 64 slots (bench/RESULTS.md, ninth session: the force pass
