@@ -270,6 +270,11 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     none_walls $SM
     run $LR $W
     run scenes/dam_break_pillar.toml $W
+    # Per kernel: time, registers, active warps, warp instructions, threads per
+    # instruction, local-memory (spill) loads: what the density pass's extra 28 us are.
+    RM=gpu__time_duration.sum,launch__registers_per_thread,sm__warps_active.avg.pct_of_peak_sustained_active
+    RM=$RM,smsp__inst_executed.sum,smsp__thread_inst_executed_per_inst_executed.ratio
+    RM=$RM,l1tex__t_bytes_pipe_lsu_mem_local_op_ld.sum
     if command -v ncu > /dev/null; then
       for v in search row_bits; do
         stamp "ncu per kernel, high_res steps 1500-1510, $v"
@@ -279,6 +284,13 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
           --metrics gpu__time_duration.sum $SB $HR --backend cuda --warmup 1500 --steps 10 --profile \
           --set performance.cuda_graphs=false $o > "$OUTD/ncu_hr_$v.txt" 2>&1
         grep -E "^  [a-zA-Z_].*\(|gpu__time_duration" "$OUTD/ncu_hr_$v.txt" | sed -E 's/^(.{150}).*/\1/' | head -60
+        # The team kernels again with the counters (a separate call: a metric this ncu
+        # lacks then costs these lines only).
+        timeout 100 ncu --clock-control none --profile-from-start off --print-summary per-kernel -k regex:team_kernel \
+          --metrics "$RM" $SB $HR --backend cuda --warmup 1500 --steps 4 --profile \
+          --set performance.cuda_graphs=false $o > "$OUTD/ncu_hr_counters_$v.txt" 2>&1
+        grep -E "^  [a-zA-Z_].*\(|gpu__time|launch__reg|sm__warps|smsp__inst|smsp__thread|l1tex__t|ERR" \
+          "$OUTD/ncu_hr_counters_$v.txt" | sed -E 's/^(.{150}).*/\1/' | head -30
       done
     fi
     [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
