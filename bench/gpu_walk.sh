@@ -81,6 +81,16 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       run $sc $W --set performance.team_groups='"walls"'
     done
   }
+  # ncu's per-kernel times of $4 steps of scene $2 after $3 warm-up steps (graphs off), the
+  # options after them added, into $OUTD/$1; prints the kernels and their times.
+  ncu_times() {
+    local file=$1 scene=$2 warmup=$3 steps=$4
+    shift 4
+    timeout 100 ncu --clock-control none --profile-from-start off --print-summary per-kernel \
+      --metrics gpu__time_duration.sum $SB $scene --backend cuda --warmup $warmup --steps $steps --profile \
+      --set performance.cuda_graphs=false "$@" > "$OUTD/$file" 2>&1
+    grep -E "^  [a-zA-Z_].*\(|gpu__time_duration" "$OUTD/$file" | sed -E 's/^(.{150}).*/\1/' | head -80
+  }
   HR=scenes/paper/high_res.toml
   W="--backend cuda --warmup 0 --steps 2000"
   M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
@@ -231,10 +241,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         stamp "ncu per kernel, split_merge steps 1000-1020, $g"
         o="$G=\"$g\""
         [ $g = list ] && o="--set performance.neighbor_list=48"
-        timeout 100 ncu --clock-control none --profile-from-start off --print-summary per-kernel \
-          --metrics gpu__time_duration.sum $SB $SM --backend cuda --warmup 1000 --steps 20 --profile \
-          --set performance.cuda_graphs=false $o > "$OUTD/ncu_sm_$g.txt" 2>&1
-        grep -E "^  [a-zA-Z_].*\(|gpu__time_duration" "$OUTD/ncu_sm_$g.txt" | sed -E 's/^(.{150}).*/\1/' | head -80
+        ncu_times ncu_sm_$g.txt $SM 1000 20 $o
       done
     fi
     [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
@@ -280,10 +287,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         stamp "ncu per kernel, high_res steps 1500-1510, $v"
         o="$NL"
         [ $v = row_bits ] && o="$RB"
-        timeout 100 ncu --clock-control none --profile-from-start off --print-summary per-kernel \
-          --metrics gpu__time_duration.sum $SB $HR --backend cuda --warmup 1500 --steps 10 --profile \
-          --set performance.cuda_graphs=false $o > "$OUTD/ncu_hr_$v.txt" 2>&1
-        grep -E "^  [a-zA-Z_].*\(|gpu__time_duration" "$OUTD/ncu_hr_$v.txt" | sed -E 's/^(.{150}).*/\1/' | head -60
+        ncu_times ncu_hr_$v.txt $HR 1500 10 $o
         # The team kernels again with the counters (a separate call: a metric this ncu
         # lacks then costs these lines only).
         timeout 100 ncu --clock-control none --profile-from-start off --print-summary per-kernel -k regex:team_kernel \

@@ -245,21 +245,9 @@ void read_performance(const Params& root, SceneConfig& sc) {
     p.fail("staged_search", "runs one thread per particle, but lanes_per_particle is " +
                                 std::to_string(sc.lanes_per_particle) +
                                 "; set lanes_per_particle = 1 or \"auto\", or staged_search = false");
-  if (sc.neighbor_list == SceneConfig::kNeighborRowBits) {
-    if (sc.adaptivity.enabled)
-      p.fail("neighbor_list", "\"row_bits\" serves single-scale scenes (one grid), but adaptivity.enabled is true; "
-                              "use \"auto\", 0 or a number of slots");
-    if (sc.cells_per_h != 2)
-      p.fail("neighbor_list", "\"row_bits\" needs search cells of h / 2 (its 5 x 5 rows of 8 candidates), but "
-                              "cells_per_h is " + std::to_string(sc.cells_per_h) +
-                              "; set performance.cells_per_h = 2, or another neighbor_list");
-    if (sc.lanes_per_particle > 1)
-      p.fail("neighbor_list", "\"row_bits\" serves one lane per particle, but lanes_per_particle is " +
-                                  std::to_string(sc.lanes_per_particle) +
-                                  "; set lanes_per_particle = 1 or \"auto\", or another neighbor_list");
-    if (sc.staged_search)
-      p.fail("neighbor_list", "\"row_bits\" and staged_search = true exclude each other (the staged density pass "
-                              "walks shared memory); set one of them off");
+  if (sc.neighbor_row_bits()) {
+    const std::string why = sc.row_bits_conflict();
+    if (!why.empty()) p.fail("neighbor_list", why);
   }
   // A particle's lanes share its slots ("auto" takes at most 8 lanes, which 8 slots serve).
   // "auto" slots (64) serve any lanes (at most 32).
@@ -703,6 +691,22 @@ SceneConfig scene_from_params(const Params& root) {
   read_guards(root, sc);
   read_checkpoint(root, sc);
   return sc;
+}
+
+std::string SceneConfig::row_bits_conflict() const {
+  if (adaptivity.enabled)
+    return "\"row_bits\" serves single-scale scenes (one grid), but adaptivity.enabled is true; use \"auto\", 0 "
+           "or a number of slots";
+  if (cells_per_h != 2)
+    return "\"row_bits\" needs search cells of h / 2 (its 5 x 5 rows of 8 candidates), but cells_per_h is " +
+           std::to_string(cells_per_h) + "; set performance.cells_per_h = 2, or another neighbor_list";
+  if (lanes_per_particle > 1)
+    return "\"row_bits\" serves one lane per particle, but lanes_per_particle is " +
+           std::to_string(lanes_per_particle) + "; set lanes_per_particle = 1 or \"auto\", or another neighbor_list";
+  if (staged_search)
+    return "\"row_bits\" and staged_search = true exclude each other (the staged density pass walks shared "
+           "memory); set one of them off";
+  return "";
 }
 
 SceneConfig load_scene(const std::string& path, const std::vector<std::string>& overrides) {

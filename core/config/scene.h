@@ -229,6 +229,10 @@ struct SceneConfig {
   // may resolve to them too on the CUDA backend, auto_row_bits).
   static constexpr int kNeighborRowBits = -2;
   bool neighbor_row_bits() const { return neighbor_list == kNeighborRowBits; }
+  // Why this scene's other settings cannot serve the row bits ("" when they can): the
+  // scene loader and the world (for a SceneConfig made in code) both ask, with the key
+  // performance.neighbor_list.
+  std::string row_bits_conflict() const;
   // This scene with the "auto" performance settings that World resolves when it is made
   // (sort, cuda_graphs) set for a backend; neighbor_list stays as given (neighbor_list_slots()).
   SceneConfig resolved_for(bool cuda_backend) const {

@@ -327,6 +327,8 @@ struct GridView {
     return pred;
 #endif
   }
+
+ public:
   SPH_HD SPH_INLINE static uint32_t lowest_bit(uint32_t v) {  // v != 0
 #if defined(__CUDA_ARCH__)
     return uint32_t(__ffs(int(v)) - 1);

@@ -316,7 +316,7 @@ struct LiveCountsPass {
 // maps back to. With `flag` set it reads what GroupFlagPass wrote there instead: the
 // grouping by neighbours needs that, because the order pass overwrites perm, and the
 // walls' flags are faster stored too (computed inside CUB's scan they cost 37 us a step
-// on high_res, bench/RESULTS.md, 30th session). Unset, it computes the flag (tests).
+// on high_res, bench/RESULTS.md, 30th session). Unset, it computes the flag (GroupFlagPass).
 struct GroupFlag {
   const uint32_t* perm;
   const int* nbrs;  // null: group by walls
@@ -400,8 +400,11 @@ struct CellRangesPass {
 // particle with a neighbour beyond o = 7 or a box of more rows sets kRowBitsOverflow
 // and searches in the force pass.
 struct RowBitsView {
-  static constexpr int kWords = 7;    // 25 rows of 8 bits, rounded up to words
-  static constexpr int kPerRow = 8;   // bits per row: offsets 0..7
+  static constexpr int kPerRow = 8;                     // bits per row: offsets 0..7
+  static constexpr int kRowsPerWord = 32 / kPerRow;     // 4
+  static constexpr int kWords = (GridView::kRowBitsRows + kRowsPerWord - 1) / kRowsPerWord;  // 7
+  // The overflow mark's bit 31 of the last word lies beyond the last row's bits.
+  static_assert(GridView::kRowBitsRows * kPerRow <= 32 * kWords - 1, "no bit left for kRowBitsOverflow");
   uint32_t* base[kWords] = {};  // planes of one word per particle of capacity
   // Word w of particle i (w need not be known at compile time: a chain of selects, not an
   // indexed load of the kernel's parameters).
@@ -429,13 +432,13 @@ struct RowBitsWriter {
       over = true;
       return;
     }
-    const int wi = row >> 2;  // four rows per word
+    const int wi = row / RowBitsView::kRowsPerWord;
     while (w < wi) {
       *B.at(w, i) = m;
       m = 0u;
       ++w;
     }
-    m |= 1u << (((row & 3) << 3) + int(o));
+    m |= 1u << ((row % RowBitsView::kRowsPerWord) * RowBitsView::kPerRow + int(o));
   }
   SPH_HD SPH_INLINE void finish() {
     while (w < RowBitsView::kWords - 1) {
@@ -460,18 +463,14 @@ SPH_HD SPH_INLINE bool for_each_row_bit(const RowBitsView& B, int i, const GridV
       m = w == RowBitsView::kWords - 1 ? top : *B.at(w, i);
     }
     if (m == 0u) break;
-#if defined(__CUDA_ARCH__)
-    const int bit = __ffs(int(m)) - 1;
-#else
-    const int bit = __builtin_ctz(m);
-#endif
+    const int bit = int(GridView::lowest_bit(m));
     m &= m - 1u;
-    const int row = 4 * w + (bit >> 3);
+    const int row = RowBitsView::kRowsPerWord * w + bit / RowBitsView::kPerRow;
     if (row != cur) {
       cur = row;
       first = g.row_base(lo, row);
     }
-    f(first + uint32_t(bit & 7));
+    f(first + uint32_t(bit % RowBitsView::kPerRow));
   }
   return true;
 }
@@ -580,7 +579,7 @@ struct DensityPassT {
   using Acc = TeamAcc<3>;  // density, F_i * 3, neighbour count (including i)
   static constexpr bool kDensityTeam = true;  // its own launch bounds (SPH_DENSITY_MIN_BLOCKS)
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
-    if constexpr (kList == kListRowBits) {  // single-scale, one lane (World::row_bits_on)
+    if constexpr (kList == kListRowBits) {  // single-scale, one lane (WorldImpl::m_row_bits)
       RowBitsWriter wr{K.bits, i};
       gather_with(i, rows, acc, [&](Vec3 x, float h, auto&& body) {
         grids[0].for_each_candidate_rows(x, fluid_search_radius(C, 0, x, h), [&](uint32_t j, int row, uint32_t o) {

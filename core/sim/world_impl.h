@@ -1043,15 +1043,11 @@ class WorldImpl final : public World {
     // neighbor_list = "row_bits": single-scale worlds (one grid, one lane per particle).
     m_row_bits = SceneConfig::auto_row_bits(s.neighbor_list, Exec::backend == Backend::Cuda, levels > 1,
                                             s.staged_search, s.cells_per_h, s.lanes_per_particle, auto_lanes());
-    if (m_row_bits && levels > 1)
-      throw ConfigError(s.file + ": key 'performance.neighbor_list': \"row_bits\" serves single-scale scenes (one "
-                                 "grid), but this scene is adaptive; use \"auto\", 0 or a number of slots");
-    // (The scene loader refuses these too; a SceneConfig built in code passes here.)
-    if (m_row_bits && (s.lanes_per_particle > 1 || s.staged_search || s.cells_per_h != 2))
-      throw ConfigError(s.file + ": key 'performance.neighbor_list': \"row_bits\" needs one lane per particle, "
-                                 "the global search and search cells of h / 2; set lanes_per_particle = 1 or \"auto\", "
-                                 "staged_search = false and cells_per_h = 2");
     if (m_row_bits) {
+      // The loader's check, for a SceneConfig made in code ("auto" resolves to the bits
+      // only where it passes).
+      const std::string why = s.row_bits_conflict();
+      if (!why.empty()) throw ConfigError(s.file + ": key 'performance.neighbor_list': " + why);
       RowBitsView v;
       if (m_store.scratch_words(v.base, RowBitsView::kWords) < RowBitsView::kWords)
         m_nbits.reserve(m_capacity * RowBitsView::kWords, "neighbour row bits");
