@@ -42,6 +42,10 @@
 #     high_res runs with team_groups none and walls (two rounds), the 4M scene, split_merge
 #     none and walls, ncu per kernel of late high_res steps, then every target and
 #     ctest -L gpu (QUICK=1: up to the ncu)
+#   source .device/prelude.sh && MODE=dispatch bash bench/gpu_walk.sh # (about 6 min)
+#     SPH_TEAM_DISPATCH=1 (warps draw their work from a ticket) against the default
+#     launch: the parity suite on that build, whole runs of the paper's scenes, low_res,
+#     dam_break_pillar and 4M, ncu of the team kernels, then ctest -L gpu (QUICK=1: no ctest)
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -52,7 +56,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt or rows, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows or dispatch, not '$MODE'" >&2; exit 2 ;; esac
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -296,6 +300,40 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         grep -E "^  [a-zA-Z_].*\(|gpu__time|launch__reg|sm__warps|smsp__inst|smsp__thread|l1tex__t|ERR" \
           "$OUTD/ncu_hr_counters_$v.txt" | sed -E 's/^(.{150}).*/\1/' | head -30
       done
+    fi
+    [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
+    stamp "every target, ctest -L gpu"
+    cmake --build $B -j 16 > "$LOGD/build_all.log" 2>&1 || grep -E "error" -A3 "$LOGD/build_all.log" | head -20
+    timeout 200 ctest --test-dir $B -L gpu 2>&1 | tail -8
+    stamp "done"
+  elif [ "$MODE" = dispatch ]; then
+    # 31st session: SPH_TEAM_DISPATCH=1 (the team kernels' warps draw their work from a
+    # ticket, in launches of the blocks the SMs hold) against the default grid-stride
+    # launch; the parity suite on that build, then whole runs of the paper's scenes,
+    # low_res, dam_break_pillar and 4M (two rounds), ncu per kernel of split_merge and
+    # high_res steps for both, then (QUICK=0) every target and ctest -L gpu.
+    build_variants dt SPH_TEAM_DISPATCH 1 "scene_bench test_gpu_parity"
+    stamp "parity tests, the default build (row bits and groups)"
+    $B/tests/test_gpu_parity --gtest_filter='*RowBits*:*TeamGroups*' 2>&1 | grep -E "^\[  |Failure|max" | head -24
+    wait
+    stamp "variant built; its parity suite"
+    grep -hE "spill|error" "$LOGD"/build_dt1.log 2> /dev/null | head -5
+    timeout 200 $B-dt1/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -24
+    dispatch_runs() {
+      run $HR $W
+      run $SM $W
+      run $LR $W
+      [ $1 = 1 ] && { run scenes/paper/split_only.toml $W; run scenes/dam_break_pillar.toml $W; run $HR $M; }
+    }
+    time_builds "$B $B-dt1" dispatch_runs
+    if command -v ncu > /dev/null; then
+      for t in $B $B-dt1; do
+        SB=$t/bench/scene_bench
+        stamp "ncu per kernel, split_merge steps 1200-1210 and high_res 1500-1505, $t"
+        ncu_times ncu_sm_$(basename $t).txt $SM 1200 10 | grep -A1 team_kernel | head -24
+        ncu_times ncu_hr_$(basename $t).txt $HR 1500 5 | grep -A1 team_kernel | head -12
+      done
+      SB=$B/bench/scene_bench
     fi
     [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
     stamp "every target, ctest -L gpu"

@@ -114,6 +114,55 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ co
     if (lane == 0) f.finish(i, a);
   }
 }
+// SPH_TEAM_DISPATCH (build-time, 31st session experiment): 0 (the default) hands thread
+// group t to thread t of a grid-stride launch, so a block keeps its SM slot until its
+// slowest warp is done; 1 launches the blocks the SMs hold at once and lets each warp draw
+// the next 32 thread groups' worth of work from a ticket (one atomic per warp and batch),
+// so that a warp that finishes early takes more instead of idling in its block. The
+// thread-group index t, and so the particle (order, last_first), is the same either way,
+// so the results are the same bit for bit.
+#ifndef SPH_TEAM_DISPATCH
+#define SPH_TEAM_DISPATCH 0
+#endif
+// The tickets of team_kernel_warps: [0] the next batch, [1] the warps done; the last warp
+// out puts both back to 0 for the next launch. One pair per translation unit: the engine's
+// launches go to one stream in order, so no two team launches of a TU overlap.
+static __device__ unsigned team_tickets[2];
+template <int T, class F>
+__global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_warps(const int* __restrict__ count, F f, bool last_first,
+                                                        const int* __restrict__ order) {
+  const int64_t n = *count;
+  const unsigned wl = threadIdx.x & 31u;
+  const int lane = int(wl) & (T - 1);
+  const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << (wl & ~unsigned(T - 1)));
+  const int64_t batches = (n * T + 31) / 32;
+  for (;;) {
+    unsigned b = 0;
+    if (wl == 0) b = atomicAdd(&team_tickets[0], 1u);
+    b = __shfl_sync(0xffffffffu, b, 0);
+    if (int64_t(b) >= batches) break;
+    const int64_t t = int64_t(b) * 32 + wl;
+    if (t / T < n) {
+      const int i = order ? order[t / T] : last_first ? int(n - 1 - t / T) : int(t / T);
+      typename F::Acc a{};
+      RowSplit rows{lane, T - 1};
+      f.gather(i, rows, a);
+#pragma unroll
+      for (int off = T / 2; off > 0; off >>= 1)
+#pragma unroll
+        for (int k = 0; k < F::Acc::N; ++k) a.v[k] += __shfl_xor_sync(mask, a.v[k], off, T);
+      if (lane == 0) f.finish(i, a);
+    }
+  }
+  if (wl == 0) {
+    __threadfence();  // this warp's last draw before its count
+    const unsigned warps = gridDim.x * (blockDim.x / 32u);
+    if (atomicAdd(&team_tickets[1], 1u) == warps - 1u) {
+      atomicExch(&team_tickets[0], 0u);
+      atomicExch(&team_tickets[1], 0u);
+    }
+  }
+}
 // A tile of F::kTile consecutive particles per block (CpuExec::for_each_tile_dev): the
 // phases of f.stage with a block barrier after each, then f.compute per particle; grid-
 // stride over the tiles of a device count. The launch bounds allow 3 blocks of 256 per SM
@@ -204,9 +253,23 @@ struct CudaExec {
     if (capacity > 0) tally_launch(name);
     if (capacity <= 0 || detail::replaying()) return;
     int64_t want = (capacity * T + block - 1) / block;
+#if SPH_TEAM_DISPATCH
+    // As many blocks as the SMs hold at once (the kernel's occupancy, asked once).
+    static const int per_sm = [] {
+      int nb = 0;
+      if (cudaOccupancyMaxActiveBlocksPerMultiprocessor(&nb, detail::team_kernel_warps<T, F>, block, 0) != cudaSuccess ||
+          nb < 1)
+        nb = 1;
+      return nb;
+    }();
+    int64_t cap = int64_t(detail::sm_count()) * per_sm;
+    int grid = static_cast<int>(want < cap ? want : cap);
+    detail::team_kernel_warps<T><<<grid, block, 0, detail::stream()>>>(d_count, f, last_first, order);
+#else
     int64_t cap = int64_t(detail::sm_count()) * 16;
     int grid = static_cast<int>(want < cap ? want : cap);
     detail::team_kernel_dev<T><<<grid, block, 0, detail::stream()>>>(d_count, f, last_first, order);
+#endif
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess)
       detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity) + " with " + std::to_string(T) +
