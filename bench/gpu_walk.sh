@@ -46,6 +46,11 @@
 #     SPH_TEAM_DISPATCH=1 (warps draw their work from a ticket) against the default
 #     launch: the parity suite on that build, whole runs of the paper's scenes, low_res,
 #     dam_break_pillar and 4M, ncu of the team kernels, then ctest -L gpu (QUICK=1: no ctest)
+#   source .device/prelude.sh && MODE=grid bash bench/gpu_walk.sh     # (about 7 min)
+#     SPH_TEAM_GRID (the team launches' blocks per SM, "resident", "want"; GL, default
+#     "16 resident want 32 64"): 4M and high_res (two rounds), split_merge and low_res,
+#     the SPH_TEAM_DISPATCH=1 build at 4M and high_res, ncu of 4M steps for 16 and want,
+#     then ctest -L gpu (QUICK=1: no ctest)
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -56,7 +61,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows or dispatch, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch or grid, not '$MODE'" >&2; exit 2 ;; esac
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -334,6 +339,45 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         ncu_times ncu_hr_$(basename $t).txt $HR 1500 5 | grep -A1 team_kernel | head -12
       done
       SB=$B/bench/scene_bench
+    fi
+    [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
+    stamp "every target, ctest -L gpu"
+    cmake --build $B -j 16 > "$LOGD/build_all.log" 2>&1 || grep -E "error" -A3 "$LOGD/build_all.log" | head -20
+    timeout 200 ctest --test-dir $B -L gpu 2>&1 | tail -8
+    stamp "done"
+  elif [ "$MODE" = grid ]; then
+    # 31st session: the team launches' grid (SPH_TEAM_GRID, read at run time): 16 blocks
+    # per SM with a grid-stride loop beyond (the default), the blocks an SM holds
+    # ("resident"), one thread per lane and particle ("want"), 32 and 64 per SM; and the
+    # ticket dispatch build (SPH_TEAM_DISPATCH=1) at 4M and high_res. Two rounds; then
+    # (QUICK=0) every target and ctest -L gpu.
+    build_variants dt SPH_TEAM_DISPATCH 1
+    stamp "parity tests (row bits, groups) with SPH_TEAM_GRID=want"
+    SPH_TEAM_GRID=want $B/tests/test_gpu_parity --gtest_filter='*RowBits*:*TeamGroups*:*DamBreakSmall*' 2>&1 |
+      grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -24
+    GL=${GL:-16 resident want 32 64}
+    for rep in 1 2; do
+      for g in $GL; do
+        stamp "SPH_TEAM_GRID=$g, round $rep"
+        SPH_TEAM_GRID=$g run $HR $M
+        SPH_TEAM_GRID=$g run $HR $W
+        [ $rep = 1 ] && { SPH_TEAM_GRID=$g run $SM $W; SPH_TEAM_GRID=$g run $LR $W; }
+      done
+    done
+    wait
+    if [ -x $B-dt1/bench/scene_bench ]; then
+      stamp "SPH_TEAM_DISPATCH=1"
+      SB=$B-dt1/bench/scene_bench
+      run $HR $M
+      run $HR $W
+      SB=$B/bench/scene_bench
+    fi
+    if command -v ncu > /dev/null; then
+      for g in 16 want; do
+        stamp "ncu per kernel, 4M steps 20-22, SPH_TEAM_GRID=$g"
+        SPH_TEAM_GRID=$g ncu_times ncu_4m_$g.txt $HR 20 2 --set resolution.target_count=4000000 --set time.dt=0.0004 |
+          grep -A1 -E "team_kernel|generic_kernel_dev" | head -30
+      done
     fi
     [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
     stamp "every target, ctest -L gpu"

@@ -1,6 +1,9 @@
 #include <cuda_profiler_api.h>
 #include <cuda_runtime.h>
 
+#include <cstdlib>
+#include <cstring>
+
 #include "core/exec/backend.h"
 #include "core/exec/cuda_exec.cuh"
 
@@ -41,6 +44,24 @@ int64_t resident_threads() {
     cudaGetDeviceProperties(&p, 0);
     return int64_t(p.multiProcessorCount > 0 ? p.multiProcessorCount : 1) *
            int64_t(p.maxThreadsPerMultiProcessor > 0 ? p.maxThreadsPerMultiProcessor : 1024);
+  }();
+  return n;
+}
+int team_grid_per_sm() {
+  // SPH_TEAM_GRID (a benchmark knob, bench/gpu_walk.sh MODE=grid): unset or an integer N >
+  // 0 caps a team launch at N blocks per SM (grid-stride beyond), "resident" at the blocks
+  // an SM holds at once, "want" launches one thread per lane and particle of capacity.
+  static int n = [] {
+    const char* e = std::getenv("SPH_TEAM_GRID");
+    if (!e || !*e) return kTeamGridDefault;
+    if (std::strcmp(e, "want") == 0) return kTeamGridWant;
+    if (std::strcmp(e, "resident") == 0) return kTeamGridResident;
+    char* end = nullptr;
+    long v = std::strtol(e, &end, 10);
+    if (*end != 0 || v < 1 || v > 1024)
+      throw DeviceError(std::string("SPH_TEAM_GRID must be a count of blocks per SM (1 to 1024), \"resident\" or "
+                                    "\"want\", not \"") + e + "\"");
+    return int(v);
   }();
   return n;
 }

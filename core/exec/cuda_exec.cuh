@@ -191,6 +191,19 @@ inline void cuda_check(cudaError_t e, const char* phase, const std::string& deta
 }
 int sm_count();
 int64_t resident_threads();  // SMs times the threads one SM holds at once
+// Team launches' grid (backend_cuda.cu): blocks per SM, or one of these two.
+constexpr int kTeamGridDefault = 16, kTeamGridResident = 0, kTeamGridWant = -1;
+int team_grid_per_sm();
+// The blocks of kernel k that one SM holds at once (asked once per kernel by the caller).
+template <class K>
+int resident_blocks(K k, int block) {
+  int nb = 0;
+  if (cudaOccupancyMaxActiveBlocksPerMultiprocessor(&nb, k, block, 0) != cudaSuccess || nb < 1) {
+    cudaGetLastError();
+    nb = 1;
+  }
+  return nb;
+}
 // The stream the engine's launches, copies and fills go to: the legacy default stream
 // (0), so that they stay ordered with any other work of the process as they always were,
 // except while World::step records a CUDA graph (performance.cuda_graphs): then they go to
@@ -255,18 +268,19 @@ struct CudaExec {
     int64_t want = (capacity * T + block - 1) / block;
 #if SPH_TEAM_DISPATCH
     // As many blocks as the SMs hold at once (the kernel's occupancy, asked once).
-    static const int per_sm = [] {
-      int nb = 0;
-      if (cudaOccupancyMaxActiveBlocksPerMultiprocessor(&nb, detail::team_kernel_warps<T, F>, block, 0) != cudaSuccess ||
-          nb < 1)
-        nb = 1;
-      return nb;
-    }();
+    static const int per_sm = detail::resident_blocks(detail::team_kernel_warps<T, F>, block);
     int64_t cap = int64_t(detail::sm_count()) * per_sm;
     int grid = static_cast<int>(want < cap ? want : cap);
     detail::team_kernel_warps<T><<<grid, block, 0, detail::stream()>>>(d_count, f, last_first, order);
 #else
-    int64_t cap = int64_t(detail::sm_count()) * 16;
+    const int g = detail::team_grid_per_sm();
+    int64_t cap = want;
+    if (g == detail::kTeamGridResident) {
+      static const int per_sm = detail::resident_blocks(detail::team_kernel_dev<T, F>, block);
+      cap = int64_t(detail::sm_count()) * per_sm;
+    } else if (g > 0) {
+      cap = int64_t(detail::sm_count()) * g;
+    }
     int grid = static_cast<int>(want < cap ? want : cap);
     detail::team_kernel_dev<T><<<grid, block, 0, detail::stream()>>>(d_count, f, last_first, order);
 #endif
