@@ -116,18 +116,20 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ co
 }
 // SPH_TEAM_DISPATCH (build-time, 31st session experiment): 0 (the default) hands thread
 // group t to thread t of a grid-stride launch, so a block keeps its SM slot until its
-// slowest warp is done; 1 launches the blocks the SMs hold at once and lets each warp draw
-// the next 32 thread groups' worth of work from a ticket (one atomic per warp and batch),
-// so that a warp that finishes early takes more instead of idling in its block. The
-// thread-group index t, and so the particle (order, last_first), is the same either way,
-// so the results are the same bit for bit.
+// slowest warp is done; 1 launches at most the blocks the SMs hold at once: warp w takes
+// batch w (32 lanes' thread groups), then draws batch W + d from a ticket d (one atomic
+// per draw, W the launch's warps), so that a warp that finishes early takes more instead
+// of idling in its block. The first batch needs no draw (all warps drawing at the start
+// cost low_res 16 % in the first version). The thread-group index t, and so the particle
+// (order, last_first), is the same either way, so the results are the same bit for bit.
 #ifndef SPH_TEAM_DISPATCH
 #define SPH_TEAM_DISPATCH 0
 #endif
-// The tickets of team_kernel_warps: [0] the next batch, [1] the warps done; the last warp
-// out puts both back to 0 for the next launch. One pair per translation unit: the engine's
-// launches go to one stream in order, so no two team launches of a TU overlap.
-static __device__ unsigned team_tickets[2];
+// The ticket of team_kernel_warps: every warp draws exactly once past the last batch, so
+// the draw that returns the launch's last ticket puts it back to 0 for the next launch.
+// One per translation unit: the engine's launches go to one stream in order, so no two
+// team launches of a TU overlap.
+static __device__ unsigned team_ticket;
 template <int T, class F>
 __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_warps(const int* __restrict__ count, F f, bool last_first,
                                                         const int* __restrict__ order) {
@@ -136,31 +138,33 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_warps(const int* __restrict__ 
   const int lane = int(wl) & (T - 1);
   const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << (wl & ~unsigned(T - 1)));
   const int64_t batches = (n * T + 31) / 32;
+  const int64_t warps = int64_t(gridDim.x) * (blockDim.x / 32u);
+  // The draws of a launch: one per batch past the first W, and one per warp to stop.
+  const int64_t last = (batches > warps ? batches - warps : 0) + warps - 1;
+  int64_t b = int64_t(blockIdx.x) * (blockDim.x / 32u) + (threadIdx.x >> 5);
   for (;;) {
-    unsigned b = 0;
-    if (wl == 0) b = atomicAdd(&team_tickets[0], 1u);
-    b = __shfl_sync(0xffffffffu, b, 0);
-    if (int64_t(b) >= batches) break;
-    const int64_t t = int64_t(b) * 32 + wl;
-    if (t / T < n) {
-      const int i = order ? order[t / T] : last_first ? int(n - 1 - t / T) : int(t / T);
-      typename F::Acc a{};
-      RowSplit rows{lane, T - 1};
-      f.gather(i, rows, a);
+    if (b < batches) {
+      const int64_t t = b * 32 + wl;
+      if (t / T < n) {
+        const int i = order ? order[t / T] : last_first ? int(n - 1 - t / T) : int(t / T);
+        typename F::Acc a{};
+        RowSplit rows{lane, T - 1};
+        f.gather(i, rows, a);
 #pragma unroll
-      for (int off = T / 2; off > 0; off >>= 1)
+        for (int off = T / 2; off > 0; off >>= 1)
 #pragma unroll
-        for (int k = 0; k < F::Acc::N; ++k) a.v[k] += __shfl_xor_sync(mask, a.v[k], off, T);
-      if (lane == 0) f.finish(i, a);
+          for (int k = 0; k < F::Acc::N; ++k) a.v[k] += __shfl_xor_sync(mask, a.v[k], off, T);
+        if (lane == 0) f.finish(i, a);
+      }
     }
-  }
-  if (wl == 0) {
-    __threadfence();  // this warp's last draw before its count
-    const unsigned warps = gridDim.x * (blockDim.x / 32u);
-    if (atomicAdd(&team_tickets[1], 1u) == warps - 1u) {
-      atomicExch(&team_tickets[0], 0u);
-      atomicExch(&team_tickets[1], 0u);
+    unsigned d = 0;
+    if (wl == 0) {
+      d = atomicAdd(&team_ticket, 1u);
+      if (int64_t(d) == last) atomicExch(&team_ticket, 0u);
     }
+    d = __shfl_sync(0xffffffffu, d, 0);
+    b = warps + d;
+    if (b >= batches) break;
   }
 }
 // A tile of F::kTile consecutive particles per block (CpuExec::for_each_tile_dev): the
