@@ -48,9 +48,9 @@
 #     dam_break_pillar and 4M, ncu of the team kernels, then ctest -L gpu (QUICK=1: no ctest)
 #   source .device/prelude.sh && MODE=grid bash bench/gpu_walk.sh     # (about 7 min)
 #     SPH_TEAM_GRID (the team launches' blocks per SM, "resident", "want"; GL, default
-#     "16 resident want 32 64"): 4M and high_res (two rounds), split_merge and low_res,
-#     the SPH_TEAM_DISPATCH=1 build at 4M and high_res, ncu of 4M steps for 16 and want,
-#     then ctest -L gpu (QUICK=1: no ctest)
+#     "16 resident want"): 4M and high_res (two rounds), split_merge and low_res, the
+#     SPH_TEAM_DISPATCH=1 build (its parity tests, the four scenes twice), with NCU=1
+#     ncu of 4M steps for 16 and want, then ctest -L gpu (QUICK=1: no ctest)
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -348,14 +348,14 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   elif [ "$MODE" = grid ]; then
     # 31st session: the team launches' grid (SPH_TEAM_GRID, read at run time): 16 blocks
     # per SM with a grid-stride loop beyond (the default), the blocks an SM holds
-    # ("resident"), one thread per lane and particle ("want"), 32 and 64 per SM; and the
-    # ticket dispatch build (SPH_TEAM_DISPATCH=1) at 4M and high_res. Two rounds; then
-    # (QUICK=0) every target and ctest -L gpu.
-    build_variants dt SPH_TEAM_DISPATCH 1
+    # ("resident"), one thread per lane and particle ("want"), or any count in GL; and the
+    # ticket dispatch build (SPH_TEAM_DISPATCH=1): its parity tests, four scenes twice;
+    # then (QUICK=0) every target and ctest -L gpu.
+    build_variants dt SPH_TEAM_DISPATCH 1 "scene_bench test_gpu_parity"
     stamp "parity tests (row bits, groups) with SPH_TEAM_GRID=want"
     SPH_TEAM_GRID=want $B/tests/test_gpu_parity --gtest_filter='*RowBits*:*TeamGroups*:*DamBreakSmall*' 2>&1 |
       grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -24
-    GL=${GL:-16 resident want 32 64}
+    GL=${GL:-16 resident want}
     for rep in 1 2; do
       for g in $GL; do
         stamp "SPH_TEAM_GRID=$g, round $rep"
@@ -367,12 +367,13 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     wait
     if [ -x $B-dt1/bench/scene_bench ]; then
       stamp "SPH_TEAM_DISPATCH=1"
+      timeout 100 $B-dt1/tests/test_gpu_parity --gtest_filter='*RowBits*:*TeamGroups*:*DamBreakSmall*:*TeamOrder*' 2>&1 |
+        grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -24
       SB=$B-dt1/bench/scene_bench
-      run $HR $M
-      run $HR $W
+      for rep in 1 2; do run $HR $M; run $HR $W; run $SM $W; run $LR $W; done
       SB=$B/bench/scene_bench
     fi
-    if command -v ncu > /dev/null; then
+    if command -v ncu > /dev/null && [ -n "${NCU:-}" ]; then
       for g in 16 want; do
         stamp "ncu per kernel, 4M steps 20-22, SPH_TEAM_GRID=$g"
         SPH_TEAM_GRID=$g ncu_times ncu_4m_$g.txt $HR 20 2 --set resolution.target_count=4000000 --set time.dt=0.0004 |
