@@ -92,6 +92,23 @@ constexpr int team_min_blocks() {
 #else
 #define SPH_TEAM_BOUNDS(T, F)
 #endif
+// Thread group g (of T lanes, this thread lane `lane` of it, `mask` its lanes in the warp)
+// runs its particle: last_first, the last particles go to the first thread groups
+// (for_each_team_dev); order (performance.team_groups), group g takes particle order[g]. A
+// particle's sums do not depend on where it runs, so every order gives the same bits.
+template <int T, class F>
+__device__ __forceinline__ void team_particle(F& f, int64_t g, int64_t n, int lane, unsigned mask,
+                                              bool last_first, const int* __restrict__ order) {
+  const int i = order ? order[g] : last_first ? int(n - 1 - g) : int(g);
+  typename F::Acc a{};
+  RowSplit rows{lane, T - 1};
+  f.gather(i, rows, a);
+#pragma unroll
+  for (int off = T / 2; off > 0; off >>= 1)
+#pragma unroll
+    for (int k = 0; k < F::Acc::N; ++k) a.v[k] += __shfl_xor_sync(mask, a.v[k], off, T);
+  if (lane == 0) f.finish(i, a);
+}
 template <int T, class F>
 __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ count, F f, bool last_first,
                                                       const int* __restrict__ order) {
@@ -99,20 +116,8 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ co
   const int lane = int(threadIdx.x) & (T - 1);
   const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << ((threadIdx.x & 31u) & ~unsigned(T - 1)));
   const int64_t stride = int64_t(gridDim.x) * blockDim.x;
-  for (int64_t t = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; t / T < n; t += stride) {
-    // last_first: the last particles go to the first blocks (for_each_team_dev); a
-    // particle's sums do not depend on where it runs, so either order gives the same bits.
-    // order (performance.team_groups): thread group t takes particle order[t].
-    const int i = order ? order[t / T] : last_first ? int(n - 1 - t / T) : int(t / T);
-    typename F::Acc a{};
-    RowSplit rows{lane, T - 1};
-    f.gather(i, rows, a);
-#pragma unroll
-    for (int off = T / 2; off > 0; off >>= 1)
-#pragma unroll
-      for (int k = 0; k < F::Acc::N; ++k) a.v[k] += __shfl_xor_sync(mask, a.v[k], off, T);
-    if (lane == 0) f.finish(i, a);
-  }
+  for (int64_t t = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; t / T < n; t += stride)
+    team_particle<T>(f, t / T, n, lane, mask, last_first, order);
 }
 // SPH_TEAM_DISPATCH (build-time, 31st session experiment): 0 (the default) hands thread
 // group t to thread t of a grid-stride launch, so a block keeps its SM slot until its
@@ -145,17 +150,7 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_warps(const int* __restrict__ 
   for (;;) {
     if (b < batches) {
       const int64_t t = b * 32 + wl;
-      if (t / T < n) {
-        const int i = order ? order[t / T] : last_first ? int(n - 1 - t / T) : int(t / T);
-        typename F::Acc a{};
-        RowSplit rows{lane, T - 1};
-        f.gather(i, rows, a);
-#pragma unroll
-        for (int off = T / 2; off > 0; off >>= 1)
-#pragma unroll
-          for (int k = 0; k < F::Acc::N; ++k) a.v[k] += __shfl_xor_sync(mask, a.v[k], off, T);
-        if (lane == 0) f.finish(i, a);
-      }
+      if (t / T < n) team_particle<T>(f, t / T, n, lane, mask, last_first, order);
     }
     unsigned d = 0;
     if (wl == 0) {
