@@ -109,7 +109,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     local sfx=$1 macro=$2 list=$3 targets=${4:-scene_bench} n
     for n in $list; do
       (cmake -S . -B $B-$sfx$n $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-D$macro=$n" \
-         > "$LOGD/cmake_$sfx$n.log" 2>&1 && cmake --build $B-$sfx$n -j 4 --target $targets > "$LOGD/build_$sfx$n.log" 2>&1 ||
+         > "$LOGD/cmake_$sfx$n.log" 2>&1 && cmake --build $B-$sfx$n -j ${VJ:-4} --target $targets > "$LOGD/build_$sfx$n.log" 2>&1 ||
          echo "build $sfx$n failed") &
     done
   }
