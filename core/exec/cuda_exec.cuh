@@ -122,16 +122,18 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ co
 // SPH_TEAM_DISPATCH (build-time, 31st session experiment): 0 (the default) hands thread
 // group t to thread t of a grid-stride launch, so a block keeps its SM slot until its
 // slowest warp is done; 1 launches at most the blocks the SMs hold at once: warp w takes
-// batch w (32 lanes' thread groups), then draws batch W + d from a ticket d (one atomic
-// per draw, W the launch's warps), so that a warp that finishes early takes more instead
-// of idling in its block. The first batch needs no draw (all warps drawing at the start
-// cost low_res 16 % in the first version). The thread-group index t, and so the particle
+// batch w (32 lanes' thread groups), then, where there are more batches than warps,
+// draws batch W + d from a ticket d (one atomic per draw, W the launch's warps), so that
+// a warp that finishes early takes more instead of idling in its block. The first batch
+// needs no draw (all warps drawing at the start cost low_res 16 % on an H200 in the
+// first version, 41fa4cb). The thread-group index t, and so the particle
 // (order, last_first), is the same either way, so the results are the same bit for bit.
 #ifndef SPH_TEAM_DISPATCH
 #define SPH_TEAM_DISPATCH 0
 #endif
-// The ticket of team_kernel_warps: every warp draws exactly once past the last batch, so
-// the draw that returns the launch's last ticket puts it back to 0 for the next launch.
+// The ticket of team_kernel_warps: where there are more batches than warps, every warp
+// draws exactly once past the last batch, so the draw that returns the launch's last
+// ticket puts it back to 0 for the next launch; where there are not, no warp draws.
 // One per translation unit: the engine's launches go to one stream in order, so no two
 // team launches of a TU overlap.
 static __device__ unsigned team_ticket;
@@ -144,14 +146,16 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_warps(const int* __restrict__ 
   const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << (wl & ~unsigned(T - 1)));
   const int64_t batches = (n * T + 31) / 32;
   const int64_t warps = int64_t(gridDim.x) * (blockDim.x / 32u);
-  // The draws of a launch: one per batch past the first W, and one per warp to stop.
-  const int64_t last = (batches > warps ? batches - warps : 0) + warps - 1;
+  // Where warps draw, a launch's draws are one per batch past the first W and one per
+  // warp to stop: batches in all, the last returning batches - 1.
+  const int64_t last = batches - 1;
   int64_t b = int64_t(blockIdx.x) * (blockDim.x / 32u) + (threadIdx.x >> 5);
   for (;;) {
     if (b < batches) {
       const int64_t t = b * 32 + wl;
       if (t / T < n) team_particle<T>(f, t / T, n, lane, mask, last_first, order);
     }
+    if (batches <= warps) return;  // the first batches were all: no warp draws, the ticket stays 0
     unsigned d = 0;
     if (wl == 0) {
       d = atomicAdd(&team_ticket, 1u);
