@@ -136,6 +136,7 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ co
 // ticket puts it back to 0 for the next launch; where there are not, no warp draws.
 // One per translation unit: the engine's launches go to one stream in order, so no two
 // team launches of a TU overlap.
+#if SPH_TEAM_DISPATCH
 static __device__ unsigned team_ticket;
 template <int T, class F>
 __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_warps(const int* __restrict__ count, F f, bool last_first,
@@ -166,6 +167,7 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_warps(const int* __restrict__ 
     if (b >= batches) break;
   }
 }
+#endif
 // A tile of F::kTile consecutive particles per block (CpuExec::for_each_tile_dev): the
 // phases of f.stage with a block barrier after each, then f.compute per particle; grid-
 // stride over the tiles of a device count. The launch bounds allow 3 blocks of 256 per SM
