@@ -100,6 +100,14 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       --set performance.cuda_graphs=false "$@" > "$OUTD/$file" 2>&1
     grep -E "^  [a-zA-Z_].*\(|gpu__time_duration" "$OUTD/$file" | sed -E 's/^(.{150}).*/\1/' | head -80
   }
+  # QUICK=1 stops here; otherwise every target, then ctest -L gpu.
+  quick_or_ctest() {
+    [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
+    stamp "every target, ctest -L gpu"
+    cmake --build $B -j 16 > "$LOGD/build_all.log" 2>&1 || grep -E "error" -A3 "$LOGD/build_all.log" | head -20
+    timeout 200 ctest --test-dir $B -L gpu 2>&1 | tail -8
+    stamp "done"
+  }
   HR=scenes/paper/high_res.toml
   W="--backend cuda --warmup 0 --steps 2000"
   M="--backend cuda --warmup 20 --steps 200 --set resolution.target_count=4000000 --set time.dt=0.0004"
@@ -306,11 +314,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
           "$OUTD/ncu_hr_counters_$v.txt" | sed -E 's/^(.{150}).*/\1/' | head -30
       done
     fi
-    [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
-    stamp "every target, ctest -L gpu"
-    cmake --build $B -j 16 > "$LOGD/build_all.log" 2>&1 || grep -E "error" -A3 "$LOGD/build_all.log" | head -20
-    timeout 200 ctest --test-dir $B -L gpu 2>&1 | tail -8
-    stamp "done"
+    quick_or_ctest
   elif [ "$MODE" = dispatch ]; then
     # 31st session: SPH_TEAM_DISPATCH=1 (the team kernels' warps draw their work from a
     # ticket, in launches of the blocks the SMs hold) against the default grid-stride
@@ -340,11 +344,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       done
       SB=$B/bench/scene_bench
     fi
-    [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
-    stamp "every target, ctest -L gpu"
-    cmake --build $B -j 16 > "$LOGD/build_all.log" 2>&1 || grep -E "error" -A3 "$LOGD/build_all.log" | head -20
-    timeout 200 ctest --test-dir $B -L gpu 2>&1 | tail -8
-    stamp "done"
+    quick_or_ctest
   elif [ "$MODE" = grid ]; then
     # 31st session: the team launches' grid (SPH_TEAM_GRID, read at run time): 16 blocks
     # per SM with a grid-stride loop beyond (the default), the blocks an SM holds
@@ -380,11 +380,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
           grep -A1 -E "team_kernel|generic_kernel_dev" | head -30
       done
     fi
-    [ "$QUICK" = 1 ] && { stamp "done (QUICK=1)"; exit 0; }
-    stamp "every target, ctest -L gpu"
-    cmake --build $B -j 16 > "$LOGD/build_all.log" 2>&1 || grep -E "error" -A3 "$LOGD/build_all.log" | head -20
-    timeout 200 ctest --test-dir $B -L gpu 2>&1 | tail -8
-    stamp "done"
+    quick_or_ctest
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"
     cmake -S . -B $B-li $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-lineinfo" > "$LOGD/cmake_li.log" 2>&1 &&
