@@ -42,11 +42,11 @@
 #     high_res runs with team_groups none and walls (two rounds), the 4M scene, split_merge
 #     none and walls, ncu per kernel of late high_res steps, then every target and
 #     ctest -L gpu (QUICK=1: up to the ncu)
-#   source .device/prelude.sh && MODE=dispatch bash bench/gpu_walk.sh # (about 6 min)
+#   source .device/prelude.sh && MODE=dispatch bash bench/gpu_walk.sh # (QUICK=1: 226 s on an H200)
 #     SPH_TEAM_DISPATCH=1 (warps draw their work from a ticket) against the default
 #     launch: the parity suite on that build, whole runs of the paper's scenes, low_res,
 #     dam_break_pillar and 4M, ncu of the team kernels, then ctest -L gpu (QUICK=1: no ctest)
-#   source .device/prelude.sh && MODE=grid bash bench/gpu_walk.sh     # (about 7 min)
+#   source .device/prelude.sh && MODE=grid bash bench/gpu_walk.sh     # (not run yet)
 #     SPH_TEAM_GRID (the team launches' blocks per SM, "resident", "want"; GL, default
 #     "16 resident want"): 4M and high_res (two rounds), split_merge and low_res, the
 #     SPH_TEAM_DISPATCH=1 build (its parity tests, the four scenes twice), with NCU=1
@@ -350,11 +350,18 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     # per SM with a grid-stride loop beyond (the default), the blocks an SM holds
     # ("resident"), one thread per lane and particle ("want"), or any count in GL; and the
     # ticket dispatch build (SPH_TEAM_DISPATCH=1): its parity tests, four scenes twice;
-    # then (QUICK=0) every target and ctest -L gpu.
+    # then (QUICK=0) every target and ctest -L gpu. The timed runs start once the variant
+    # is built.
     build_variants dt SPH_TEAM_DISPATCH 1 "scene_bench test_gpu_parity"
     stamp "parity tests (row bits, groups) with SPH_TEAM_GRID=want"
     SPH_TEAM_GRID=want $B/tests/test_gpu_parity --gtest_filter='*RowBits*:*TeamGroups*:*DamBreakSmall*' 2>&1 |
       grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -24
+    wait  # no timing while the variant compiles
+    stamp "variant built"
+    if [ -x $B-dt1/tests/test_gpu_parity ]; then
+      timeout 100 $B-dt1/tests/test_gpu_parity --gtest_filter='*RowBits*:*TeamGroups*:*DamBreakSmall*:*TeamOrder*' 2>&1 |
+        grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -24
+    fi
     GL=${GL:-16 resident want}
     for rep in 1 2; do
       for g in $GL; do
@@ -364,15 +371,8 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         [ $rep = 1 ] && { SPH_TEAM_GRID=$g run $SM $W; SPH_TEAM_GRID=$g run $LR $W; }
       done
     done
-    wait
-    if [ -x $B-dt1/bench/scene_bench ]; then
-      stamp "SPH_TEAM_DISPATCH=1"
-      timeout 100 $B-dt1/tests/test_gpu_parity --gtest_filter='*RowBits*:*TeamGroups*:*DamBreakSmall*:*TeamOrder*' 2>&1 |
-        grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -24
-      SB=$B-dt1/bench/scene_bench
-      for rep in 1 2; do run $HR $M; run $HR $W; run $SM $W; run $LR $W; done
-      SB=$B/bench/scene_bench
-    fi
+    grid_runs() { run $HR $M; run $HR $W; run $SM $W; run $LR $W; }
+    time_builds "$B-dt1" grid_runs
     if command -v ncu > /dev/null && [ -n "${NCU:-}" ]; then
       for g in 16 want; do
         stamp "ncu per kernel, 4M steps 20-22, SPH_TEAM_GRID=$g"

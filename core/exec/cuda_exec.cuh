@@ -125,8 +125,10 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ co
 // batch w (32 lanes' thread groups), then, where there are more batches than warps,
 // draws batch W + d from a ticket d (one atomic per draw, W the launch's warps), so that
 // a warp that finishes early takes more instead of idling in its block. The first batch
-// needs no draw (all warps drawing at the start cost low_res 16 % on an H200 in the
-// first version, 41fa4cb). The thread-group index t, and so the particle
+// needs no draw, and no warp counts itself out: in the first version (41fa4cb) every
+// warp drew its first batch at the start and counted itself out behind a fence at the
+// end, and low_res was 16 % slower on an H200 (which of the two cost is not measured).
+// The thread-group index t, and so the particle
 // (order, last_first), is the same either way, so the results are the same bit for bit.
 #ifndef SPH_TEAM_DISPATCH
 #define SPH_TEAM_DISPATCH 0
