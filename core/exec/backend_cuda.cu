@@ -48,12 +48,14 @@ int64_t resident_threads() {
   return n;
 }
 int team_grid_per_sm() {
-  // SPH_TEAM_GRID (a benchmark knob, bench/gpu_walk.sh MODE=grid): unset or an integer N >
-  // 0 caps a team launch at N blocks per SM (grid-stride beyond), "resident" at the blocks
-  // an SM holds at once, "want" launches one thread per lane and particle of capacity.
+  // SPH_TEAM_GRID (a benchmark knob, bench/gpu_walk.sh MODE=grid): unset or "want" launches
+  // one thread per lane and particle of capacity (the default since the 32nd session: 4M
+  // particles 3.67 -> 3.11 ms/step on an H200, high_res 0.526 -> 0.519, bench/RESULTS.md);
+  // an integer N > 0 caps a team launch at N blocks per SM (grid-stride beyond; 16 was the
+  // default before), "resident" at the blocks an SM holds at once.
   static int n = [] {
     const char* e = std::getenv("SPH_TEAM_GRID");
-    if (!e || !*e) return kTeamGridDefault;
+    if (!e || !*e) return kTeamGridWant;
     if (std::strcmp(e, "want") == 0) return kTeamGridWant;
     if (std::strcmp(e, "resident") == 0) return kTeamGridResident;
     char* end = nullptr;

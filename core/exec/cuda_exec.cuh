@@ -198,8 +198,9 @@ inline void cuda_check(cudaError_t e, const char* phase, const std::string& deta
 }
 int sm_count();
 int64_t resident_threads();  // SMs times the threads one SM holds at once
-// Team launches' grid (backend_cuda.cu): blocks per SM, or one of these two.
-constexpr int kTeamGridDefault = 16, kTeamGridResident = 0, kTeamGridWant = -1;
+// Team launches' grid (backend_cuda.cu, SPH_TEAM_GRID): blocks per SM, or one of these two
+// (kTeamGridWant, one thread per lane and particle of capacity, is the default).
+constexpr int kTeamGridResident = 0, kTeamGridWant = -1;
 int team_grid_per_sm();
 // The blocks of kernel k that one SM holds at once (asked once per kernel by the caller).
 template <class K>
