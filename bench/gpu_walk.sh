@@ -46,16 +46,11 @@
 #     SPH_TEAM_DISPATCH=1 (warps draw their work from a ticket) against the default
 #     launch: the parity suite on that build, whole runs of the paper's scenes, low_res,
 #     dam_break_pillar and 4M, ncu of the team kernels, then ctest -L gpu (QUICK=1: no ctest)
-#   source .device/prelude.sh && MODE=grid bash bench/gpu_walk.sh     # (not run yet)
+#   source .device/prelude.sh && MODE=grid bash bench/gpu_walk.sh     # (QUICK=1: 254 s on an H200)
 #     SPH_TEAM_GRID (the team launches' blocks per SM, "resident", "want"; GL, default
 #     "16 resident want"): 4M and high_res (two rounds), split_merge and low_res, the
 #     SPH_TEAM_DISPATCH=1 build (its parity tests, the four scenes twice), with NCU=1
 #     ncu of 4M steps for 16 and want, then ctest -L gpu (QUICK=1: no ctest)
-#   source .device/prelude.sh && MODE=bits bash bench/gpu_walk.sh     # (not run yet)
-#     SPH_DENSITY_BITS_FIRST=1 (the density pass records the row bits, then sums over
-#     them) and SPH_PRETEST=2 against the default build: parity tests, whole runs of
-#     high_res, split_merge, low_res, 4M; NCU=1 ncu of late high_res steps; then every
-#     target and ctest -L gpu (QUICK=1: no ctest)
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -66,7 +61,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | bits) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid or bits, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch or grid, not '$MODE'" >&2; exit 2 ;; esac
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -386,42 +381,6 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       done
     fi
     quick_or_ctest
-  elif [ "$MODE" = bits ]; then
-    # 32nd session: the density pass's bits first (SPH_DENSITY_BITS_FIRST=1: the walk
-    # tests distances and records the row bits, then the sums run over the bits) and the
-    # queued pretest (SPH_PRETEST=2, SPH_QUEUE=16; since the row bits it no longer touches
-    # high_res's fluid walks) against the default build: their parity tests, whole runs of
-    # high_res, split_merge and low_res (two rounds) and 4M (first round); NCU=1: ncu per
-    # kernel of high_res steps 1500-1502 for the default build and bits first; then
-    # (QUICK=0) every target of the default build and ctest -L gpu.
-    build_variants bf SPH_DENSITY_BITS_FIRST "1 2" "scene_bench test_gpu_parity"
-    build_variants pt "SPH_QUEUE=16 -DSPH_PRETEST" 2 "scene_bench test_gpu_parity"
-    [ "$QUICK" = 1 ] || { cmake --build $B -j 4 > "$LOGD/build_all.log" 2>&1 || grep -E "error" -A3 "$LOGD/build_all.log" | head -20; }
-    wait  # no timing while anything compiles
-    stamp "variants built"
-    PF='*RowBits*:*TeamGroups*:*DamBreakSmall*:*NeighborList*'
-    for t in $B-bf1 $B-bf2 $B-pt2; do
-      [ -x $t/tests/test_gpu_parity ] && { echo "== $t parity"; timeout 100 $t/tests/test_gpu_parity --gtest_filter="$PF" 2>&1 |
-        grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12; }
-    done
-    bits_runs() {
-      run $HR $W
-      run $SM $W
-      run $LR $W
-      [ $1 = 1 ] && run $HR $M
-    }
-    time_builds "$B $B-bf1 $B-bf2 $B-pt2" bits_runs
-    if command -v ncu > /dev/null && [ -n "${NCU:-}" ]; then
-      for t in $B $B-bf1; do
-        stamp "ncu per kernel, high_res steps 1500-1502, $t"
-        SB=$t/bench/scene_bench ncu_times ncu_hr_$(basename $t).txt $HR 1500 2 | grep -A1 -E "team_kernel" | head -12
-      done
-    fi
-    if [ "$QUICK" != 1 ]; then
-      stamp "ctest -L gpu"
-      timeout 240 ctest --test-dir $B -L gpu 2>&1 | tail -8
-    fi
-    stamp "done"
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"
     cmake -S . -B $B-li $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-lineinfo" > "$LOGD/cmake_li.log" 2>&1 &&

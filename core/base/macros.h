@@ -42,18 +42,6 @@
 // on the H200 (25th session, bench/gpu_gather.sh queue) it raises the active threads of
 // high_res's team passes from 12.4 / 11.4 to 15.2 / 14.7 per warp but makes whole 2 s
 // runs of high_res 3.6 % slower and split_merge 4.6 % faster with 16 entries (8: no gain).
-// The density pass with neighbour row bits (performance.neighbor_list = "row_bits"): 1
-// walks the candidates testing distances only and records the bits, then sums over the
-// bits in one loop over the neighbours (DensityPassT, core/physics/sph_passes.h); 0 sums
-// in the walk. 1 loads the seven words at once before the sums, 2 as the sums reach them
-// (as the force pass reads them). The same sums bit for bit. A build-time knob until a
-// GPU has measured it.
-#ifndef SPH_DENSITY_BITS_FIRST
-#define SPH_DENSITY_BITS_FIRST 0
-#endif
-#if SPH_DENSITY_BITS_FIRST != 0 && SPH_DENSITY_BITS_FIRST != 1 && SPH_DENSITY_BITS_FIRST != 2
-#error "SPH_DENSITY_BITS_FIRST must be 0, 1 or 2"
-#endif
 #ifndef SPH_PRETEST
 #define SPH_PRETEST 0
 #endif

@@ -427,7 +427,6 @@ struct RowBitsWriter {
   int w = 0;
   uint32_t m = 0;
   bool over = false;
-  SPH_HD SPH_INLINE void store(uint32_t v) { *B.at(w, i) = v; }
   SPH_HD SPH_INLINE void add(int row, uint32_t o) {
     if (row >= GridView::kRowBitsRows || o >= uint32_t(RowBitsView::kPerRow)) {
       over = true;
@@ -435,7 +434,7 @@ struct RowBitsWriter {
     }
     const int wi = row / RowBitsView::kRowsPerWord;
     while (w < wi) {
-      store(m);
+      *B.at(w, i) = m;
       m = 0u;
       ++w;
     }
@@ -443,11 +442,11 @@ struct RowBitsWriter {
   }
   SPH_HD SPH_INLINE void finish() {
     while (w < RowBitsView::kWords - 1) {
-      store(m);
+      *B.at(w, i) = m;
       m = 0u;
       ++w;
     }
-    store(over ? (m | kRowBitsOverflow) : m);
+    *B.at(RowBitsView::kWords - 1, i) = over ? (m | kRowBitsOverflow) : m;
   }
 };
 // Calls f(j) for the neighbours particle i's row bits name, in order, or returns false
@@ -474,42 +473,6 @@ SPH_HD SPH_INLINE bool for_each_row_bit(const RowBitsView& B, int i, const GridV
     f(first + uint32_t(bit % RowBitsView::kPerRow));
   }
   return true;
-}
-
-// for_each_row_bit for a particle whose bits did not overflow, its seven words loaded at
-// once (one memory round trip instead of one per word; SPH_DENSITY_BITS_FIRST, right after
-// the density pass wrote them). The word loop is not unrolled, so the body is compiled
-// once; word k is read from registers through a chain of selects.
-template <class F>
-SPH_HD SPH_INLINE void for_each_row_bit_loaded(const RowBitsView& B, int i, const GridView& g, Int3 lo, F&& f) {
-  uint32_t wd[RowBitsView::kWords];
-#if defined(__CUDACC__)
-#pragma unroll
-#endif
-  for (int k = 0; k < RowBitsView::kWords; ++k) wd[k] = *B.at(k, i);
-  int cur = -1;
-  uint32_t first = 0u;
-#if defined(__CUDACC__)
-#pragma unroll 1
-#endif
-  for (int k = 0; k < RowBitsView::kWords; ++k) {
-    uint32_t m = wd[0];
-#if defined(__CUDACC__)
-#pragma unroll
-#endif
-    for (int q = 1; q < RowBitsView::kWords; ++q)
-      if (k == q) m = wd[q];
-    while (m != 0u) {
-      const int bit = int(GridView::lowest_bit(m));
-      m &= m - 1u;
-      const int row = RowBitsView::kRowsPerWord * k + bit / RowBitsView::kPerRow;
-      if (row != cur) {
-        cur = row;
-        first = g.row_base(lo, row);
-      }
-      f(first + uint32_t(bit % RowBitsView::kPerRow));
-    }
-  }
 }
 
 // The neighbour lists a density pass writes for its force pass (template argument kList).
@@ -617,37 +580,6 @@ struct DensityPassT {
   static constexpr bool kDensityTeam = true;  // its own launch bounds (SPH_DENSITY_MIN_BLOCKS)
   SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
     if constexpr (kList == kListRowBits) {  // single-scale, one lane (WorldImpl::m_row_bits)
-#if SPH_DENSITY_BITS_FIRST
-      // Bits first: the walk only tests distances and records the neighbours' bits, then
-      // the sums run over the bits, in one loop over the neighbours (the pair body at
-      // nearly full warps, as the force pass: bench/RESULTS.md, 29th and 32nd sessions).
-      // The test is the body's own (r^2 < max(h_i, h_j)^2 with the same float
-      // operations) and the bits name the same j in the walk's order: the same sums bit
-      // for bit. A particle whose bits overflowed sums over the walk as below.
-      const Vec4 pi = load4(K.posh, i);
-      const Vec3 x = P.pos[i];
-      const float r = fluid_search_radius(C, 0, x, pi.w);
-      RowBitsWriter wr{K.bits, i};
-      grids[0].for_each_candidate_rows(x, r, [&](uint32_t j, int row, uint32_t o) {
-        const Vec4 pj = load4(K.posh, j);
-        const float hm = pi.w > pj.w ? pi.w : pj.w;
-        if (length2(x - xyz(pj)) < hm * hm) wr.add(row, o);
-      });
-      wr.finish();
-      if (!wr.over) {
-        Int3 lo, hi3;
-        grids[0].walk_box(x, r, lo, hi3);
-        gather_with(i, rows, acc, [&](Vec3, float, auto&& body) {
-          const auto each = [&](uint32_t j) { body(j, load4(K.posh, j), [&] { return load_w(K.velw, j); }); };
-#if SPH_DENSITY_BITS_FIRST == 2
-          for_each_row_bit(K.bits, i, grids[0], lo, each);  // the words loaded as the loop reaches them
-#else
-          for_each_row_bit_loaded(K.bits, i, grids[0], lo, each);
-#endif
-        });
-        return;
-      }
-#else
       RowBitsWriter wr{K.bits, i};
       gather_with(i, rows, acc, [&](Vec3 x, float h, auto&& body) {
         grids[0].for_each_candidate_rows(x, fluid_search_radius(C, 0, x, h), [&](uint32_t j, int row, uint32_t o) {
@@ -655,10 +587,7 @@ struct DensityPassT {
         });
       });
       wr.finish();
-      return;
-#endif
-    }
-    {
+    } else {
       gather_with(i, rows, acc, [&](Vec3 x, float h, auto&& body) {
         for_each_fluid_near(grids, C, x, h, rows, K.posh, [&](uint32_t j) {
           body(j, load4(K.posh, j), [&] { return load_w(K.velw, j); });
