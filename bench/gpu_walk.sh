@@ -347,7 +347,8 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     quick_or_ctest
   elif [ "$MODE" = grid ]; then
     # 31st session: the team launches' grid (SPH_TEAM_GRID, read at run time): 16 blocks
-    # per SM with a grid-stride loop beyond (the default), the blocks an SM holds
+    # per SM with a grid-stride loop beyond (the default until the 32nd session, which
+    # made "want" the default on this mode's figures), the blocks an SM holds
     # ("resident"), one thread per lane and particle ("want"), or any count in GL; and the
     # ticket dispatch build (SPH_TEAM_DISPATCH=1): its parity tests, four scenes twice;
     # then (QUICK=0) every target and ctest -L gpu. The timed runs start once the variant

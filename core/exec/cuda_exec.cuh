@@ -289,6 +289,8 @@ struct CudaExec {
     } else if (g > 0) {
       cap = int64_t(detail::sm_count()) * g;
     }
+    // At most 2^31 - 1 blocks (CUDA's limit and an int); the grid-stride loop covers the rest.
+    if (cap > int64_t(0x7fffffff)) cap = int64_t(0x7fffffff);
     int grid = static_cast<int>(want < cap ? want : cap);
     detail::team_kernel_dev<T><<<grid, block, 0, detail::stream()>>>(d_count, f, last_first, order);
 #endif
