@@ -5,7 +5,7 @@
 #     performance.boundary_skip off and on: the whole parity suite, whole 2000-step runs
 #     of high_res, split_merge and dam_break_pillar, the 4M-particle high_res, ncu
 #   source .device/prelude.sh && MODE=bounds bash bench/gpu_walk.sh  # (about 3 min)
-#     SPH_DENSITY_MIN_BLOCKS: the default build (10) against the builds DB (default
+#     SPH_DENSITY_MIN_BLOCKS: the default build (9) against the builds DB (default
 #     "8 12"): whole high_res runs and 4M; with FB set also SPH_FORCES_MIN_BLOCKS FB
 #   source .device/prelude.sh && MODE=fbounds bash bench/gpu_walk.sh # (about 3 min)
 #     SPH_FORCES_MIN_BLOCKS: the default build (9) against FB (default "8 10")
@@ -407,8 +407,8 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     bounds_sweep f SPH_FORCES_MIN_BLOCKS "${FB:-8 10}"
   elif [ "$MODE" = bounds ]; then
     # SPH_DENSITY_MIN_BLOCKS (core/exec/cuda_exec.cuh): the density pass's own launch
-    # bounds at one lane, the default build (10) against DB (the 26th session swept
-    # 10 12 16 against 8).
+    # bounds at one lane, the default build (9 since the 32nd session, 10 before) against
+    # DB (the 26th session swept 10 12 16 against 8).
     # With FB set (32nd session) the force pass's bounds FB are built and timed with them.
     if [ -n "${FB:-}" ]; then
       DB=${DB:-8 12}

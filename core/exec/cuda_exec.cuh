@@ -42,11 +42,15 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 // pass: with 10 blocks per SM for every team kernel its phase took 0.334 instead of 0.375
 // ms/step in high_res on an H100, while the force pass took 0.430 instead of 0.411 and
 // split_merge (4 lanes) lost 7 % (26th session), so its bound is its own, at one lane
-// only (several lanes: SPH_DENSITY_LANES_MIN_BLOCKS below). 10 (the default): on
-// the H100 high_res 0.6715 against 0.6996 ms/step with 8, the 4M scene 4.91 against 5.04;
-// 12 is no faster than 8 and 16 slower (bench/gpu_walk.sh MODE=bounds).
+// only (several lanes: SPH_DENSITY_LANES_MIN_BLOCKS below). 10 was the default from the
+// 26th session (on the H100 high_res 0.6715 against 0.6996 ms/step with 8, the 4M scene
+// 4.91 against 5.04; 12 no faster than 8, 16 slower: bench/gpu_walk.sh MODE=bounds).
+// Since the neighbour row bits (30th session) the pass records the bits too, and 9 (the
+// default since the 32nd session: 56 registers against 48 and fewer spills) is faster on
+// the H100: high_res 0.5146 / 0.5118 against 0.5298 / 0.5267 ms/step, 4M 3.208 against
+// 3.246; 12 is 6.5 % slower on the H200 (bench/RESULTS.md, 32nd session).
 #ifndef SPH_DENSITY_MIN_BLOCKS
-#define SPH_DENSITY_MIN_BLOCKS 10
+#define SPH_DENSITY_MIN_BLOCKS 9
 #endif
 #if SPH_DENSITY_MIN_BLOCKS < 1
 #error "SPH_DENSITY_MIN_BLOCKS must be at least 1 (SPH_TEAM_MIN_BLOCKS=0 turns every team bound off)"
