@@ -51,6 +51,10 @@
 #     "16 resident want"): 4M and high_res (two rounds), split_merge and low_res, the
 #     SPH_TEAM_DISPATCH=1 build (its parity tests, the four scenes twice), with NCU=1
 #     ncu of 4M steps for 16 and want, then ctest -L gpu (QUICK=1: no ctest)
+#   source .device/prelude.sh && MODE=split bash bench/gpu_walk.sh    # (not run yet)
+#     performance.lane_split "rows" and cells_per_h 2 on the adaptive scenes, low_res and
+#     dam_break_pillar (two rounds), the parity test, the paper's list with both set, then
+#     (QUICK=0) every target and ctest -L gpu
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -61,7 +65,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch or grid, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid or split, not '$MODE'" >&2; exit 2 ;; esac
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -380,6 +384,31 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         SPH_TEAM_GRID=$g ncu_times ncu_4m_$g.txt $HR 20 2 --set resolution.target_count=4000000 --set time.dt=0.0004 |
           grep -A1 -E "team_kernel|generic_kernel_dev" | head -30
       done
+    fi
+    quick_or_ctest
+  elif [ "$MODE" = split ]; then
+    # 32nd session: performance.lane_split "rows" (a team's lanes take whole rows, not
+    # every T-th candidate of each row) with level-0 search cells of h_L and h_L / 2, which
+    # bench/adaptive_model puts at 0.58 of split_merge's candidate iterations: the parity
+    # test (its lane_split tuning among them), whole runs of the adaptive scenes, low_res
+    # and dam_break_pillar (two rounds), then the paper's list with both set (its quality
+    # against the defaults' list, bench/RESULTS.md, 32nd session).
+    stamp "parity test"
+    timeout 120 $B/tests/test_gpu_parity --gtest_filter='*DamBreakSmall*' 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|parity after|tests ran" | head -12
+    LS="--set performance.lane_split"
+    CH="--set performance.cells_per_h"
+    for rep in 1 2; do
+      stamp "whole runs, round $rep"
+      for sc in $SM scenes/paper/split_only.toml $LR scenes/dam_break_pillar.toml; do
+        run $sc $W
+        run $sc $W $LS='"rows"'
+        run $sc $W $CH=2
+        run $sc $W $CH=2 $LS='"rows"'
+      done
+    done
+    if [ -x $B/bench/ablation ] || cmake --build $B -j 16 --target ablation > "$LOGD/build_ablation.log" 2>&1; then
+      stamp "the paper's list with lane_split rows and cells_per_h 2"
+      bash bench/gpu_ablation.sh $B --set performance.lane_split='"rows"' --set performance.cells_per_h=2 2>&1 | tail -22
     fi
     quick_or_ctest
   elif [ "$MODE" = late ]; then

@@ -556,6 +556,13 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("performance.team_groups"), npos) << msg;
   msg = load_error(kBase, {"performance.group_min_neighbors=-1"});
   EXPECT_NE(msg.find("performance.group_min_neighbors"), npos) << msg;
+  // lane_split: "candidates" (false) by default, "rows" true; anything else names both.
+  EXPECT_FALSE(load_scene_from_string(kBase, kFile).lane_split_rows);
+  EXPECT_TRUE(load_scene_from_string(kBase, kFile, {"performance.lane_split=\"rows\""}).lane_split_rows);
+  EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.lane_split=\"candidates\""}).lane_split_rows);
+  msg = load_error(kBase, {"performance.lane_split=\"cells\""});
+  EXPECT_NE(msg.find("performance.lane_split"), npos) << msg;
+  EXPECT_NE(msg.find("rows"), npos) << msg;
   msg = load_error(kBase + "\n[output]\nbackground_writes = 1\n");
   EXPECT_NE(msg.find("output.background_writes"), npos) << msg;
   EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"output.background_writes=false"}).background_writes);

@@ -25,9 +25,12 @@ TEST(GpuParity, DamBreakSmallSameStateAfterSteps) {
   const std::vector<std::vector<std::string>> tunings = {
       {},
       {"performance.lanes_per_particle=4", "performance.cells_per_h=2"},
+      {"performance.lanes_per_particle=4", "performance.cells_per_h=2", "performance.lane_split=\"rows\""},
       {"performance.lanes_per_particle=1", "performance.staged_search=true"}};
   for (const auto& tuning : tunings) {
-    SCOPED_TRACE(tuning.empty() ? "defaults" : tuning[0] + ", " + tuning[1]);
+    std::string name = tuning.empty() ? "defaults" : tuning[0];
+    for (size_t k = 1; k < tuning.size(); ++k) name += ", " + tuning[k];
+    SCOPED_TRACE(name);
     SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/tests/dam_break_small.toml", tuning);
     auto cpu = World::create(s, Backend::Cpu);
     auto gpu = World::create(s, Backend::Cuda);

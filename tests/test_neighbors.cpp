@@ -83,11 +83,12 @@ Built build(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, floa
 }
 
 void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin,
-                               int ncell, int cells_per_h, bool offsets, int lanes);
+                               int ncell, int cells_per_h, bool offsets, int lanes, bool lanes_take_rows);
 // Every search variant: start/end walked or dense offsets, level-0 cells of h0, h0 / 2
 // and h0 / 3 (with the level-1 occupancy skip marked to match), and teams of lanes that
 // share a particle's candidates (performance.lanes_per_particle): together the lanes
-// must visit every neighbour, and no candidate twice.
+// must visit every neighbour, and no candidate twice, whether they share each row's
+// candidates or take whole rows (performance.lane_split = "rows").
 void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin,
                                int ncell) {
   struct Variant {
@@ -95,24 +96,29 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
     int cells_per_h;
     bool offsets;
     int lanes;
+    bool rows = false;
   };
   const Variant variants[] = {{"start/end ranges", 1, false, 1},       {"dense offsets, cells_per_h 1", 1, true, 1},
                               {"dense offsets, cells_per_h 2", 2, true, 1}, {"dense offsets, cells_per_h 3", 3, true, 1},
                               {"dense offsets, cells_per_h 2, 4 lanes", 2, true, 4},
-                              {"start/end ranges, 8 lanes", 1, false, 8}, {"dense offsets, 32 lanes", 1, true, 32}};
+                              {"start/end ranges, 8 lanes", 1, false, 8}, {"dense offsets, 32 lanes", 1, true, 32},
+                              {"dense offsets, cells_per_h 2, 4 lanes taking rows", 2, true, 4, true},
+                              {"start/end ranges, 8 lanes taking rows", 1, false, 8, true},
+                              {"dense offsets, 32 lanes taking rows", 1, true, 32, true}};
   for (const Variant& v : variants) {
     SCOPED_TRACE(v.name);
-    check_against_brute_force(pts, level, h0, origin, ncell, v.cells_per_h, v.offsets, v.lanes);
+    check_against_brute_force(pts, level, h0, origin, ncell, v.cells_per_h, v.offsets, v.lanes, v.rows);
   }
 }
 void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<int8_t>& level, float h0, Vec3 origin,
-                               int ncell, int cells_per_h, bool offsets, int lanes) {
+                               int ncell, int cells_per_h, bool offsets, int lanes, bool lanes_take_rows) {
   Built b = build(pts, level, h0, origin, ncell, cells_per_h);
   int n = int(pts.size());
   ASSERT_EQ(b.live, n);
   const uint32_t* off = offsets ? b.off.data() : nullptr;
   GridView grids[2] = {GridView{b.geom[0], b.start.data(), b.end.data(), off},
                        GridView{b.geom[1], b.start.data(), b.end.data(), off}};
+  for (GridView& g : grids) g.lanes_take_rows = lanes_take_rows;
   SphConsts C{};
   C.level_h[0] = h0;
   C.level_h[1] = 0.5f * h0;
@@ -123,7 +129,7 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
   // distance-pretested search (for_each_fluid_near).
   std::vector<Vec4> posh(static_cast<size_t>(n));
   for (int j = 0; j < n; ++j) posh[size_t(j)] = Vec4{b.sorted[j].x, b.sorted[j].y, b.sorted[j].z, C.level_h[b.level_sorted[j]]};
-  int64_t pairs = 0, visited = 0, pretested = 0;
+  int64_t pairs = 0, visited = 0, pretested = 0, runs = 0;
   for (int i = 0; i < n; ++i) {
     float hi = C.level_h[b.level_sorted[i]];
     // Whether j is a neighbour of i: within max(h_i, h_j) (Section 4.1).
@@ -132,10 +138,15 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
       return length2(b.sorted[i] - b.sorted[j]) <= hm * hm;
     };
     std::set<uint32_t> found, expect, candidates;
+    // With whole rows per lane, a lane's candidates come in runs of consecutive indices
+    // (whole rows): fewer runs than candidates where rows hold several.
     for (int lane = 0; lane < lanes; ++lane) {
       RowSplit rows{lane, lanes - 1};
       std::vector<uint32_t> lane_pairs, near_pairs;  // this lane's neighbours in visiting order
+      uint32_t last = kEmptyCell;
       for_each_fluid_candidate(grids, C, b.sorted[i], hi, rows, [&](uint32_t j) {
+        runs += (j != last + 1u);
+        last = j;
         EXPECT_TRUE(candidates.insert(j).second) << "candidate " << j << " visited twice";
         ++visited;
         if (is_pair(int(j))) {
@@ -157,8 +168,17 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
     pairs += int64_t(found.size());
   }
   EXPECT_GT(pairs, n);  // the sets are not trivially just "self"
+  // Lanes that share rows take every T-th candidate (runs of one, but where a lane's
+  // last candidate of a row and its first of the next happen to be neighbours in the
+  // order); lanes that take rows take them whole (a run per row; these sparse points
+  // hold 1.2 to 2.4 candidates per row).
+  if (lanes > 1 && lanes_take_rows) EXPECT_LT(runs * 10, visited * 9);
+  if (lanes > 1 && !lanes_take_rows) EXPECT_GT(runs * 100, visited * 95);
 #if SPH_PRETEST
-  EXPECT_LT(pretested, visited);  // the pretest drops candidates beyond the radius
+  // The pretest drops candidates beyond the radius (not with whole rows per lane, which
+  // take the plain walk).
+  if (lanes_take_rows && lanes > 1) EXPECT_EQ(pretested, visited);
+  else EXPECT_LT(pretested, visited);
 #else
 #error "test_neighbors checks the distance pretest: build it with SPH_PRETEST=1 or 2 (tests/CMakeLists.txt)"
 #endif

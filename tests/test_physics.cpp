@@ -219,8 +219,9 @@ static SceneConfig load_small(const std::string& rel, const std::vector<std::str
 // and densities agree to rounding at t = 0; after 100 steps of a dam break, positions
 // still agree to a thousandth of a spacing. Also on a split-and-merge scene, where the
 // level-1 occupancy mask must reach c cells.
-// performance.cells_per_h and lanes_per_particle change the order of the neighbour sums
-// only: the same neighbours, densities within rounding, trajectories within 1e-3 spacings.
+// performance.cells_per_h, lanes_per_particle and lane_split change the order of the
+// neighbour sums only: the same neighbours, densities within rounding, trajectories within
+// 1e-3 spacings.
 TEST(SearchTuning, CellsPerHAndLanesChangeOnlyRounding) {
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* rel : kSingleAndAdaptive) {
@@ -234,12 +235,15 @@ TEST(SearchTuning, CellsPerHAndLanesChangeOnlyRounding) {
     FrameSnapshot r1 = ref->snapshot();
     struct Variant {
       int cells_per_h, lanes;
+      bool rows = false;  // performance.lane_split = "rows"
     };
-    for (Variant v : {Variant{2, 1}, Variant{3, 1}, Variant{1, 4}}) {
-      SCOPED_TRACE("cells_per_h " + std::to_string(v.cells_per_h) + ", lanes " + std::to_string(v.lanes));
+    for (Variant v : {Variant{2, 1}, Variant{3, 1}, Variant{1, 4}, Variant{2, 4, true}}) {
+      SCOPED_TRACE("cells_per_h " + std::to_string(v.cells_per_h) + ", lanes " + std::to_string(v.lanes) +
+                   (v.rows ? ", lanes take rows" : ""));
       SceneConfig s = base;
       s.cells_per_h = v.cells_per_h;
       s.lanes_per_particle = v.lanes;
+      s.lane_split_rows = v.rows;
       auto w = World::create(s, Backend::Cpu);
       // The sort order follows the cells, so particles are matched by id.
       auto by_id = [](const FrameSnapshot& f) {
@@ -442,6 +446,22 @@ TEST(NeighborList, SameStateBitForBitAsTheSearch) {
 // the dam break with the pillar (low_res, reduced), with search cells of h / 2, where
 // nearly every particle's neighbours fit the bits (the splash puts some beyond them: they
 // search). An adaptive scene is refused, naming the key.
+// performance.lane_split = "rows" with one lane per particle: a lane of one takes every
+// row, as it takes every candidate, so the state is the same bit for bit.
+TEST(LaneSplit, RowsChangeNothingAtOneLane) {
+  register_builtin_strategies(StrategyRegistry::global());
+  FrameSnapshot f[2];
+  for (int v = 0; v < 2; ++v) {
+    SceneConfig s = load_small("scenes/tests/dam_break_small.toml",
+                               {"performance.lanes_per_particle=1", "performance.neighbor_list=0"});
+    s.lane_split_rows = v == 1;
+    auto w = World::create(s, Backend::Cpu);
+    for (int k = 0; k < 40; ++k) w->step();
+    f[v] = w->snapshot();
+  }
+  ASSERT_NO_FATAL_FAILURE(expect_same_state(f[0], f[1]));
+}
+
 TEST(NeighborRowBits, SameStateBitForBitAsTheSearch) {
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* rel : {"scenes/tests/dam_break_small.toml", "scenes/paper/low_res.toml"}) {

@@ -241,6 +241,9 @@ void read_performance(const Params& root, SceneConfig& sc) {
     sc.team_groups = v == "auto" ? -1 : v == "walls" ? 1 : v == "neighbors" ? 2 : 0;
   }
   sc.group_min_neighbors = int(p.get_int_in("group_min_neighbors", sc.group_min_neighbors, 0, 100000));
+  // lane_split: "candidates" (every T-th candidate of every row per lane) or "rows" (every
+  // T-th row per lane, whole): how the lanes of a team share a particle's search.
+  if (p.has("lane_split")) sc.lane_split_rows = p.get_enum("lane_split", {"candidates", "rows"}) == "rows";
   if (sc.staged_search && sc.lanes_per_particle > 1)
     p.fail("staged_search", "runs one thread per particle, but lanes_per_particle is " +
                                 std::to_string(sc.lanes_per_particle) +

@@ -185,6 +185,13 @@ struct SceneConfig {
   // single-scale scenes of at least kAutoTeamGroupsMin particles on the CUDA backend,
   // "none" otherwise (auto_team_groups; the world holds the resolved value).
   signed char team_groups = -1;
+  // [performance] lane_split: how the lanes of a team (lanes_per_particle > 1) share a
+  // particle's candidates (RowSplit, core/neighbors/grid.h): false "candidates" (the
+  // default): every lane takes every T-th candidate of every row; true "rows": every lane
+  // takes every T-th row that the walk does not cull, whole. The sums change by rounding
+  // (another order per lane). bench/adaptive_model puts "rows" with search cells of h / 2
+  // at 0.58 of the adaptive passes' candidate iterations (32nd session); not yet timed.
+  bool lane_split_rows = false;
   int group_min_neighbors = 24;
   int staged_capacity = 3072;
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)

@@ -49,7 +49,10 @@ struct GridGeom {
 // range [s, e). Consecutive lanes read consecutive particles, so the loads of a team
 // (and of the neighbouring particles in the warp, which scan the same rows) stay
 // coalesced, and every lane gets about 1/T of the candidates of every row. One lane
-// (the default) takes every candidate in order.
+// (the default) takes every candidate in order. Where the grid's lanes_take_rows is set
+// (performance.lane_split = "rows"), lane l instead takes every candidate of the rows
+// l, l + T, ... that the walk does not cull, in order: rows of a few candidates (cells
+// of h / 2) then cost each lane a quarter of the rows' overhead instead of all of it.
 struct RowSplit {
   int lane = 0, mask = 0;  // mask = T - 1 (T is a power of two)
 };
@@ -63,6 +66,8 @@ struct GridView {
   // one): cell k holds [off[k], off[k+1]). With them a row of cells is one range read
   // with two loads, however many cells it spans; without them, start/end are walked.
   const uint32_t* off = nullptr;
+  // performance.lane_split = "rows" (RowSplit): the lanes of a team take whole rows.
+  bool lanes_take_rows = false;
 
   // Calls f(j) for every particle j in the cells overlapping the cube [x-r, x+r].
   // With r <= cell this is the classic 27-cell loop; larger r visits more cells.
@@ -79,6 +84,20 @@ struct GridView {
   // candidates beyond r are dropped, which contribute nothing: results are unchanged.
   template <class F>
   SPH_HD SPH_INLINE void for_each_candidate(Vec3 x, float r, RowSplit& rows, F&& f) const {
+    if (lanes_take_rows && rows.mask != 0) {
+      // Every lane walks the same rows (they depend on x and r only) and counts them; it
+      // loads the range of, and visits, only its own.
+      RowWalk w = row_walk(x, r);
+      uint32_t k0, k1, q = 0u;
+      while (next_row(w, k0, k1)) {
+        if ((q++ & uint32_t(rows.mask)) != uint32_t(rows.lane)) continue;
+        uint32_t s, e;
+        if (!row_range(k0, k1, s, e)) continue;
+        SPH_UNROLL_CANDIDATES
+        for (uint32_t j = s; j < e; ++j) f(j);
+      }
+      return;
+    }
     walk(x, r, [&](uint32_t s, uint32_t e) { visit_row(s, e, rows, f); });
   }
   // Calls visit(cy, cz, xl, xh) for every row of cells that for_each_candidate visits, in
@@ -135,6 +154,12 @@ struct GridView {
   // default, is for_each_candidate).
   template <class Pos, class F>
   SPH_HD SPH_INLINE void for_each_near(Vec3 x, float r, RowSplit& rows, const Pos& pos, F&& f) const {
+#if SPH_PRETEST != 0
+    if (lanes_take_rows && rows.mask != 0) {  // (no pretest with whole rows per lane)
+      for_each_candidate(x, r, rows, f);
+      return;
+    }
+#endif
 #if SPH_PRETEST == 2
     // Queued: a lane keeps its hits (candidates within the search radius) in a queue of
     // SPH_QUEUE entries across rows and runs the body for them in a burst, at the end of a
@@ -223,6 +248,24 @@ struct GridView {
 #else
     while (next_row(w, k0, k1)) visit(off[k0], off[k1 + 1]);
 #endif
+  }
+  // The candidate range [s, e) of the cells k0..k1 of one row (false: all empty).
+  SPH_HD SPH_INLINE bool row_range(uint32_t k0, uint32_t k1, uint32_t& s, uint32_t& e) const {
+    if (off) {
+      s = off[k0];
+      e = off[k1 + 1];
+      return s < e;
+    }
+    s = kEmptyCell;
+    e = 0;
+    for (uint32_t k = k0; k <= k1; ++k) {
+      const uint32_t ks = start[k];
+      if (ks != kEmptyCell) {
+        if (s == kEmptyCell) s = ks;
+        e = end[k];
+      }
+    }
+    return s != kEmptyCell;
   }
   // The rows of cells (cy, cz) of the cube [x - r, x + r], walked in key order.
   struct RowWalk {

@@ -890,7 +890,9 @@ class WorldImpl final : public World {
                         s.template get<int>(F_NBRS)};
   }
   GridView grid_view(int l) {
-    return GridView{m_geom[l], nullptr, nullptr, cell_first()};
+    GridView v{m_geom[l], nullptr, nullptr, cell_first()};
+    v.lanes_take_rows = m_scene.lane_split_rows;  // performance.lane_split
+    return v;
   }
 
   // What to change when the grids would need too many cells (the key that sets the
