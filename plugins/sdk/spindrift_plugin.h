@@ -42,7 +42,10 @@
 // after them (fuse_integrate, cuda_graphs) without changing the size.
 // 5: SceneConfig::neighbor_list (SceneConfig grows) and NeighborPack's list fields; also
 // SceneConfig::background_writes, in padding after write_frames.
-#define SPINDRIFT_PLUGIN_ABI_VERSION 6u
+// 6: CUDA graphs emulated on the CPU backend (docs/plugins.md).
+// 7: GridView::lanes_take_rows (GridView grows; a plugin's own walks read it) and
+// SceneConfig::lane_split_rows, in padding after team_groups (performance.lane_split).
+#define SPINDRIFT_PLUGIN_ABI_VERSION 7u
 // The entry point's name, looked up with dlsym.
 #define SPINDRIFT_PLUGIN_ENTRY_NAME "spindrift_plugin_entry"
 
