@@ -1,6 +1,6 @@
 // A CPU model of the adaptive scenes' neighbour walks (32nd session): where split_merge's
-// density and force passes spend their candidate iterations, and what search cells of
-// h_H / 2 for the level-1 grid would change. It runs a scene on the CPU backend for STEPS
+// density and force passes spend their candidate iterations, and what finer search
+// cells and whole rows per lane (performance.lane_split) would change. It runs a scene on the CPU backend for STEPS
 // steps, then, for every particle and both grids, walks the rows of cells the engine's
 // search walks (GridView::row_walk / next_row: the box cell_of(x -+ r), rows culled by
 // the sphere and trimmed to its chord; radius max(h_i, h_level) as fluid_search_radius),
@@ -8,22 +8,29 @@
 // particle walks the level-1 grid only where a level-1 particle lies within h_L of its
 // level-0 cell (SphConsts::level1_near).
 //
-// Cost model of a team of T lanes (performance.lanes_per_particle; 4 in split_merge):
-// "interleaved" (the engine: lane l takes candidates l, l + T, ... of every row) costs a
-// lane sum over rows of (ROW + ceil(n / T)); "row split" (lane l takes the rows l, l + T,
-// ... of a grid) costs it sum over its rows of (ROW + n), the team the busiest lane. ROW
-// is a row's overhead in candidate iterations (the culling arithmetic and the offset
-// loads; default 2). A warp holds 32 / T consecutive particles of the sorted order
-// (level-0 cells first, then level-1 cells) and takes as long as its busiest team; the
-// sum over warps is the model's pass cost. A model: it ignores the wall grids, the
-// border cells (never culled in the engine) and the pair body.
-//   build/bench/adaptive_model SCENE STEPS [KEY=VALUE ...]   (env ROW=2, LANES=4)
+// Cost model of a team of T lanes (performance.lanes_per_particle; 4 in split_merge),
+// whose lanes run in step: "interleaved" (the default: lane l takes candidates l, l + T,
+// ... of every row) costs the team CULL (the culling arithmetic) for every row of the
+// box, and LOAD (the row's range) plus ceil(n / T) for every row the sphere reaches;
+// "rows" (performance.lane_split = "rows": the box's rows dealt out T at a time before
+// culling, lane l culling and taking the row at place l, whole) costs per group of T rows
+// one CULL, one LOAD where any of them is reached, and its longest row's n. CULL and LOAD
+// are in candidate iterations (default 1 each). A warp holds 32 / T consecutive particles
+// of the sorted order (level-0 cells first, then level-1 cells; the engine hands them out
+// from the last, which shifts the warps' boundaries) and lasts as long as its busiest
+// team; the sum over warps is the model's pass cost. It reports level-0 cells of h_L and
+// h_L / 2 and level-1 cells of h_H and h_H / 2. A model: it ignores the wall grids, the
+// border cells (never culled in the engine), the pair body, the loads' coalescing, and
+// marks level1_near over 3 x 3 x 3 cells of h_L on a grid of its own (the engine marks
+// within h_L of each level-0 cell).
+//   build/bench/adaptive_model SCENE STEPS [KEY=VALUE ...]   (env CULL=1, LOAD=1, LANES=4)
 // The state after STEPS steps is kept in $WARP_MODEL_DIR (default /tmp) for the next call.
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
-#include <numeric>
 #include <string>
 #include <vector>
 
@@ -79,7 +86,7 @@ Grid build(const std::vector<float>& pos, const std::vector<int>& who, float cel
 
 struct Walk {
   double rows = 0, cand = 0, nbrs = 0;
-  std::vector<int> row_n;  // candidates per visited row, in walk order
+  std::vector<int> row_n;  // candidates per row of the box in walk order, -1 where culled
 };
 
 // The engine's row walk of grid g from x with radius r (GridView::row_walk, next_row).
@@ -95,7 +102,10 @@ void walk(const Grid& g, const std::vector<float>& pos, const std::vector<float>
       const float y0 = g.lo[1] + float(cy) * g.cell;
       const float dy = x[1] < y0 ? y0 - x[1] : (x[1] > y0 + g.cell ? x[1] - y0 - g.cell : 0.f);
       const float d2 = dy * dy + dz * dz;
-      if (d2 > rr2) continue;
+      if (d2 > rr2) {
+        w.row_n.push_back(-1);  // culled: its culling is paid all the same
+        continue;
+      }
       const float rx = std::sqrt(rr2 - d2);
       const int xl = std::max(lo[0], g.cidx(x[0] - rx, 0)), xh = std::min(up[0], g.cidx(x[0] + rx, 0));
       const int s = g.pre[g.lin(xl, cy, cz)], e = g.pre[g.lin(xh, cy, cz) + 1];
@@ -112,29 +122,40 @@ void walk(const Grid& g, const std::vector<float>& pos, const std::vector<float>
   }
 }
 
-double lane_cost_interleaved(const std::vector<int>& rows, int T, double R) {
+// A team's cost (its lanes run in step). Interleaved: every lane culls every row of the
+// box, and for each row the sphere reaches loads its range and takes a T-th of its
+// candidates. Whole rows: the box's rows are dealt out T at a time before culling, so a
+// group of T rows costs one culling, one range load where any of them is reached, and
+// its longest row's candidates.
+double lane_cost_interleaved(const std::vector<int>& rows, int T, double cull, double load) {
   double c = 0;
-  for (int n : rows) c += R + double((n + T - 1) / T);
+  for (int n : rows) c += cull + (n >= 0 ? load + double((n + T - 1) / T) : 0.0);
   return c;
 }
-double lane_cost_row_split(const std::vector<int>& rows, int T, double R) {
-  std::vector<double> lane(T, 0.0);
-  for (size_t k = 0; k < rows.size(); ++k) lane[k % T] += R + rows[k];
-  return *std::max_element(lane.begin(), lane.end());
+double lane_cost_row_split(const std::vector<int>& rows, int T, double cull, double load) {
+  double c = 0;
+  for (size_t k = 0; k < rows.size(); k += size_t(T)) {
+    int longest = -1;
+    const size_t end = std::min(rows.size(), k + size_t(T));
+    for (size_t q = k; q < end; ++q) longest = std::max(longest, rows[q]);
+    c += cull + (longest >= 0 ? load + double(longest) : 0.0);
+  }
+  return c;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    fprintf(stderr, "usage: adaptive_model SCENE STEPS [KEY=VALUE ...]   (env ROW=2, LANES=4)\n");
+    fprintf(stderr, "usage: adaptive_model SCENE STEPS [KEY=VALUE ...]   (env CULL=1, LOAD=1, LANES=4)\n");
     return 2;
   }
   const std::string scene = argv[1];
   const int steps = std::atoi(argv[2]);
   std::vector<std::string> sets;
   for (int k = 3; k < argc; ++k) sets.push_back(argv[k]);
-  const double R = getenv("ROW") ? std::atof(getenv("ROW")) : 2.0;
+  const double CULL = getenv("CULL") ? std::atof(getenv("CULL")) : 1.0;
+  const double LOAD = getenv("LOAD") ? std::atof(getenv("LOAD")) : 1.0;
   const int T = getenv("LANES") ? std::atoi(getenv("LANES")) : 4;
   if (T < 1 || T > 32 || (T & (T - 1)) != 0) {
     fprintf(stderr, "LANES must be 1, 2, 4, 8, 16 or 32\n");
@@ -193,8 +214,9 @@ int main(int argc, char** argv) {
   const float hH = 0.5f * hL;
   std::vector<int> low, high;
   for (int i = 0; i < n; ++i) (h[i] > 0.75f * hL ? low : high).push_back(i);
-  printf("%s after %d steps: %zu level-0 and %zu level-1 particles, h_L %.4f, %d lanes, row overhead %.1f\n",
-         sc.name.c_str(), steps, low.size(), high.size(), hL, T, R);
+  printf("%s after %d steps: %zu level-0 and %zu level-1 particles, h_L %.4f, %d lanes, a row's culling %.1f and "
+         "range load %.1f candidate iterations\n",
+         sc.name.c_str(), steps, low.size(), high.size(), hL, T, CULL, LOAD);
   // The sorted order: level-0 particles by level-0 cell, then level-1 by level-1 cell.
   // c0, c1: level-0 cells of h_L / c0 (performance.cells_per_h), level-1 cells of h_H / c1.
   printf("\n%-28s %8s %13s %13s %13s %13s %13s %13s\n", "class", "count", "rows L0", "cand L0", "nbrs L0", "rows L1",
@@ -239,10 +261,10 @@ int main(int argc, char** argv) {
         rows[cls][0] += w0.rows, rows[cls][1] += w1.rows;
         cand[cls][0] += w0.cand, cand[cls][1] += w1.cand;
         nbr[cls][0] += w0.nbrs, nbr[cls][1] += w1.nbrs;
-        const double i0 = lane_cost_interleaved(w0.row_n, T, R), i1 = lane_cost_interleaved(w1.row_n, T, R);
+        const double i0 = lane_cost_interleaved(w0.row_n, T, CULL, LOAD), i1 = lane_cost_interleaved(w1.row_n, T, CULL, LOAD);
         cost[0][t] = i0 + i1;
-        cost[1][t] = i0 + lane_cost_row_split(w1.row_n, T, R);
-        cost[2][t] = lane_cost_row_split(w0.row_n, T, R) + lane_cost_row_split(w1.row_n, T, R);
+        cost[1][t] = i0 + lane_cost_row_split(w1.row_n, T, CULL, LOAD);
+        cost[2][t] = lane_cost_row_split(w0.row_n, T, CULL, LOAD) + lane_cost_row_split(w1.row_n, T, CULL, LOAD);
       }
       printf("level-0 cells of h_L / %d, level-1 cells of h_H / %d\n", c0, c1);
       const char* name[3] = {"  level 0, L1 grid skipped", "  level 0 next to level 1", "  level 1"};

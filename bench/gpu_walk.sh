@@ -389,7 +389,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   elif [ "$MODE" = split ]; then
     # 32nd session: performance.lane_split "rows" (a team's lanes take whole rows, not
     # every T-th candidate of each row) with level-0 search cells of h_L and h_L / 2, which
-    # bench/adaptive_model puts at 0.58 of split_merge's candidate iterations: the parity
+    # bench/adaptive_model puts at 0.73 of split_merge's warp iterations: the parity
     # test (its lane_split tuning among them), whole runs of the adaptive scenes, low_res
     # and dam_break_pillar (two rounds), then the paper's list with both set (its quality
     # against the defaults' list, bench/RESULTS.md, 32nd session).

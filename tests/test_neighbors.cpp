@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <map>
 #include <random>
 #include <set>
 #include <vector>
@@ -129,7 +130,7 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
   // distance-pretested search (for_each_fluid_near).
   std::vector<Vec4> posh(static_cast<size_t>(n));
   for (int j = 0; j < n; ++j) posh[size_t(j)] = Vec4{b.sorted[j].x, b.sorted[j].y, b.sorted[j].z, C.level_h[b.level_sorted[j]]};
-  int64_t pairs = 0, visited = 0, pretested = 0, runs = 0;
+  int64_t pairs = 0, visited = 0, pretested = 0, whole = 0, shared = 0;
   for (int i = 0; i < n; ++i) {
     float hi = C.level_h[b.level_sorted[i]];
     // Whether j is a neighbour of i: within max(h_i, h_j) (Section 4.1).
@@ -138,15 +139,10 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
       return length2(b.sorted[i] - b.sorted[j]) <= hm * hm;
     };
     std::set<uint32_t> found, expect, candidates;
-    // With whole rows per lane, a lane's candidates come in runs of consecutive indices
-    // (whole rows): fewer runs than candidates where rows hold several.
     for (int lane = 0; lane < lanes; ++lane) {
       RowSplit rows{lane, lanes - 1};
       std::vector<uint32_t> lane_pairs, near_pairs;  // this lane's neighbours in visiting order
-      uint32_t last = kEmptyCell;
       for_each_fluid_candidate(grids, C, b.sorted[i], hi, rows, [&](uint32_t j) {
-        runs += (j != last + 1u);
-        last = j;
         EXPECT_TRUE(candidates.insert(j).second) << "candidate " << j << " visited twice";
         ++visited;
         if (is_pair(int(j))) {
@@ -165,15 +161,40 @@ void check_against_brute_force(const std::vector<Vec3>& pts, const std::vector<i
     for (int j = 0; j < n; ++j)
       if (is_pair(j)) expect.insert(uint32_t(j));
     ASSERT_EQ(found, expect) << "particle " << i;
+    // Which lane visits each candidate of the level-0 walk, row by row (dense offsets):
+    // with lane_split "rows" one lane takes every candidate of a row; otherwise the lanes
+    // share a row of two candidates or more.
+    if (offsets && lanes > 1) {
+      const float r0 = fluid_search_radius(C, 0, b.sorted[i], hi);
+      std::map<uint32_t, int> lane_of;
+      for (int lane = 0; lane < lanes; ++lane) {
+        RowSplit rows{lane, lanes - 1};
+        grids[0].for_each_candidate(b.sorted[i], r0, rows, [&](uint32_t j) { lane_of[j] = lane; });
+      }
+      const GridGeom& g = b.geom[0];
+      grids[0].for_each_row(b.sorted[i], r0, [&](int cy, int cz, int xl, int xh) {
+        const uint32_t s0 = off[g.key_offset + g.linear(xl, cy, cz)], e0 = off[g.key_offset + g.linear(xh, cy, cz) + 1];
+        if (e0 - s0 < 2) return;
+        bool one = true;
+        for (uint32_t j = s0; j < e0; ++j) {
+          ASSERT_TRUE(lane_of.count(j)) << "candidate " << j << " of a walked row not visited";
+          one = one && lane_of[j] == lane_of[s0];
+        }
+        (one ? whole : shared) += 1;
+      });
+    }
     pairs += int64_t(found.size());
   }
   EXPECT_GT(pairs, n);  // the sets are not trivially just "self"
-  // Lanes that share rows take every T-th candidate (runs of one, but where a lane's
-  // last candidate of a row and its first of the next happen to be neighbours in the
-  // order); lanes that take rows take them whole (a run per row; these sparse points
-  // hold 1.2 to 2.4 candidates per row).
-  if (lanes > 1 && lanes_take_rows) EXPECT_LT(runs * 10, visited * 9);
-  if (lanes > 1 && !lanes_take_rows) EXPECT_GT(runs * 100, visited * 95);
+  if (offsets && lanes > 1) {
+    if (lanes_take_rows) {
+      EXPECT_GT(whole, 0);
+      EXPECT_EQ(shared, 0);  // every row of two candidates or more went to one lane
+    } else {
+      EXPECT_EQ(whole, 0);   // every such row was shared
+      EXPECT_GT(shared, 0);
+    }
+  }
 #if SPH_PRETEST
   // The pretest drops candidates beyond the radius (not with whole rows per lane, which
   // take the plain walk).

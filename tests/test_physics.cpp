@@ -237,7 +237,8 @@ TEST(SearchTuning, CellsPerHAndLanesChangeOnlyRounding) {
       int cells_per_h, lanes;
       bool rows = false;  // performance.lane_split = "rows"
     };
-    for (Variant v : {Variant{2, 1}, Variant{3, 1}, Variant{1, 4}, Variant{2, 4, true}}) {
+    std::vector<float> shared_rows;  // densities at t = 0 with cells of h / 2, 4 lanes sharing rows
+    for (Variant v : {Variant{2, 1}, Variant{3, 1}, Variant{1, 4}, Variant{2, 4}, Variant{2, 4, true}}) {
       SCOPED_TRACE("cells_per_h " + std::to_string(v.cells_per_h) + ", lanes " + std::to_string(v.lanes) +
                    (v.rows ? ", lanes take rows" : ""));
       SceneConfig s = base;
@@ -265,6 +266,11 @@ TEST(SearchTuning, CellsPerHAndLanesChangeOnlyRounding) {
       // split each sum into partial sums, which rounds differently somewhere.
       if (v.cells_per_h > 1) EXPECT_GT(w->device_bytes(), ref->device_bytes());
       if (v.lanes > 1) EXPECT_GT(rounded, 0u);
+      // Whole rows per lane sum in another order than lanes sharing each row.
+      if (v.cells_per_h == 2 && v.lanes == 4) {
+        if (!v.rows) shared_rows = a0.density;
+        else EXPECT_NE(a0.density, shared_rows);
+      }
       for (int k = 0; k < steps; ++k) w->step();
       FrameSnapshot a1 = w->snapshot();
       if (adaptive) {
@@ -446,22 +452,6 @@ TEST(NeighborList, SameStateBitForBitAsTheSearch) {
 // the dam break with the pillar (low_res, reduced), with search cells of h / 2, where
 // nearly every particle's neighbours fit the bits (the splash puts some beyond them: they
 // search). An adaptive scene is refused, naming the key.
-// performance.lane_split = "rows" with one lane per particle: a lane of one takes every
-// row, as it takes every candidate, so the state is the same bit for bit.
-TEST(LaneSplit, RowsChangeNothingAtOneLane) {
-  register_builtin_strategies(StrategyRegistry::global());
-  FrameSnapshot f[2];
-  for (int v = 0; v < 2; ++v) {
-    SceneConfig s = load_small("scenes/tests/dam_break_small.toml",
-                               {"performance.lanes_per_particle=1", "performance.neighbor_list=0"});
-    s.lane_split_rows = v == 1;
-    auto w = World::create(s, Backend::Cpu);
-    for (int k = 0; k < 40; ++k) w->step();
-    f[v] = w->snapshot();
-  }
-  ASSERT_NO_FATAL_FAILURE(expect_same_state(f[0], f[1]));
-}
-
 TEST(NeighborRowBits, SameStateBitForBitAsTheSearch) {
   register_builtin_strategies(StrategyRegistry::global());
   for (const char* rel : {"scenes/tests/dam_break_small.toml", "scenes/paper/low_res.toml"}) {

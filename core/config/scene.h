@@ -188,9 +188,10 @@ struct SceneConfig {
   // [performance] lane_split: how the lanes of a team (lanes_per_particle > 1) share a
   // particle's candidates (RowSplit, core/neighbors/grid.h): false "candidates" (the
   // default): every lane takes every T-th candidate of every row; true "rows": every lane
-  // takes every T-th row that the walk does not cull, whole. The sums change by rounding
-  // (another order per lane). bench/adaptive_model puts "rows" with search cells of h / 2
-  // at 0.58 of the adaptive passes' candidate iterations (32nd session); not yet timed.
+  // takes every T-th row of the search box (dealt out before culling), culls it and takes
+  // what is left of it whole. The sums change by rounding (another order per lane).
+  // bench/adaptive_model puts "rows" with search cells of h / 2 at 0.73 of the adaptive
+  // passes' warp iterations (32nd session); not yet timed.
   bool lane_split_rows = false;
   int group_min_neighbors = 24;
   int staged_capacity = 3072;

@@ -50,9 +50,11 @@ struct GridGeom {
 // (and of the neighbouring particles in the warp, which scan the same rows) stay
 // coalesced, and every lane gets about 1/T of the candidates of every row. One lane
 // (the default) takes every candidate in order. Where the grid's lanes_take_rows is set
-// (performance.lane_split = "rows"), lane l instead takes every candidate of the rows
-// l, l + T, ... that the walk does not cull, in order: rows of a few candidates (cells
-// of h / 2) then cost each lane a quarter of the rows' overhead instead of all of it.
+// (performance.lane_split = "rows"), the rows of the walk's box are dealt out before
+// culling: lane l takes rows l, l + T, ... (in the walk's order), culls them and takes
+// every candidate of what is left of them, in order. Rows of a few candidates (cells of
+// h / 2) then cost each lane a T-th of the rows' culling and range loads, and the lanes'
+// candidate loops run side by side over whole rows instead of a T-th of every row.
 struct RowSplit {
   int lane = 0, mask = 0;  // mask = T - 1 (T is a power of two)
 };
@@ -85,13 +87,16 @@ struct GridView {
   template <class F>
   SPH_HD SPH_INLINE void for_each_candidate(Vec3 x, float r, RowSplit& rows, F&& f) const {
     if (lanes_take_rows && rows.mask != 0) {
-      // Every lane walks the same rows (they depend on x and r only) and counts them; it
-      // loads the range of, and visits, only its own.
-      RowWalk w = row_walk(x, r);
-      uint32_t k0, k1, q = 0u;
-      while (next_row(w, k0, k1)) {
-        if ((q++ & uint32_t(rows.mask)) != uint32_t(rows.lane)) continue;
-        uint32_t s, e;
+      // The box's rows, in the walk's order, dealt out before culling: lane l takes rows
+      // l, l + T, ..., culls them itself and visits what is left of them, whole. The
+      // team's lanes step through their rows side by side.
+      const RowWalk w = row_walk(x, r);
+      const int ny = w.hi.y - w.lo.y + 1, nrows = ny * (w.hi.z - w.lo.z + 1);
+      for (int k = rows.lane; k < nrows; k += rows.mask + 1) {
+        const int cy = w.lo.y + k % ny, cz = w.lo.z + k / ny;
+        uint32_t k0, k1, s, e;
+        int xl, xh;
+        if (!row_keys(w, cy, cz, slab_distance(x.z, g.origin.z + float(cz) * g.cell), k0, k1, xl, xh)) continue;
         if (!row_range(k0, k1, s, e)) continue;
         SPH_UNROLL_CANDIDATES
         for (uint32_t j = s; j < e; ++j) f(j);
@@ -293,32 +298,13 @@ struct GridView {
   // Advances to the next row that is not culled; its cells along x are contiguous in key
   // space, [k0, k1]. False when no row is left.
   SPH_HD SPH_INLINE bool next_row(RowWalk& w, uint32_t& k0, uint32_t& k1) const {
-    const Vec3 x = w.x;
     for (; w.cz <= w.hi.z; ++w.cz, w.cy = w.lo.y) {
-      const float z0 = g.origin.z + float(w.cz) * g.cell;
-      const float dz = x.z < z0 ? z0 - x.z : (x.z > z0 + g.cell ? x.z - z0 - g.cell : 0.f);
+      const float dz = slab_distance(w.x.z, g.origin.z + float(w.cz) * g.cell);
       for (; w.cy <= w.hi.y; ++w.cy) {
-        const int cy = w.cy, cz = w.cz;
-        const float y0 = g.origin.y + float(cy) * g.cell;
-        const float dy = x.y < y0 ? y0 - x.y : (x.y > y0 + g.cell ? x.y - y0 - g.cell : 0.f);
-        const float d2 = dy * dy + dz * dz;
-        // Border cells also hold the (clamped) particles beyond the grid: never cull there.
-        const bool border = cy == 0 || cz == 0 || cy == g.ny - 1 || cz == g.nz - 1;
-        int xl = w.lo.x, xh = w.hi.x;
-        if (!border) {
-          if (d2 > w.rr2) continue;
-          const float rx = sqrtf(w.rr2 - d2);
-          xl = g.cell_index((x.x - rx - g.origin.x) * g.inv_cell, g.nx);
-          xh = g.cell_index((x.x + rx - g.origin.x) * g.inv_cell, g.nx);
-          if (xl < w.lo.x) xl = w.lo.x;
-          if (xh > w.hi.x) xh = w.hi.x;
-          if (xl == 0) xl = w.lo.x;  // border cells along x: keep the full range
-          if (xh == g.nx - 1) xh = w.hi.x;
-        }
-        k0 = g.key_offset + g.linear(xl, cy, cz);
-        k1 = g.key_offset + g.linear(xh, cy, cz);
-        w.row_y = cy;
-        w.row_z = cz;
+        int xl, xh;
+        if (!row_keys(w, w.cy, w.cz, dz, k0, k1, xl, xh)) continue;
+        w.row_y = w.cy;
+        w.row_z = w.cz;
         w.row_xl = xl;
         w.row_xh = xh;
         ++w.cy;  // resume after this row
@@ -326,6 +312,36 @@ struct GridView {
       }
     }
     return false;
+  }
+  // The distance from v to the slab [c0, c0 + cell] along one axis (0 inside).
+  SPH_HD SPH_INLINE float slab_distance(float v, float c0) const {
+    return v < c0 ? c0 - v : (v > c0 + g.cell ? v - c0 - g.cell : 0.f);
+  }
+  // Row (cy, cz) of walk w, dz its slab distance along z: false where the sphere misses
+  // it, else its cells xl..xh (the chord, or the box's whole x range at the grid's
+  // border) as keys k0..k1.
+  SPH_HD SPH_INLINE bool row_keys(const RowWalk& w, int cy, int cz, float dz, uint32_t& k0, uint32_t& k1, int& xl,
+                                  int& xh) const {
+    const Vec3 x = w.x;
+    const float dy = slab_distance(x.y, g.origin.y + float(cy) * g.cell);
+    const float d2 = dy * dy + dz * dz;
+    // Border cells also hold the (clamped) particles beyond the grid: never cull there.
+    const bool border = cy == 0 || cz == 0 || cy == g.ny - 1 || cz == g.nz - 1;
+    xl = w.lo.x;
+    xh = w.hi.x;
+    if (!border) {
+      if (d2 > w.rr2) return false;
+      const float rx = sqrtf(w.rr2 - d2);
+      xl = g.cell_index((x.x - rx - g.origin.x) * g.inv_cell, g.nx);
+      xh = g.cell_index((x.x + rx - g.origin.x) * g.inv_cell, g.nx);
+      if (xl < w.lo.x) xl = w.lo.x;
+      if (xh > w.hi.x) xh = w.hi.x;
+      if (xl == 0) xl = w.lo.x;  // border cells along x: keep the full range
+      if (xh == g.nx - 1) xh = w.hi.x;
+    }
+    k0 = g.key_offset + g.linear(xl, cy, cz);
+    k1 = g.key_offset + g.linear(xh, cy, cz);
+    return true;
   }
   SPH_HD SPH_INLINE static void prefetch_l1(const uint32_t* p) {
 #if defined(__CUDA_ARCH__)
