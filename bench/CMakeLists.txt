@@ -31,6 +31,6 @@ else()
 endif()
 add_executable(warp_model warp_model.cpp)
 target_link_libraries(warp_model PRIVATE spindrift_strategies spindrift_core)
-# The adaptive scenes' walks over both grids, and level-1 search cells of h_H / 2 (32nd session).
+# The adaptive scenes' walks over both grids, with finer search cells and whole rows per lane (32nd session).
 add_executable(adaptive_model adaptive_model.cpp)
 target_link_libraries(adaptive_model PRIVATE spindrift_strategies spindrift_core)

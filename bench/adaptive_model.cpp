@@ -26,7 +26,6 @@
 //   build/bench/adaptive_model SCENE STEPS [KEY=VALUE ...]   (env CULL=1, LOAD=1, LANES=4)
 // The state after STEPS steps is kept in $WARP_MODEL_DIR (default /tmp) for the next call.
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -34,6 +33,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/model_state.h"
 #include "core/config/scene.h"
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
@@ -173,14 +173,7 @@ int main(int argc, char** argv) {
     fprintf(stderr, "%s: not an adaptive scene (adaptivity.enabled = false)\n", scene.c_str());
     return 2;
   }
-  const char* dir = getenv("WARP_MODEL_DIR");
-  std::string dump = std::string(dir ? dir : "/tmp") + "/adaptive_model_" + sc.name + "_" + std::to_string(steps);
-  for (std::string k : sets) {
-    for (char& c : k)
-      if (!std::isalnum(static_cast<unsigned char>(c)) && c != '.') c = '_';
-    dump += "_" + k;
-  }
-  dump += ".bin";
+  const std::string dump = model_state_path("adaptive_model", sc, steps, sets);
   std::vector<float> pos, h;
   if (FILE* in = fopen(dump.c_str(), "rb")) {
     size_t n = 0;
@@ -217,6 +210,22 @@ int main(int argc, char** argv) {
   printf("%s after %d steps: %zu level-0 and %zu level-1 particles, h_L %.4f, %d lanes, a row's culling %.1f and "
          "range load %.1f candidate iterations\n",
          sc.name.c_str(), steps, low.size(), high.size(), hL, T, CULL, LOAD);
+  // level1_near: level-0 particles whose cell of h_L has a level-1 particle within h_L
+  // (here: in the 3 x 3 x 3 cells of h_L around it, the engine's reach for r = h_L).
+  const Grid gn = build(pos, high, hL, 3);
+  std::vector<uint8_t> near(gn.pre.size() - 1, 0);
+  for (int i : high) {
+    int c[3];
+    for (int a = 0; a < 3; ++a) c[a] = gn.cidx(pos[3 * i + a], a);
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          int q[3] = {c[0] + dx, c[1] + dy, c[2] + dz};
+          bool in = true;
+          for (int a = 0; a < 3; ++a) in = in && q[a] >= 0 && q[a] < gn.n[a];
+          if (in) near[gn.lin(q[0], q[1], q[2])] = 1;
+        }
+  }
   // The sorted order: level-0 particles by level-0 cell, then level-1 by level-1 cell.
   // c0, c1: level-0 cells of h_L / c0 (performance.cells_per_h), level-1 cells of h_H / c1.
   printf("\n%-28s %8s %13s %13s %13s %13s %13s %13s\n", "class", "count", "rows L0", "cand L0", "nbrs L0", "rows L1",
@@ -225,22 +234,6 @@ int main(int argc, char** argv) {
     for (int c1 : {1, 2}) {
       const Grid g0 = build(pos, low, hL / float(c0), 3 * c0);
       const Grid g1 = build(pos, high, hH / float(c1), 3 * c1);
-      // level1_near: level-0 particles whose cell of h_L has a level-1 particle within h_L
-      // (here: in the 3 x 3 x 3 cells of h_L around it, the engine's reach for r = h_L).
-      const Grid gn = build(pos, high, hL, 3);
-      std::vector<uint8_t> near(gn.pre.size() - 1, 0);
-      for (int i : high) {
-        int c[3];
-        for (int a = 0; a < 3; ++a) c[a] = gn.cidx(pos[3 * i + a], a);
-        for (int dz = -1; dz <= 1; ++dz)
-          for (int dy = -1; dy <= 1; ++dy)
-            for (int dx = -1; dx <= 1; ++dx) {
-              int q[3] = {c[0] + dx, c[1] + dy, c[2] + dz};
-              bool in = true;
-              for (int a = 0; a < 3; ++a) in = in && q[a] >= 0 && q[a] < gn.n[a];
-              if (in) near[gn.lin(q[0], q[1], q[2])] = 1;
-            }
-      }
       std::vector<int> order(g0.ord);
       order.insert(order.end(), g1.ord.begin(), g1.ord.end());
       // per class: 0 level 0 that skips the level-1 grid, 1 level 0 that walks it, 2 level 1

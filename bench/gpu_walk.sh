@@ -145,12 +145,17 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     run $HR $W
     [ $1 = 1 ] && run $HR $M
   }
+  # Any further "sfx macro list" triples are built alongside and timed in the same rounds.
   bounds_sweep() {
-    local sfx=$1 macro=$2 list=$3 n
-    build_variants "$sfx" "$macro" "$list"
+    local builds="$B" n
+    while [ $# -ge 3 ]; do
+      build_variants "$1" "$2" "$3"
+      for n in $3; do builds="$builds $B-$1$n"; done
+      shift 3
+    done
     wait
     stamp "variants built"
-    time_builds "$B $(for n in $list; do echo $B-$sfx$n; done)" hr_runs
+    time_builds "$builds" hr_runs
   }
   SM=scenes/paper/split_merge.toml
   LR=scenes/paper/low_res.toml
@@ -439,16 +444,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     # bounds at one lane, the default build (9 since the 32nd session, 10 before) against
     # DB (the 26th session swept 10 12 16 against 8).
     # With FB set (32nd session) the force pass's bounds FB are built and timed with them.
-    if [ -n "${FB:-}" ]; then
-      DB=${DB:-8 12}
-      build_variants d SPH_DENSITY_MIN_BLOCKS "$DB"
-      build_variants f SPH_FORCES_MIN_BLOCKS "$FB"
-      wait
-      stamp "variants built"
-      time_builds "$B $(for n in $DB; do echo $B-d$n; done) $(for n in $FB; do echo $B-f$n; done)" hr_runs
-    else
-      bounds_sweep d SPH_DENSITY_MIN_BLOCKS "${DB:-8 12}"
-    fi
+    bounds_sweep d SPH_DENSITY_MIN_BLOCKS "${DB:-8 12}" ${FB:+f SPH_FORCES_MIN_BLOCKS "$FB"}
   elif [ "$MODE" = cells ]; then
     BC="--set performance.boundary_cells_per_h"
     for rep in 1 2; do

@@ -18,13 +18,13 @@
 // arguments; ENGINE_GRID=1 puts the cells on the engine's grid (the domain's lower
 // corner less the margin, clamped at its faces) instead of the particles' bounding box.
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <numeric>
 #include <string>
 #include <vector>
+#include "bench/model_state.h"
 #include "core/config/scene.h"
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
@@ -43,14 +43,7 @@ int main(int argc, char** argv) {
   SceneConfig sc = load_scene(scene, sets);
   auto w = World::create(sc, Backend::Cpu);
   FrameSnapshot f;
-  const char* dir = getenv("WARP_MODEL_DIR");
-  std::string dump = std::string(dir ? dir : "/tmp") + "/warp_model_" + sc.name + "_" + std::to_string(steps);
-  for (std::string k : sets) {
-    for (char& c : k)
-      if (!std::isalnum(static_cast<unsigned char>(c)) && c != '.') c = '_';
-    dump += "_" + k;
-  }
-  dump += ".bin";
+  const std::string dump = model_state_path("warp_model", sc, steps, sets);
   bool cached = false;
   if (FILE* in = fopen(dump.c_str(), "rb")) {
     size_t n = 0;

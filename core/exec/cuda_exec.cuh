@@ -46,7 +46,8 @@ __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
 // 26th session (on the H100 high_res 0.6715 against 0.6996 ms/step with 8, the 4M scene
 // 4.91 against 5.04; 12 no faster than 8, 16 slower: bench/gpu_walk.sh MODE=bounds).
 // Since the neighbour row bits (30th session) the pass records the bits too, and 9 (the
-// default since the 32nd session: 56 registers against 48 and fewer spills) is faster on
+// default since the 32nd session; ptxas: 56 registers and 68 B of spill loads against 48
+// and 86 B) is faster on
 // the H100: high_res 0.5146 / 0.5118 against 0.5298 / 0.5267 ms/step, 4M 3.208 against
 // 3.246; 12 is 6.5 % slower on the H200 (bench/RESULTS.md, 32nd session).
 #ifndef SPH_DENSITY_MIN_BLOCKS

@@ -207,17 +207,9 @@ struct GridView {
     RowWalk w = row_walk(x, r);
     uint32_t k0, k1;
     if (!off) {
-      while (next_row(w, k0, k1)) {
-        uint32_t s = kEmptyCell, e = 0;
-        for (uint32_t k = k0; k <= k1; ++k) {
-          uint32_t ks = start[k];
-          if (ks != kEmptyCell) {
-            if (s == kEmptyCell) s = ks;
-            e = end[k];
-          }
-        }
-        if (s != kEmptyCell) visit(s, e);
-      }
+      uint32_t s, e;
+      while (next_row(w, k0, k1))
+        if (row_range(k0, k1, s, e)) visit(s, e);
       return;
     }
 #if SPH_ROW_PREFETCH == 1
@@ -254,7 +246,8 @@ struct GridView {
     while (next_row(w, k0, k1)) visit(off[k0], off[k1 + 1]);
 #endif
   }
-  // The candidate range [s, e) of the cells k0..k1 of one row (false: all empty).
+  // The candidate range [s, e) of the cells k0..k1 of one row (false: all empty): two
+  // loads with the dense offsets, else the cells' start/end walked.
   SPH_HD SPH_INLINE bool row_range(uint32_t k0, uint32_t k1, uint32_t& s, uint32_t& e) const {
     if (off) {
       s = off[k0];
