@@ -55,6 +55,10 @@
 #     performance.lane_split "rows" and cells_per_h 2 on the adaptive scenes, low_res and
 #     dam_break_pillar (two rounds), the parity test, the paper's list with both set, then
 #     (QUICK=0) every target and ctest -L gpu
+#   source .device/prelude.sh && MODE=auto bash bench/gpu_walk.sh    # (33rd session)
+#     cells_per_h and lane_split "auto" (2 and "rows" on the CUDA backend): the parity
+#     suite, high_res with lane_split candidates and rows, the adaptive scenes and low_res
+#     with the new and the old defaults (two rounds), 4M, the paper's list, ctest -L gpu
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -65,7 +69,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid or split, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split or auto, not '$MODE'" >&2; exit 2 ;; esac
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -77,7 +81,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
-  [ "$MODE" = order ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
+  [ "$MODE" = order ] || [ "$MODE" = auto ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
@@ -415,6 +419,31 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       stamp "the paper's list with lane_split rows and cells_per_h 2"
       bash bench/gpu_ablation.sh $B --set performance.lane_split='"rows"' --set performance.cells_per_h=2 2>&1 | tail -22
     fi
+    quick_or_ctest
+  elif [ "$MODE" = auto ]; then
+    # 33rd session: cells_per_h and lane_split "auto" (cells of h_L / 2 and whole rows per
+    # lane on the CUDA backend). The whole parity suite, then whole runs of high_res (whose
+    # ablation run with lane_split "rows" and cells_per_h 2 set took 1.17 ms/step in MODE=split,
+    # twice its 0.52), the adaptive scenes and low_res with the new and the old defaults (two
+    # rounds), the 4M scene, the paper's list with the defaults, ctest -L gpu.
+    stamp "parity suite"
+    timeout 200 $B/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12
+    OLD="--set performance.lane_split=\"candidates\" --set performance.cells_per_h=1"
+    for rep in 1 2; do
+      stamp "whole runs, round $rep"
+      run $HR $W
+      run $HR $W --set performance.lane_split='"candidates"'
+      run $HR $W --set performance.lane_split='"rows"' --set performance.cells_per_h=2
+      for sc in $SM scenes/paper/split_only.toml $LR; do
+        run $sc $W
+        run $sc $W $OLD
+      done
+    done
+    stamp "4M"
+    run $HR $M
+    run $HR $M --set performance.lane_split='"candidates"'
+    stamp "the paper's list with the defaults"
+    bash bench/gpu_ablation.sh $B 2>&1 | tail -22
     quick_or_ctest
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"

@@ -407,6 +407,21 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("\"auto\" or one of 1, 2, 4, 8, 16, 32, not \"many\""), npos) << msg;
   msg = load_error(kBase, {"performance.cells_per_h=4"});
   EXPECT_NE(msg.find("performance.cells_per_h"), npos) << msg;
+  msg = load_error(kBase, {"performance.cells_per_h=\"many\""});
+  EXPECT_NE(msg.find("\"auto\" or an integer in [1, 3], not \"many\""), npos) << msg;
+  // cells_per_h "auto" (0, the default): 2 on the CUDA backend, 1 on the CPU, 2 with the
+  // row bits on either; a number is kept.
+  const SceneConfig def = load_scene_from_string(kBase, kFile);
+  EXPECT_EQ(def.cells_per_h, 0);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.cells_per_h=\"auto\""}).cells_per_h, 0);
+  EXPECT_EQ(def.resolved_for(true).cells_per_h, 2);
+  EXPECT_EQ(def.resolved_for(false).cells_per_h, 1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.cells_per_h=3"}).resolved_for(true).cells_per_h, 3);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.cells_per_h=1"}).resolved_for(true).cells_per_h, 1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.neighbor_list=\"row_bits\""})
+                .resolved_for(false)
+                .cells_per_h,
+            2);
   EXPECT_TRUE(load_scene_from_string(kBase, kFile).fuse_integrate);
   EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.fuse_integrate=false"}).fuse_integrate);
   msg = load_error(kBase, {"performance.fuse_integrate=\"yes\""});
@@ -460,7 +475,7 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("key 'performance.neighbor_list'"), npos) << msg;
   EXPECT_NE(msg.find("row_bits"), npos) << msg;  // the message lists the choices
   EXPECT_NE(msg.find("\"auto\""), npos) << msg;
-  msg = load_error(kBase, {"performance.neighbor_list=\"row_bits\""});  // cells of h (the default)
+  msg = load_error(kBase, {"performance.neighbor_list=\"row_bits\"", "performance.cells_per_h=1"});  // cells of h
   EXPECT_NE(msg.find("cells_per_h"), npos) << msg;
   msg = load_error(kBase, {"performance.neighbor_list=\"row_bits\"", "performance.cells_per_h=2",
                            "adaptivity.enabled=true"});
@@ -556,10 +571,16 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("performance.team_groups"), npos) << msg;
   msg = load_error(kBase, {"performance.group_min_neighbors=-1"});
   EXPECT_NE(msg.find("performance.group_min_neighbors"), npos) << msg;
-  // lane_split: "candidates" (false) by default, "rows" true; anything else names both.
-  EXPECT_FALSE(load_scene_from_string(kBase, kFile).lane_split_rows);
-  EXPECT_TRUE(load_scene_from_string(kBase, kFile, {"performance.lane_split=\"rows\""}).lane_split_rows);
-  EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.lane_split=\"candidates\""}).lane_split_rows);
+  // lane_split: "auto" (-1) by default, which resolves to "rows" (1) on the CUDA backend and
+  // "candidates" (0) on the CPU; "rows" and "candidates" are kept; anything else names them.
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).lane_split_rows, -1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.lane_split=\"auto\""}).lane_split_rows, -1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).resolved_for(true).lane_split_rows, 1);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).resolved_for(false).lane_split_rows, 0);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.lane_split=\"rows\""}).resolved_for(false).lane_split_rows, 1);
+  EXPECT_EQ(
+      load_scene_from_string(kBase, kFile, {"performance.lane_split=\"candidates\""}).resolved_for(true).lane_split_rows,
+      0);
   msg = load_error(kBase, {"performance.lane_split=\"cells\""});
   EXPECT_NE(msg.find("performance.lane_split"), npos) << msg;
   EXPECT_NE(msg.find("rows"), npos) << msg;

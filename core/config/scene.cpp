@@ -166,8 +166,12 @@ void read_performance(const Params& root, SceneConfig& sc) {
   else if (p.has("lanes_per_particle"))
     sc.lanes_per_particle = lanes_in(p, "lanes_per_particle", std::nullopt, 1, "\"auto\"");
   // Level-0 search cells of h_L / cells_per_h: 1 is the classic 27-cell search, 2 and 3
-  // visit fewer candidates per neighbour in more rows (docs/benchmarks.md has the timings).
-  sc.cells_per_h = int(p.get_int_in("cells_per_h", sc.cells_per_h, 1, 3));
+  // visit fewer candidates per neighbour in more rows (docs/benchmarks.md has the timings);
+  // "auto" (0 here, the default): 2 on the CUDA backend, 1 on the CPU (resolved_for()).
+  if (is_auto(p, "cells_per_h", "\"auto\" or an integer in [1, 3]"))
+    sc.cells_per_h = 0;
+  else if (p.has("cells_per_h"))
+    sc.cells_per_h = int(p.get_int_in("cells_per_h", 1, 1, 3));
   // heavy_lanes: adaptive worlds only; the coarse particles next to fine ones (about twice
   // the neighbours of the others) get this many lanes in launches of their own.
   // 0 keeps one launch for every particle.
@@ -241,9 +245,13 @@ void read_performance(const Params& root, SceneConfig& sc) {
     sc.team_groups = v == "auto" ? -1 : v == "walls" ? 1 : v == "neighbors" ? 2 : 0;
   }
   sc.group_min_neighbors = int(p.get_int_in("group_min_neighbors", sc.group_min_neighbors, 0, 100000));
-  // lane_split: "candidates" (every T-th candidate of every row per lane) or "rows" (every
-  // T-th row per lane, whole): how the lanes of a team share a particle's search.
-  if (p.has("lane_split")) sc.lane_split_rows = p.get_enum("lane_split", {"candidates", "rows"}) == "rows";
+  // lane_split: "candidates" (every T-th candidate of every row per lane), "rows" (every
+  // T-th row per lane, whole) or "auto" (rows on the CUDA backend): how the lanes of a team
+  // share a particle's search.
+  if (p.has("lane_split")) {
+    const std::string v = p.get_enum("lane_split", {"auto", "candidates", "rows"});
+    sc.lane_split_rows = static_cast<signed char>(v == "auto" ? -1 : v == "rows" ? 1 : 0);
+  }
   if (sc.staged_search && sc.lanes_per_particle > 1)
     p.fail("staged_search", "runs one thread per particle, but lanes_per_particle is " +
                                 std::to_string(sc.lanes_per_particle) +
@@ -700,7 +708,7 @@ std::string SceneConfig::row_bits_conflict() const {
   if (adaptivity.enabled)
     return "\"row_bits\" serves single-scale scenes (one grid), but adaptivity.enabled is true; use \"auto\", 0 "
            "or a number of slots";
-  if (cells_per_h != 2)
+  if (cells_per_h != 2 && cells_per_h != 0)  // 0: "auto", which gives the row bits 2
     return "\"row_bits\" needs search cells of h / 2 (its 5 x 5 rows of 8 candidates), but cells_per_h is " +
            std::to_string(cells_per_h) + "; set performance.cells_per_h = 2, or another neighbor_list";
   if (lanes_per_particle > 1)

@@ -130,7 +130,13 @@ struct SceneConfig {
   // 0 for "auto" (the default): more lanes while the particles alone do not fill the GPU
   // (WorldImpl::lanes(); bench/RESULTS.md has the timings). The CPU backend emulates it.
   int lanes_per_particle = 0;
-  int cells_per_h = 1;  // level-0 search cells of h_L / cells_per_h ([performance])
+  // [performance] cells_per_h: level-0 search cells of h_L / cells_per_h (1-3), or 0 for
+  // "auto" (the default): 2 on the CUDA backend, where cells of h_L / 2 with whole rows per
+  // lane (lane_split) beat cells of h_L on every scene timed (H100, 33rd session:
+  // split_merge -8 %, low_res -15 %; high_res has had 2 since the 19th session), 1 on the
+  // CPU backend (or 2 where neighbor_list is "row_bits", which needs it). World resolves
+  // it (resolved_for()).
+  int cells_per_h = 0;
   // [performance] heavy_lanes: in adaptive worlds, threads per particle (1-32, a power of
   // two) for the particles whose search widens next to fine ones (CrossingTest), in
   // launches of their own; 0 (the default; 8 lost on an H200, bench/RESULTS.md): one launch for all.
@@ -186,13 +192,14 @@ struct SceneConfig {
   // "none" otherwise (auto_team_groups; the world holds the resolved value).
   signed char team_groups = -1;
   // [performance] lane_split: how the lanes of a team (lanes_per_particle > 1) share a
-  // particle's candidates (RowSplit, core/neighbors/grid.h): false "candidates" (the
-  // default): every lane takes every T-th candidate of every row; true "rows": every lane
-  // takes every T-th row of the search box (dealt out before culling), culls it and takes
-  // what is left of it whole. The sums change by rounding (another order per lane).
-  // bench/adaptive_model puts "rows" with search cells of h / 2 at 0.73 of the adaptive
-  // passes' warp iterations (32nd session); not yet timed.
-  bool lane_split_rows = false;
+  // particle's candidates (RowSplit, core/neighbors/grid.h): 0 "candidates": every lane
+  // takes every T-th candidate of every row; 1 "rows": every lane takes every T-th row of
+  // the search box (dealt out before culling), culls it and takes what is left of it
+  // whole; -1 "auto" (the default): "rows" on the CUDA backend (with cells of h_L / 2,
+  // H100, 33rd session: split_merge 0.2864 -> 0.2633 ms/step, low_res 0.1550 -> 0.1312;
+  // bench/RESULTS.md), "candidates" on the CPU backend. The sums change by rounding
+  // (another order per lane). bool-sized, as the bool it was.
+  signed char lane_split_rows = -1;
   int group_min_neighbors = 24;
   int staged_capacity = 3072;
   double cohesion = 0.0;     // surface tension coefficient (Akinci 2013 cohesion kernel)
@@ -242,11 +249,13 @@ struct SceneConfig {
   // performance.neighbor_list.
   std::string row_bits_conflict() const;
   // This scene with the "auto" performance settings that World resolves when it is made
-  // (sort, cuda_graphs) set for a backend; neighbor_list stays as given (neighbor_list_slots()).
+  // (sort, cuda_graphs, cells_per_h, lane_split) set for a backend; neighbor_list stays as given (neighbor_list_slots()).
   SceneConfig resolved_for(bool cuda_backend) const {
     SceneConfig s = *this;
     if (s.counting_sort < 0) s.counting_sort = cuda_backend ? 1 : 0;
     if (s.cuda_graphs < 0) s.cuda_graphs = cuda_backend ? 1 : 0;
+    if (s.cells_per_h <= 0) s.cells_per_h = cuda_backend || s.neighbor_row_bits() ? 2 : 1;
+    if (s.lane_split_rows < 0) s.lane_split_rows = cuda_backend ? 1 : 0;
     return s;
   }
   // team_groups "auto" for a world on a backend with `particles` fluid particles at the

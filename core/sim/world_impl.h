@@ -891,7 +891,7 @@ class WorldImpl final : public World {
   }
   GridView grid_view(int l) {
     GridView v{m_geom[l], nullptr, nullptr, cell_first()};
-    v.lanes_take_rows = m_scene.lane_split_rows;  // performance.lane_split
+    v.lanes_take_rows = m_scene.lane_split_rows > 0;  // performance.lane_split (resolved)
     return v;
   }
 
