@@ -409,10 +409,10 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     for rep in 1 2; do
       stamp "whole runs, round $rep"
       for sc in $SM scenes/paper/split_only.toml $LR scenes/dam_break_pillar.toml; do
-        run $sc $W
-        run $sc $W $LS='"rows"'
-        run $sc $W $CH=2
-        run $sc $W $CH=2 $LS='"rows"'
+        run $sc $W $CH=1 $LS='"candidates"'
+        run $sc $W $CH=1 $LS='"rows"'
+        run $sc $W $CH=2 $LS='"candidates"'
+        run $sc $W $CH=2 $LS='"rows"'  # the defaults since the 33rd session
       done
     done
     if [ -x $B/bench/ablation ] || cmake --build $B -j 16 --target ablation > "$LOGD/build_ablation.log" 2>&1; then

@@ -94,7 +94,7 @@ TEST(Cli, HugeDomainsAreRefusedBeforeTheirWallsAreSampled) {
            std::to_string(ratio) + "\n[[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [0.2, 0.2, 0.2]\n";
   };
   auto r = run("run " + write_tmp("huge_cells", huge(65.0, 1.0)) +
-               " --backend cpu --out /tmp/spindrift_cli_out --progress none");
+               " --backend cpu --out /tmp/spindrift_cli_out --progress none --set performance.cells_per_h=1");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("grid cells; shrink [domain] or raise resolution.spacing"), std::string::npos) << r.out;
   // with finer search cells the advice names them too
@@ -102,8 +102,9 @@ TEST(Cli, HugeDomainsAreRefusedBeforeTheirWallsAreSampled) {
           " --backend cpu --out /tmp/spindrift_cli_out --progress none --set performance.cells_per_h=2");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("or lower performance.cells_per_h (2 now)"), std::string::npos) << r.out;
+  // (cells of h: with the default h / 2 the 40 m cube's 8.2e9 cells are refused first)
   r = run("run " + write_tmp("huge_walls", huge(40.0, 0.25)) +
-          " --backend cpu --out /tmp/spindrift_cli_out --progress none");
+          " --backend cpu --out /tmp/spindrift_cli_out --progress none --set performance.cells_per_h=1");
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("million boundary particles"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("resolution.boundary_spacing_ratio"), std::string::npos) << r.out;

@@ -407,21 +407,10 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("\"auto\" or one of 1, 2, 4, 8, 16, 32, not \"many\""), npos) << msg;
   msg = load_error(kBase, {"performance.cells_per_h=4"});
   EXPECT_NE(msg.find("performance.cells_per_h"), npos) << msg;
-  msg = load_error(kBase, {"performance.cells_per_h=\"many\""});
-  EXPECT_NE(msg.find("\"auto\" or an integer in [1, 3], not \"many\""), npos) << msg;
-  // cells_per_h "auto" (0, the default): 2 on the CUDA backend, 1 on the CPU, 2 with the
-  // row bits on either; a number is kept.
-  const SceneConfig def = load_scene_from_string(kBase, kFile);
-  EXPECT_EQ(def.cells_per_h, 0);
-  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.cells_per_h=\"auto\""}).cells_per_h, 0);
-  EXPECT_EQ(def.resolved_for(true).cells_per_h, 2);
-  EXPECT_EQ(def.resolved_for(false).cells_per_h, 1);
-  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.cells_per_h=3"}).resolved_for(true).cells_per_h, 3);
+  // cells_per_h: 2 by default, on either backend; a number is kept.
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).cells_per_h, 2);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile).resolved_for(false).cells_per_h, 2);
   EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.cells_per_h=1"}).resolved_for(true).cells_per_h, 1);
-  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.neighbor_list=\"row_bits\""})
-                .resolved_for(false)
-                .cells_per_h,
-            2);
   EXPECT_TRUE(load_scene_from_string(kBase, kFile).fuse_integrate);
   EXPECT_FALSE(load_scene_from_string(kBase, kFile, {"performance.fuse_integrate=false"}).fuse_integrate);
   msg = load_error(kBase, {"performance.fuse_integrate=\"yes\""});

@@ -228,6 +228,7 @@ TEST(SearchTuning, CellsPerHAndLanesChangeOnlyRounding) {
     SCOPED_TRACE(rel);
     const bool adaptive = std::string(rel).find("split") != std::string::npos;
     SceneConfig base = load_small(rel);
+    base.cells_per_h = 1;  // the reference: cells of h_L (the default is 2)
     auto ref = World::create(base, Backend::Cpu);
     const int steps = adaptive ? 60 : 100;
     FrameSnapshot r0 = ref->snapshot();

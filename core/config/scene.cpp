@@ -167,11 +167,8 @@ void read_performance(const Params& root, SceneConfig& sc) {
     sc.lanes_per_particle = lanes_in(p, "lanes_per_particle", std::nullopt, 1, "\"auto\"");
   // Level-0 search cells of h_L / cells_per_h: 1 is the classic 27-cell search, 2 and 3
   // visit fewer candidates per neighbour in more rows (docs/benchmarks.md has the timings);
-  // "auto" (0 here, the default): 2 on the CUDA backend, 1 on the CPU (resolved_for()).
-  if (is_auto(p, "cells_per_h", "\"auto\" or an integer in [1, 3]"))
-    sc.cells_per_h = 0;
-  else if (p.has("cells_per_h"))
-    sc.cells_per_h = int(p.get_int_in("cells_per_h", 1, 1, 3));
+  // 2 is the default (SceneConfig::cells_per_h).
+  sc.cells_per_h = int(p.get_int_in("cells_per_h", sc.cells_per_h, 1, 3));
   // heavy_lanes: adaptive worlds only; the coarse particles next to fine ones (about twice
   // the neighbours of the others) get this many lanes in launches of their own.
   // 0 keeps one launch for every particle.
@@ -708,7 +705,7 @@ std::string SceneConfig::row_bits_conflict() const {
   if (adaptivity.enabled)
     return "\"row_bits\" serves single-scale scenes (one grid), but adaptivity.enabled is true; use \"auto\", 0 "
            "or a number of slots";
-  if (cells_per_h != 2 && cells_per_h != 0)  // 0: "auto", which gives the row bits 2
+  if (cells_per_h != 2)
     return "\"row_bits\" needs search cells of h / 2 (its 5 x 5 rows of 8 candidates), but cells_per_h is " +
            std::to_string(cells_per_h) + "; set performance.cells_per_h = 2, or another neighbor_list";
   if (lanes_per_particle > 1)

@@ -130,13 +130,12 @@ struct SceneConfig {
   // 0 for "auto" (the default): more lanes while the particles alone do not fill the GPU
   // (WorldImpl::lanes(); bench/RESULTS.md has the timings). The CPU backend emulates it.
   int lanes_per_particle = 0;
-  // [performance] cells_per_h: level-0 search cells of h_L / cells_per_h (1-3), or 0 for
-  // "auto" (the default): 2 on the CUDA backend, where cells of h_L / 2 with whole rows per
-  // lane (lane_split) beat cells of h_L on every scene timed (H100, 33rd session:
-  // split_merge -8 %, low_res -15 %; high_res has had 2 since the 19th session), 1 on the
-  // CPU backend (or 2 where neighbor_list is "row_bits", which needs it). World resolves
-  // it (resolved_for()).
-  int cells_per_h = 0;
+  // [performance] cells_per_h: level-0 search cells of h_L / cells_per_h (1-3). 2 (the
+  // default since the 33rd session, on both backends, so that checkpoints and parity runs
+  // share one grid): with whole rows per lane (lane_split) cells of h_L / 2 beat cells of
+  // h_L on every scene timed (H100: split_merge 0.2864 -> 0.2633 ms/step, low_res 0.1550
+  // -> 0.1312; bench/RESULTS.md, 33rd session); high_res has had 2 since the 19th session.
+  int cells_per_h = 2;
   // [performance] heavy_lanes: in adaptive worlds, threads per particle (1-32, a power of
   // two) for the particles whose search widens next to fine ones (CrossingTest), in
   // launches of their own; 0 (the default; 8 lost on an H200, bench/RESULTS.md): one launch for all.
@@ -249,12 +248,11 @@ struct SceneConfig {
   // performance.neighbor_list.
   std::string row_bits_conflict() const;
   // This scene with the "auto" performance settings that World resolves when it is made
-  // (sort, cuda_graphs, cells_per_h, lane_split) set for a backend; neighbor_list stays as given (neighbor_list_slots()).
+  // (sort, cuda_graphs, lane_split) set for a backend; neighbor_list stays as given (neighbor_list_slots()).
   SceneConfig resolved_for(bool cuda_backend) const {
     SceneConfig s = *this;
     if (s.counting_sort < 0) s.counting_sort = cuda_backend ? 1 : 0;
     if (s.cuda_graphs < 0) s.cuda_graphs = cuda_backend ? 1 : 0;
-    if (s.cells_per_h <= 0) s.cells_per_h = cuda_backend || s.neighbor_row_bits() ? 2 : 1;
     if (s.lane_split_rows < 0) s.lane_split_rows = cuda_backend ? 1 : 0;
     return s;
   }

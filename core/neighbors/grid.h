@@ -90,14 +90,38 @@ struct GridView {
       // The box's rows, in the walk's order, dealt out before culling: lane l takes rows
       // l, l + T, ..., culls them itself and visits what is left of them, whole. The
       // team's lanes step through their rows side by side.
+      // Row k of the box is (lo.y + k % ny, lo.z + k / ny); a lane steps k by T as (dy, dz)
+      // with a carry, so no division per row. The culling is next_row's, written out for
+      // the reason given there.
       const RowWalk w = row_walk(x, r);
-      const int ny = w.hi.y - w.lo.y + 1, nrows = ny * (w.hi.z - w.lo.z + 1);
-      for (int k = rows.lane; k < nrows; k += rows.mask + 1) {
-        const int cy = w.lo.y + k % ny, cz = w.lo.z + k / ny;
-        uint32_t k0, k1, s, e;
-        int xl, xh;
-        if (!row_keys(w, cy, cz, slab_distance(x.z, g.origin.z + float(cz) * g.cell), k0, k1, xl, xh)) continue;
-        if (!row_range(k0, k1, s, e)) continue;
+      const int ny = w.hi.y - w.lo.y + 1, step = rows.mask + 1;
+      const int sy = step % ny, sz = step / ny;
+      int cy = w.lo.y + rows.lane % ny, cz = w.lo.z + rows.lane / ny;
+      for (; cz <= w.hi.z; cy += sy, cz += sz) {
+        if (cy > w.hi.y) {
+          cy -= ny;
+          if (++cz > w.hi.z) break;
+        }
+        const float z0 = g.origin.z + float(cz) * g.cell;
+        const float dz = x.z < z0 ? z0 - x.z : (x.z > z0 + g.cell ? x.z - z0 - g.cell : 0.f);
+        const float y0 = g.origin.y + float(cy) * g.cell;
+        const float dy = x.y < y0 ? y0 - x.y : (x.y > y0 + g.cell ? x.y - y0 - g.cell : 0.f);
+        const float d2 = dy * dy + dz * dz;
+        // Border cells also hold the (clamped) particles beyond the grid: never cull there.
+        const bool border = cy == 0 || cz == 0 || cy == g.ny - 1 || cz == g.nz - 1;
+        int xl = w.lo.x, xh = w.hi.x;
+        if (!border) {
+          if (d2 > w.rr2) continue;
+          const float rx = sqrtf(w.rr2 - d2);
+          xl = g.cell_index((x.x - rx - g.origin.x) * g.inv_cell, g.nx);
+          xh = g.cell_index((x.x + rx - g.origin.x) * g.inv_cell, g.nx);
+          if (xl < w.lo.x) xl = w.lo.x;
+          if (xh > w.hi.x) xh = w.hi.x;
+          if (xl == 0) xl = w.lo.x;  // border cells along x: keep the full range
+          if (xh == g.nx - 1) xh = w.hi.x;
+        }
+        uint32_t s, e;
+        if (!row_range(g.key_offset + g.linear(xl, cy, cz), g.key_offset + g.linear(xh, cy, cz), s, e)) continue;
         SPH_UNROLL_CANDIDATES
         for (uint32_t j = s; j < e; ++j) f(j);
       }
@@ -206,10 +230,18 @@ struct GridView {
   SPH_HD SPH_INLINE void walk(Vec3 x, float r, V&& visit) const {
     RowWalk w = row_walk(x, r);
     uint32_t k0, k1;
-    if (!off) {
-      uint32_t s, e;
-      while (next_row(w, k0, k1))
-        if (row_range(k0, k1, s, e)) visit(s, e);
+    if (!off) {  // (row_range's loop written out, for the reason given at next_row)
+      while (next_row(w, k0, k1)) {
+        uint32_t s = kEmptyCell, e = 0;
+        for (uint32_t k = k0; k <= k1; ++k) {
+          uint32_t ks = start[k];
+          if (ks != kEmptyCell) {
+            if (s == kEmptyCell) s = ks;
+            e = end[k];
+          }
+        }
+        if (s != kEmptyCell) visit(s, e);
+      }
       return;
     }
 #if SPH_ROW_PREFETCH == 1
@@ -290,14 +322,39 @@ struct GridView {
   }
   // Advances to the next row that is not culled; its cells along x are contiguous in key
   // space, [k0, k1]. False when no row is left.
+  // Its culling is written out here and in for_each_candidate's rows path, on purpose: with
+  // both calling one helper (row_keys, 7d4e56d to ae8509a) the same rows came out, the CPU timed the same and the PTX differed only in its branch
+  // layout, but high_res's one-lane density pass took 1.23 instead of 0.33 ms/step on an
+  // H200 (the 4M column's 2.48 against 1.74 ms in the 32nd session; bench/RESULTS.md,
+  // 33rd session). A divergent warp's reconvergence is the likely cost (not profiled).
+  // tests/test_neighbors.cpp checks both walks against brute force.
   SPH_HD SPH_INLINE bool next_row(RowWalk& w, uint32_t& k0, uint32_t& k1) const {
+    const Vec3 x = w.x;
     for (; w.cz <= w.hi.z; ++w.cz, w.cy = w.lo.y) {
-      const float dz = slab_distance(w.x.z, g.origin.z + float(w.cz) * g.cell);
+      const float z0 = g.origin.z + float(w.cz) * g.cell;
+      const float dz = x.z < z0 ? z0 - x.z : (x.z > z0 + g.cell ? x.z - z0 - g.cell : 0.f);
       for (; w.cy <= w.hi.y; ++w.cy) {
-        int xl, xh;
-        if (!row_keys(w, w.cy, w.cz, dz, k0, k1, xl, xh)) continue;
-        w.row_y = w.cy;
-        w.row_z = w.cz;
+        const int cy = w.cy, cz = w.cz;
+        const float y0 = g.origin.y + float(cy) * g.cell;
+        const float dy = x.y < y0 ? y0 - x.y : (x.y > y0 + g.cell ? x.y - y0 - g.cell : 0.f);
+        const float d2 = dy * dy + dz * dz;
+        // Border cells also hold the (clamped) particles beyond the grid: never cull there.
+        const bool border = cy == 0 || cz == 0 || cy == g.ny - 1 || cz == g.nz - 1;
+        int xl = w.lo.x, xh = w.hi.x;
+        if (!border) {
+          if (d2 > w.rr2) continue;
+          const float rx = sqrtf(w.rr2 - d2);
+          xl = g.cell_index((x.x - rx - g.origin.x) * g.inv_cell, g.nx);
+          xh = g.cell_index((x.x + rx - g.origin.x) * g.inv_cell, g.nx);
+          if (xl < w.lo.x) xl = w.lo.x;
+          if (xh > w.hi.x) xh = w.hi.x;
+          if (xl == 0) xl = w.lo.x;  // border cells along x: keep the full range
+          if (xh == g.nx - 1) xh = w.hi.x;
+        }
+        k0 = g.key_offset + g.linear(xl, cy, cz);
+        k1 = g.key_offset + g.linear(xh, cy, cz);
+        w.row_y = cy;
+        w.row_z = cz;
         w.row_xl = xl;
         w.row_xh = xh;
         ++w.cy;  // resume after this row
@@ -305,36 +362,6 @@ struct GridView {
       }
     }
     return false;
-  }
-  // The distance from v to the slab [c0, c0 + cell] along one axis (0 inside).
-  SPH_HD SPH_INLINE float slab_distance(float v, float c0) const {
-    return v < c0 ? c0 - v : (v > c0 + g.cell ? v - c0 - g.cell : 0.f);
-  }
-  // Row (cy, cz) of walk w, dz its slab distance along z: false where the sphere misses
-  // it, else its cells xl..xh (the chord, or the box's whole x range at the grid's
-  // border) as keys k0..k1.
-  SPH_HD SPH_INLINE bool row_keys(const RowWalk& w, int cy, int cz, float dz, uint32_t& k0, uint32_t& k1, int& xl,
-                                  int& xh) const {
-    const Vec3 x = w.x;
-    const float dy = slab_distance(x.y, g.origin.y + float(cy) * g.cell);
-    const float d2 = dy * dy + dz * dz;
-    // Border cells also hold the (clamped) particles beyond the grid: never cull there.
-    const bool border = cy == 0 || cz == 0 || cy == g.ny - 1 || cz == g.nz - 1;
-    xl = w.lo.x;
-    xh = w.hi.x;
-    if (!border) {
-      if (d2 > w.rr2) return false;
-      const float rx = sqrtf(w.rr2 - d2);
-      xl = g.cell_index((x.x - rx - g.origin.x) * g.inv_cell, g.nx);
-      xh = g.cell_index((x.x + rx - g.origin.x) * g.inv_cell, g.nx);
-      if (xl < w.lo.x) xl = w.lo.x;
-      if (xh > w.hi.x) xh = w.hi.x;
-      if (xl == 0) xl = w.lo.x;  // border cells along x: keep the full range
-      if (xh == g.nx - 1) xh = w.hi.x;
-    }
-    k0 = g.key_offset + g.linear(xl, cy, cz);
-    k1 = g.key_offset + g.linear(xh, cy, cz);
-    return true;
   }
   SPH_HD SPH_INLINE static void prefetch_l1(const uint32_t* p) {
 #if defined(__CUDA_ARCH__)

@@ -45,8 +45,9 @@
 // 6: CUDA graphs emulated on the CPU backend (docs/plugins.md).
 // 7: GridView::lanes_take_rows (GridView grows; a plugin's own walks read it) and
 // SceneConfig::lane_split_rows, in padding after team_groups (performance.lane_split).
-// 8: SceneConfig::cells_per_h and lane_split_rows take "auto" (0 and -1) until the world
-// resolves them (World::scene() holds the resolved values); lane_split_rows is a signed char.
+// 8: SceneConfig::lane_split_rows is a signed char that takes "auto" (-1, the default)
+// until the world resolves it (World::scene() holds the resolved value); cells_per_h is 2
+// by default.
 #define SPINDRIFT_PLUGIN_ABI_VERSION 8u
 // The entry point's name, looked up with dlsym.
 #define SPINDRIFT_PLUGIN_ENTRY_NAME "spindrift_plugin_entry"
