@@ -51,7 +51,7 @@
 #     "16 resident want"): 4M and high_res (two rounds), split_merge and low_res, the
 #     SPH_TEAM_DISPATCH=1 build (its parity tests, the four scenes twice), with NCU=1
 #     ncu of 4M steps for 16 and want, then ctest -L gpu (QUICK=1: no ctest)
-#   source .device/prelude.sh && MODE=split bash bench/gpu_walk.sh    # (not run yet)
+#   source .device/prelude.sh && MODE=split bash bench/gpu_walk.sh    # (33rd session, H100)
 #     performance.lane_split "rows" and cells_per_h 2 on the adaptive scenes, low_res and
 #     dam_break_pillar (two rounds), the parity test, the paper's list with both set, then
 #     (QUICK=0) every target and ctest -L gpu
@@ -59,6 +59,11 @@
 #     cells_per_h and lane_split "auto" (2 and "rows" on the CUDA backend): the parity
 #     suite, high_res with lane_split candidates and rows, the adaptive scenes and low_res
 #     with the new and the old defaults (two rounds), 4M, the paper's list, ctest -L gpu
+#   source .device/prelude.sh && MODE=ab bash bench/gpu_walk.sh      # (34th session)
+#     this tree against a copy of it with the patches of AB applied (default
+#     bench/variants/rows_through_row_keys.patch, the rows path as it was before the 34th
+#     session): builds both side by side, the parity suite, high_res, split_merge,
+#     split_only and low_res on both (two rounds), 4M, the paper's list, ctest -L gpu
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -69,7 +74,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split or auto, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto or ab, not '$MODE'" >&2; exit 2 ;; esac
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -81,7 +86,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
-  [ "$MODE" = order ] || [ "$MODE" = auto ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
+  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
@@ -442,6 +447,33 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "4M"
     run $HR $M
     run $HR $M --set performance.lane_split='"candidates"'
+    stamp "the paper's list with the defaults"
+    bash bench/gpu_ablation.sh $B 2>&1 | tail -22
+    quick_or_ctest
+  elif [ "$MODE" = ab ]; then
+    # 34th session: this tree (built above) against a copy with the patches of AB applied,
+    # built side by side in $LOGD/ab_tree (scene_bench only). Then the defaults' checks.
+    AB=${AB:-bench/variants/rows_through_row_keys.patch}
+    rm -rf "$LOGD/ab_tree" && mkdir -p "$LOGD/ab_tree" &&
+      tar -c --exclude='./build*' --exclude='./.git' . | tar -x -C "$LOGD/ab_tree" || exit 1
+    for p in $AB; do
+      (cd "$LOGD/ab_tree" && { git apply "$OLDPWD/$p" 2> /dev/null || patch -p1 -s < "$OLDPWD/$p"; }) ||
+        { echo "patch $p does not apply"; exit 1; }
+      echo "applied $p"
+    done
+    (cmake -S "$LOGD/ab_tree" -B $B-ab $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake_ab.log" 2>&1 &&
+       cmake --build $B-ab -j ${VJ:-8} --target scene_bench > "$LOGD/build_ab.log" 2>&1 || echo "build ab failed") &
+    stamp "parity suite (while the variant builds)"
+    timeout 200 $B/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12
+    wait
+    stamp "variant built"
+    ab_runs() {
+      local sc
+      for sc in $HR $SM scenes/paper/split_only.toml $LR; do run $sc $W; done
+    }
+    time_builds "$B $B-ab" ab_runs
+    stamp "4M"
+    run $HR $M
     stamp "the paper's list with the defaults"
     bash bench/gpu_ablation.sh $B 2>&1 | tail -22
     quick_or_ctest
