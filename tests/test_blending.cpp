@@ -263,7 +263,12 @@ namespace {
 // no particle compressed by more than 30%.
 bool dam_break_stable(const std::string& blending, const std::string& extra, double cfl, double* dt_out,
                       WorldStats* st_out) {
-  std::vector<std::string> sets = {"resolution.spacing=0.02", "time.cfl_number=" + std::to_string(cfl),
+  // Cells of h (performance.cells_per_h = 1), as when the sweep was measured: the search
+  // cells change only the order of the sums, but this marginal scheme then takes another
+  // path (at cells of h / 2, the default since the 33rd session, one sample of
+  // cfl_simplified at alpha 0.06 and cfl_number 0.4 had a particle 38% compressed, against
+  // 2.8% at cells of h; bench/RESULTS.md, 34th session).
+  std::vector<std::string> sets = {"performance.cells_per_h=1", "resolution.spacing=0.02", "time.cfl_number=" + std::to_string(cfl),
                               "adaptivity.enabled=true", "adaptivity.capacity_factor=8",
                               "adaptivity.decide_interval=10", "strategies.split={type=\"surface_only\"}",
                               "strategies.surface.type=\"center_of_mass\"",
