@@ -259,45 +259,55 @@ namespace {
 
 // A small dam break (a = 0.2 m at dx_L = 0.02 m) with splitting at the surface and
 // merging inside (surface_only + center_of_mass, decisions every 10 steps), run 0.25 s.
-// Stable: every particle finite and inside the tank, speed below 3 sqrt(2 g a) = 5.9 m/s,
-// no particle compressed by more than 30%.
-bool dam_break_stable(const std::string& blending, const std::string& extra, double cfl, double* dt_out,
-                      WorldStats* st_out) {
-  // Cells of h (performance.cells_per_h = 1), as when the sweep was measured: the search
-  // cells change only the order of the sums, but this marginal scheme then takes another
-  // path (at cells of h / 2, the default since the 33rd session, one sample of
-  // cfl_simplified at alpha 0.06 and cfl_number 0.4 had a particle 38% compressed, against
-  // 2.8% at cells of h; bench/RESULTS.md, 34th session).
-  std::vector<std::string> sets = {"performance.cells_per_h=1", "resolution.spacing=0.02", "time.cfl_number=" + std::to_string(cfl),
-                              "adaptivity.enabled=true", "adaptivity.capacity_factor=8",
-                              "adaptivity.decide_interval=10", "strategies.split={type=\"surface_only\"}",
-                              "strategies.surface.type=\"center_of_mass\"",
-                              "strategies.blending.type=\"" + blending + "\""};
+// Stable, checked at every step: every particle finite and inside the tank, speed below
+// 3 sqrt(2 g a) = 5.9 m/s, and no particle compressed by more than 30% for more than 10
+// steps in a row. Single particles do spike past 30% for a few steps where they hit a
+// wall or a split lands next to them: measured at every step of cfl_simplified at alpha
+// 0.06, cfl_number 0.4 (34th session), 13 steps above 30% at both cells of h and h / 2,
+// up to 99%, never more than 4 in a row. Sampling every 25th step, as this test did
+// before, caught such a spike or not by the phase of the sampling: 13 of the 25 phases
+// would have called the run at cells of h unstable.
+struct StableRun {
+  bool ok = true;
+  double dt = 0;
+  WorldStats last;
+  double peak_compression = 0;
+  int longest_spike = 0;  // steps in a row with a particle compressed by more than 30%
+};
+StableRun dam_break_stable(const std::string& blending, const std::string& extra, double cfl) {
+  std::vector<std::string> sets = {"resolution.spacing=0.02", "time.cfl_number=" + std::to_string(cfl),
+                                   "adaptivity.enabled=true", "adaptivity.capacity_factor=8",
+                                   "adaptivity.decide_interval=10", "strategies.split={type=\"surface_only\"}",
+                                   "strategies.surface.type=\"center_of_mass\"",
+                                   "strategies.blending.type=\"" + blending + "\""};
   if (!extra.empty()) sets.push_back(extra);
   SceneConfig s = load_scene(scene_path("scenes/tests/dam_break_small.toml"), sets);
   auto w = World::create(s, Backend::Cpu);
   s.root.finish();
-  *dt_out = s.dt;
+  StableRun r;
+  r.dt = s.dt;
   const int steps = int(0.25 / s.dt);
   const double vmax = 3.0 * std::sqrt(2.0 * 9.81 * 0.2);
-  bool ok = true;
-  for (int k = 0; k < steps && ok; ++k) {
+  int spike = 0;
+  for (int k = 0; k < steps && r.ok; ++k) {
     w->step();
-    if (k % 25 == 24 || k == steps - 1) {
-      WorldStats st = w->stats();
-      *st_out = st;
-      if (!std::isfinite(st.max_speed) || st.max_speed > vmax || !(st.max_density_error < 0.3)) ok = false;
-    }
+    const WorldStats st = w->stats();
+    r.last = st;
+    r.peak_compression = std::max(r.peak_compression, st.max_density_error);
+    spike = st.max_density_error < 0.3 ? 0 : spike + 1;
+    r.longest_spike = std::max(r.longest_spike, spike);
+    if (!std::isfinite(st.max_speed) || st.max_speed > vmax || !std::isfinite(st.max_density_error) || spike > 10)
+      r.ok = false;
   }
-  if (ok) {
+  if (r.ok) {
     FrameSnapshot f = w->snapshot();
-    for (size_t i = 0; i < f.count() && ok; ++i)
+    for (size_t i = 0; i < f.count() && r.ok; ++i)
       for (int a = 0; a < 3; ++a) {
         double x = f.position[3 * i + a];
-        if (!std::isfinite(x) || x < s.domain_min[a] - 1e-4 || x > s.domain_max[a] + 1e-4) ok = false;
+        if (!std::isfinite(x) || x < s.domain_min[a] - 1e-4 || x > s.domain_max[a] + 1e-4) r.ok = false;
       }
   }
-  return ok;
+  return r;
 }
 
 }  // namespace
@@ -305,28 +315,31 @@ bool dam_break_stable(const std::string& blending, const std::string& extra, dou
 TEST(OrthmannKolb, LargestStableDtOfSplitMergeDamBreakAtLeastCflSimplified) {
   register_test_strategy();
   // The sweep ends at cfl_number = 1, the largest step the configuration accepts (time.dt
-  // is held to the acoustic bound). Measured here: cfl_simplified at its default alpha
-  // = 0.5 is unstable already at 0.4, at the paper scenes' alpha = 0.06 (Eq. 10 cap alpha
-  // h / dt) stable to 1.0; orthmann_kolb_2012 is stable to 1.0 at its defaults. So the
-  // comparison meets the ceiling: what is asserted is that Orthmann-Kolb is stable over
-  // the whole accepted range, hence at least as far as the better cfl_simplified.
+  // is held to the acoustic bound). Measured here (34th session, every step checked, cells
+  // of h / 2): cfl_simplified at its default alpha = 0.5 is unstable already at 0.4 (7.9 m/s),
+  // at the paper scenes' alpha = 0.06 stable to 1.0 but with single particles compressed
+  // by 60-87% for 3-4 steps at a time; orthmann_kolb_2012 is stable to 1.0 at its defaults,
+  // its peak compression 12-17%. So the comparison meets the ceiling: what is asserted is
+  // that Orthmann-Kolb is stable over the whole accepted range, hence at least as far as
+  // the better cfl_simplified, and that it never lets a particle past 30% compression.
   const double cfls[] = {0.4, 0.6, 0.8, 1.0};
   double best[3] = {0, 0, 0}, dt_ceiling = 0;
   const char* ids[3] = {"cfl_simplified", "cfl_simplified", "orthmann_kolb_2012"};
   const char* extra[3] = {"", "strategies.blending.alpha=0.06", ""};
   for (int b = 0; b < 3; ++b) {
     for (double c : cfls) {
-      double dt = 0;
-      WorldStats st;
-      bool stable = dam_break_stable(ids[b], extra[b], c, &dt, &st);
-      dt_ceiling = std::max(dt_ceiling, dt);
-      std::printf("%-20s %-32s cfl_number %.2f dt %.3g s: %s (max speed %.3f m/s, max compression %.4f, "
-                  "%lld splits, %lld merges)\n",
-                  ids[b], extra[b], c, dt, stable ? "stable" : "UNSTABLE", st.max_speed, st.max_density_error,
-                  (long long)st.splits, (long long)st.merges);
-      if (!stable) break;
-      EXPECT_GT(st.splits, 0) << "the criterion must split for the sweep to mean anything";
-      best[b] = dt;
+      const StableRun r = dam_break_stable(ids[b], extra[b], c);
+      dt_ceiling = std::max(dt_ceiling, r.dt);
+      std::printf("%-20s %-32s cfl_number %.2f dt %.3g s: %s (max speed %.3f m/s at the end, peak compression %.4f, "
+                  "%d steps in a row above 30%%, %lld splits, %lld merges)\n",
+                  ids[b], extra[b], c, r.dt, r.ok ? "stable" : "UNSTABLE", r.last.max_speed, r.peak_compression,
+                  r.longest_spike, (long long)r.last.splits, (long long)r.last.merges);
+      if (!r.ok) break;
+      EXPECT_GT(r.last.splits, 0) << "the criterion must split for the sweep to mean anything";
+      if (b == 2)
+        EXPECT_EQ(r.longest_spike, 0) << "orthmann_kolb_2012 let a particle past 30% compression (peak "
+                                      << r.peak_compression << ") at cfl_number " << c;
+      best[b] = r.dt;
     }
   }
   std::printf("largest stable dt: cfl_simplified %.3g s (alpha 0.5), %.3g s (alpha 0.06); orthmann_kolb_2012 %.3g s\n",
