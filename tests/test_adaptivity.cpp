@@ -469,7 +469,7 @@ SplitColumnResult split_column(const std::vector<std::string>& extra) {
   // its depth bins then move more than rounding (at cells of h / 2, the default since the
   // 33rd session: a speed of 0.255 m/s at the end against 0.164 with Eq. 6, a bin 3.5% off
   // against 2.7% with the cubic spline, a slope of 1.035 against 1.028 with Orthmann-Kolb
-  // over gather densities, the rms speeds within 5%; bench/RESULTS.md, 34th session).
+  // over gather densities, the rms speeds within 6%; bench/RESULTS.md, 34th session).
   std::vector<std::string> at_cells_of_h = extra;
   at_cells_of_h.push_back("performance.cells_per_h=1");
   auto w = settled_then_split(y_split, 0.002, at_cells_of_h, s);

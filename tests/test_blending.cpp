@@ -263,11 +263,12 @@ namespace {
 // 3 sqrt(2 g a) = 5.9 m/s, and no particle compressed by more than 30% for more than 10
 // steps in a row. Single particles do spike past 30% for a few steps: at every step of
 // cfl_simplified at alpha 0.06, cfl_number 0.4 (34th session), 13 steps above 30% at both
-// cells of h and h / 2, up to 99%, never more than 4 in a row, each time a child of a
-// split near the floor in its first blending steps (Lambda 0.02-0.08, 4-8 mm from its
-// nearest neighbour, its speed held at the Eq. 10 cap; bench/RESULTS.md, 34th session). Sampling every 25th step, as this test did
-// before, caught such a spike or not by the phase of the sampling: 13 of the 25 phases
-// would have called the run at cells of h unstable.
+// cells of h and h / 2, up to 99%, never more than 4 in a row; at cells of h / 2 each was
+// a child of a split near the floor in its first blending steps (Lambda 0.02-0.08, 4-8 mm
+// from its nearest neighbour, its speed held at the Eq. 10 cap; bench/RESULTS.md, 34th
+// session). Sampling every 25th step, as this test did before, caught such a spike or not
+// by the phase of the sampling: 8 of the 25 phases would have called the run at cells of h
+// unstable.
 struct StableRun {
   bool ok = true;
   double dt = 0;

@@ -91,8 +91,7 @@ struct GridView {
       // l, l + T, ..., culls them itself and visits what is left of them, whole. The
       // team's lanes step through their rows side by side.
       // Row k of the box is (lo.y + k % ny, lo.z + k / ny); a lane steps k by T as (dy, dz)
-      // with a carry, so no division per row. The culling is next_row's, written out for
-      // the reason given there.
+      // with a carry, so no division per row. The culling is next_row's (row_chord).
       const RowWalk w = row_walk(x, r);
       const int ny = w.hi.y - w.lo.y + 1, step = rows.mask + 1;
       const int sy = step % ny, sz = step / ny;
@@ -104,22 +103,8 @@ struct GridView {
         }
         const float z0 = g.origin.z + float(cz) * g.cell;
         const float dz = x.z < z0 ? z0 - x.z : (x.z > z0 + g.cell ? x.z - z0 - g.cell : 0.f);
-        const float y0 = g.origin.y + float(cy) * g.cell;
-        const float dy = x.y < y0 ? y0 - x.y : (x.y > y0 + g.cell ? x.y - y0 - g.cell : 0.f);
-        const float d2 = dy * dy + dz * dz;
-        // Border cells also hold the (clamped) particles beyond the grid: never cull there.
-        const bool border = cy == 0 || cz == 0 || cy == g.ny - 1 || cz == g.nz - 1;
-        int xl = w.lo.x, xh = w.hi.x;
-        if (!border) {
-          if (d2 > w.rr2) continue;
-          const float rx = sqrtf(w.rr2 - d2);
-          xl = g.cell_index((x.x - rx - g.origin.x) * g.inv_cell, g.nx);
-          xh = g.cell_index((x.x + rx - g.origin.x) * g.inv_cell, g.nx);
-          if (xl < w.lo.x) xl = w.lo.x;
-          if (xh > w.hi.x) xh = w.hi.x;
-          if (xl == 0) xl = w.lo.x;  // border cells along x: keep the full range
-          if (xh == g.nx - 1) xh = w.hi.x;
-        }
+        int xl, xh;
+        if (!row_chord(w, cy, cz, dz, xl, xh)) continue;
         uint32_t s, e;
         if (!row_range(g.key_offset + g.linear(xl, cy, cz), g.key_offset + g.linear(xh, cy, cz), s, e)) continue;
         SPH_UNROLL_CANDIDATES
@@ -230,7 +215,7 @@ struct GridView {
   SPH_HD SPH_INLINE void walk(Vec3 x, float r, V&& visit) const {
     RowWalk w = row_walk(x, r);
     uint32_t k0, k1;
-    if (!off) {  // (row_range's loop written out, for the reason given at next_row)
+    if (!off) {  // (row_range's loop written out, as in d6f6260: see next_row)
       while (next_row(w, k0, k1)) {
         uint32_t s = kEmptyCell, e = 0;
         for (uint32_t k = k0; k <= k1; ++k) {
@@ -322,11 +307,13 @@ struct GridView {
   }
   // Advances to the next row that is not culled; its cells along x are contiguous in key
   // space, [k0, k1]. False when no row is left.
-  // Its culling is written out here and in for_each_candidate's rows path, on purpose: with
-  // both calling one helper (row_keys, 7d4e56d to ae8509a) the same rows came out, the CPU timed the same and the PTX differed only in its branch
-  // layout, but high_res's one-lane density pass took 1.23 instead of 0.33 ms/step on an
-  // H200 (the 4M column's 2.48 against 1.74 ms in the 32nd session; bench/RESULTS.md,
-  // 33rd session). A divergent warp's reconvergence is the likely cost (not profiled).
+  // Codegen hazard: with the culling in a helper of another shape (row_keys, 7d4e56d to
+  // ae8509a) the same rows came
+  // out and the CPU timed the same, but the one-lane PTX differed in its branch layout and
+  // high_res's density pass took 1.23 instead of 0.33 ms/step on an H200 (the 4M column's
+  // 2.48 against 1.74 ms; bench/RESULTS.md, 33rd session). With row_chord the 27 one-lane
+  // kernels have the PTX shape of d6f6260's, whose next_row had the culling inline: check
+  // that with bench/ptx_of.sh and bench/ptx_diff.py when touching either.
   // tests/test_neighbors.cpp checks both walks against brute force.
   SPH_HD SPH_INLINE bool next_row(RowWalk& w, uint32_t& k0, uint32_t& k1) const {
     const Vec3 x = w.x;
@@ -335,22 +322,8 @@ struct GridView {
       const float dz = x.z < z0 ? z0 - x.z : (x.z > z0 + g.cell ? x.z - z0 - g.cell : 0.f);
       for (; w.cy <= w.hi.y; ++w.cy) {
         const int cy = w.cy, cz = w.cz;
-        const float y0 = g.origin.y + float(cy) * g.cell;
-        const float dy = x.y < y0 ? y0 - x.y : (x.y > y0 + g.cell ? x.y - y0 - g.cell : 0.f);
-        const float d2 = dy * dy + dz * dz;
-        // Border cells also hold the (clamped) particles beyond the grid: never cull there.
-        const bool border = cy == 0 || cz == 0 || cy == g.ny - 1 || cz == g.nz - 1;
-        int xl = w.lo.x, xh = w.hi.x;
-        if (!border) {
-          if (d2 > w.rr2) continue;
-          const float rx = sqrtf(w.rr2 - d2);
-          xl = g.cell_index((x.x - rx - g.origin.x) * g.inv_cell, g.nx);
-          xh = g.cell_index((x.x + rx - g.origin.x) * g.inv_cell, g.nx);
-          if (xl < w.lo.x) xl = w.lo.x;
-          if (xh > w.hi.x) xh = w.hi.x;
-          if (xl == 0) xl = w.lo.x;  // border cells along x: keep the full range
-          if (xh == g.nx - 1) xh = w.hi.x;
-        }
+        int xl, xh;
+        if (!row_chord(w, cy, cz, dz, xl, xh)) continue;
         k0 = g.key_offset + g.linear(xl, cy, cz);
         k1 = g.key_offset + g.linear(xh, cy, cz);
         w.row_y = cy;
@@ -362,6 +335,31 @@ struct GridView {
       }
     }
     return false;
+  }
+  // Row (cy, cz) of walk w, dz its distance from x along z: false where the sphere misses
+  // it, else its cells xl..xh (the chord, or the box's whole x range at the grid's border).
+  // Shared by next_row and the rows path of for_each_candidate. Its shape (an early return at
+  // the border) is the one whose PTX was checked (see next_row); row_keys branched around
+  // the chord and made the keys too, and which of the two differences cost is not known.
+  SPH_HD SPH_INLINE bool row_chord(const RowWalk& w, int cy, int cz, float dz, int& xl, int& xh) const {
+    const Vec3 x = w.x;
+    const float y0 = g.origin.y + float(cy) * g.cell;
+    const float dy = x.y < y0 ? y0 - x.y : (x.y > y0 + g.cell ? x.y - y0 - g.cell : 0.f);
+    const float d2 = dy * dy + dz * dz;
+    // Border cells also hold the (clamped) particles beyond the grid: never cull there.
+    const bool border = cy == 0 || cz == 0 || cy == g.ny - 1 || cz == g.nz - 1;
+    xl = w.lo.x;
+    xh = w.hi.x;
+    if (border) return true;
+    if (d2 > w.rr2) return false;
+    const float rx = sqrtf(w.rr2 - d2);
+    xl = g.cell_index((x.x - rx - g.origin.x) * g.inv_cell, g.nx);
+    xh = g.cell_index((x.x + rx - g.origin.x) * g.inv_cell, g.nx);
+    if (xl < w.lo.x) xl = w.lo.x;
+    if (xh > w.hi.x) xh = w.hi.x;
+    if (xl == 0) xl = w.lo.x;  // border cells along x: keep the full range
+    if (xh == g.nx - 1) xh = w.hi.x;
+    return true;
   }
   SPH_HD SPH_INLINE static void prefetch_l1(const uint32_t* p) {
 #if defined(__CUDA_ARCH__)
