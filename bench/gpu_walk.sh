@@ -63,7 +63,8 @@
 #     this tree against a copy of it with the patches of AB applied (default
 #     bench/variants/rows_through_row_keys.patch, the rows path as it was before the 34th
 #     session): builds both side by side, the parity suite, high_res, split_merge,
-#     split_only and low_res on both (two rounds), 4M, the paper's list, ctest -L gpu
+#     split_only and low_res on both (two rounds), lanes per particle 2 and 8 on
+#     split_merge and low_res, 4M, the paper's list, ctest -L gpu
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -472,6 +473,17 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       for sc in $HR $SM scenes/paper/split_only.toml $LR; do run $sc $W; done
     }
     time_builds "$B $B-ab" ab_runs
+    # 35th session: lanes per particle under whole rows per lane (the 22nd session's sweep
+    # ran with lane_split "candidates": 2 lost, 8 tied 4); heavy_lanes 8 on top of 4.
+    stamp "lanes per particle with rows"
+    for sc in $SM $LR; do
+      for n in 2 8; do run $sc $W --set performance.lanes_per_particle=$n; done
+    done
+    run $SM $W --set performance.heavy_lanes=8
+    if command -v ncu > /dev/null; then
+      stamp "ncu per kernel, split_merge steps 1000-1019"
+      ncu_times ncu_split_merge_ab.txt $SM 1000 20
+    fi
     stamp "4M"
     run $HR $M
     stamp "the paper's list with the defaults"
