@@ -449,7 +449,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     run $HR $M
     run $HR $M --set performance.lane_split='"candidates"'
     stamp "the paper's list with the defaults"
-    bash bench/gpu_ablation.sh $B 2>&1 | tail -22
+    bash bench/gpu_ablation.sh $B 2>&1 | tail -26
     quick_or_ctest
   elif [ "$MODE" = ab ]; then
     # 34th session: this tree (built above) against a copy with the patches of AB applied,
@@ -487,7 +487,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "4M"
     run $HR $M
     stamp "the paper's list with the defaults"
-    bash bench/gpu_ablation.sh $B 2>&1 | tail -22
+    bash bench/gpu_ablation.sh $B 2>&1 | tail -26
     quick_or_ctest
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"

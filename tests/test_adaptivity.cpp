@@ -606,6 +606,55 @@ TEST(Split, ChildrenKeepTheWallMargin) {
   }
 }
 
+// adaptivity.split_clearance (SplitFlagPass): a parent splits only where every child lands
+// at least clearance * dx_L from the other level-0 particles. Without it the settled
+// column's split puts its closest child d0 from a coarse neighbour; with a clearance just
+// above d0 no child is closer than it (less one step of travel), fewer parents split (the
+// one that set d0 waits) but some still do, and the blended mass is unchanged.
+struct ClearanceSplit {
+  double closest = 1e9;  // least distance of a child from a level-0 particle in state default
+  int64_t children = 0;
+  double mass_before = 0, mass_after = 0;
+};
+ClearanceSplit split_with_clearance(double clearance, double* spacing) {
+  SceneConfig s;
+  auto w = settled_then_split(0.255, 0.5, {"adaptivity.split_clearance=" + std::to_string(clearance)}, s);
+  *spacing = s.spacing;
+  ClearanceSplit r;
+  r.mass_before = totals(w->snapshot()).blended_mass;
+  w->step();  // the split happens at the end of this step
+  FrameSnapshot f = w->snapshot();
+  const Totals t = totals(f);
+  r.mass_after = t.blended_mass;
+  r.children = t.n[1];
+  for (size_t i = 0; i < f.count(); ++i) {
+    if (f.level[i] != 1) continue;
+    for (size_t j = 0; j < f.count(); ++j) {
+      if (f.level[j] != 0 || f.state[j] != kStateDefault) continue;  // parents fade out in state delete
+      double d2 = 0;
+      for (int a = 0; a < 3; ++a) d2 += std::pow(double(f.position[3 * i + a]) - f.position[3 * j + a], 2);
+      r.closest = std::min(r.closest, std::sqrt(d2));
+    }
+  }
+  return r;
+}
+
+TEST(Split, ClearanceHoldsBackCrowdedParents) {
+  double dx = 0;
+  const ClearanceSplit off = split_with_clearance(0.0, &dx);
+  ASSERT_GT(off.children, 16);
+  const double c = off.closest / dx + 0.05;
+  ASSERT_LT(c, 1.0) << "the closest child sits " << off.closest << " m from a coarse particle: nothing to hold back";
+  const ClearanceSplit on = split_with_clearance(c, &dx);
+  std::printf("closest child to a coarse particle: %.5f m (%lld children) without a clearance, %.5f m (%lld) with %.3f dx\n",
+              off.closest, (long long)off.children, on.closest, (long long)on.children, c);
+  EXPECT_GE(on.closest, c * dx - 1e-4);  // less one step of travel at rest speeds
+  EXPECT_LT(on.children, off.children);
+  EXPECT_GT(on.children, 0);
+  EXPECT_EQ(on.children % 8, 0);
+  EXPECT_NEAR(on.mass_after, on.mass_before, 1e-9 * on.mass_before);
+}
+
 // Splitting the top layer of a resting column (issue 7): the fastest upward speed of a
 // child over 150 steps (CPU, c0 = 30 m/s, alpha 0.5 caps at 37 m/s), and how many samples
 // of children (every 15 steps) rise faster than 0.3 m/s.

@@ -599,6 +599,10 @@ TEST(SceneConfig, KernelKeys) {
   EXPECT_DOUBLE_EQ(load_scene_from_string(kBase, kFile).adaptivity.split_wall_margin, 0.25);
   msg = load_error(kBase, {"adaptivity.split_wall_margin=1.5"});
   EXPECT_NE(msg.find("adaptivity.split_wall_margin"), npos) << msg;
+  // adaptivity.split_clearance: the same range, off by default
+  EXPECT_DOUBLE_EQ(load_scene_from_string(kBase, kFile).adaptivity.split_clearance, 0.0);
+  msg = load_error(kBase, {"adaptivity.split_clearance=-0.1"});
+  EXPECT_NE(msg.find("adaptivity.split_clearance"), npos) << msg;
   msg = load_error(kBase, {"physics.density_kernel=\"cubic\""});
   EXPECT_NE(msg.find("cubic_spline"), npos) << msg;
 }

@@ -38,18 +38,47 @@ SPH_HD SPH_INLINE int append_slot(const int* counters, const int* offsets, int i
 // made by a merge splits no sooner than that many steps after the merge. Particles of the
 // initial state (born 0; a merge needs default children, so none is born at step 0) split
 // at once.
+//
+// adaptivity.split_clearance (35th session; 0, the default, is off): a parent splits only
+// where none of its eight children would land closer than `clearance` to another level-0
+// particle; otherwise it waits for a later decision. The cfl_simplified scheme's density
+// spikes (docs/physics.md, "Blending") were children placed 4-6 mm from a coarse
+// neighbour that sat nearer their parent than the lattice spacing: with the mean support
+// of a mixed pair that neighbour's 8 m_H counted near the kernel's peak. The nearest
+// child to a neighbour at d from the parent is the cube corner with d's signs. The test
+// uses the parent's position (the wall margin may move the cube a little) and the level-0
+// grid of this step's sort (positions have moved one step since: the walk reaches `slack`
+// further). Mass and momentum are untouched: a parent splits whole or not at all.
 struct SplitFlagPass {
   ParticleView P;
   const int8_t* decision;
   int* flags;
   const int* counters;
   int step = 0, hysteresis = 0;
+  GridView coarse{};        // level-0 grid (used when clearance > 0)
+  float offset = 0.f;       // the children's offset per axis (m)
+  float clearance = 0.f;    // least distance of a child from another level-0 particle (m)
   SPH_HD void operator()(int i) const {
     int live = counters[C_LIVE];
     const bool settled = hysteresis == 0 || P.born[i] == 0 || step - P.born[i] >= hysteresis;
-    flags[i] = (i < live && P.level[i] == 0 && P.state[i] == kStateDefault && decision[i] == kDecideSplit && settled)
-                   ? 1
-                   : 0;
+    int f = (i < live && P.level[i] == 0 && P.state[i] == kStateDefault && decision[i] == kDecideSplit && settled)
+                ? 1
+                : 0;
+    if (f && clearance > 0.f) f = children_clear(i) ? 1 : 0;
+    flags[i] = f;
+  }
+  SPH_HD bool children_clear(int i) const {
+    const Vec3 x = P.pos[i];
+    const float c2 = clearance * clearance;
+    const float slack = offset;
+    bool clear = true;
+    coarse.for_each_candidate(x, 1.7320508f * offset + clearance + slack, [&](uint32_t j) {
+      if (!clear || int(j) == i || P.level[j] != 0) return;
+      const Vec3 d = P.pos[j] - x;
+      const Vec3 o{d.x >= 0.f ? offset : -offset, d.y >= 0.f ? offset : -offset, d.z >= 0.f ? offset : -offset};
+      if (length2(d - o) < c2) clear = false;
+    });
+    return clear;
   }
 };
 

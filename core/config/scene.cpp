@@ -469,6 +469,9 @@ void read_adaptivity(const Params& root, SceneConfig& sc) {
   a.delta_lambda = p.get_double_in("delta_lambda", 0.02, 0.0, 1.0, true, false);
   a.split_offset = p.get_double_in("split_offset", 0.25, 0.0, 0.5, true, true);
   a.split_wall_margin = p.get_double_in("split_wall_margin", 0.25, 0.0, 1.0, false, false);
+  // split_clearance: a parent splits only where its children land at least this far
+  // (fraction of dx_L) from every other level-0 particle (SplitFlagPass); 0 is off.
+  a.split_clearance = p.get_double_in("split_clearance", 0.0, 0.0, 1.0, false, false);
   a.merge = p.get_bool("merge", true);
   a.hysteresis_steps = p.get_int_in("hysteresis_steps", 0, 0, std::numeric_limits<int32_t>::max());  // an int on the device
   a.capacity_factor = p.get_double_in("capacity_factor", 4.0, 1.0, 64.0);

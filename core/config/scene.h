@@ -74,6 +74,7 @@ struct AdaptivityConfig {
   double delta_lambda = 0.02;    // Eq. 7 blend increment per step
   double split_offset = 0.25;    // child offset per axis, as a fraction of the low spacing dx_L
   double split_wall_margin = 0.25;  // least distance of a new child from walls and obstacles (fraction of dx_L)
+  double split_clearance = 0.0;  // least distance of a new child from another level-0 particle (fraction of dx_L; 0: off)
   bool merge = true;             // merging of 8 high-resolution particles
   int64_t hysteresis_steps = 0;  // minimum steps between a split and a merge of the result
   double capacity_factor = 4.0;  // particle capacity = factor * initial count (>= 1)

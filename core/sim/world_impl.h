@@ -445,8 +445,10 @@ class WorldImpl final : public World {
     const int cap = int(m_capacity);
     ParticleView P = view();
     int* cnt = m_counters.data();
+    float off = float(m_scene.adaptivity.split_offset * m_scene.spacing);
     SplitFlagPass flag{P, m_store.template get<int8_t>(F_DECISION), m_flags.data(), cnt, int(m_steps),
-                       int(m_scene.adaptivity.hysteresis_steps)};
+                       int(m_scene.adaptivity.hysteresis_steps), grid_view(0), off,
+                       float(m_scene.adaptivity.split_clearance * m_scene.spacing)};
     Exec::for_each("split flags", cap, flag);
     m_scanner.exclusive_sum(m_flags.data(), m_offsets.data(), cap, cnt + C_NSPLIT);
     // Copy/Zero-policy fields first (they read the parent before anything changes).
@@ -462,7 +464,6 @@ class WorldImpl final : public World {
         default: Exec::for_each("split copy", cap, SplitCopyField<12>{data, m_flags.data(), m_offsets.data(), cnt, cap, zero}); break;
       }
     }
-    float off = float(m_scene.adaptivity.split_offset * m_scene.spacing);
     SplitPass sp{P, m_flags.data(), m_offsets.data(), cnt, m_next_id.data(), cap, off, int(m_steps),
                  m_consts.solids, float(m_scene.adaptivity.split_wall_margin * m_scene.spacing)};
     Exec::for_each("split", cap, sp);

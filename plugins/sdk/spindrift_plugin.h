@@ -48,7 +48,8 @@
 // 8: SceneConfig::lane_split_rows is a signed char that takes "auto" (-1, the default)
 // until the world resolves it (World::scene() holds the resolved value); cells_per_h is 2
 // by default.
-#define SPINDRIFT_PLUGIN_ABI_VERSION 8u
+// 9: AdaptivityConfig::split_clearance (SceneConfig grows).
+#define SPINDRIFT_PLUGIN_ABI_VERSION 9u
 // The entry point's name, looked up with dlsym.
 #define SPINDRIFT_PLUGIN_ENTRY_NAME "spindrift_plugin_entry"
 
