@@ -276,13 +276,13 @@ struct StableRun {
   double peak_compression = 0;
   int longest_spike = 0;  // steps in a row with a particle compressed by more than 30%
 };
-StableRun dam_break_stable(const std::string& blending, const std::string& extra, double cfl) {
+StableRun dam_break_stable(const std::string& blending, const std::vector<std::string>& extra, double cfl) {
   std::vector<std::string> sets = {"resolution.spacing=0.02", "time.cfl_number=" + std::to_string(cfl),
                                    "adaptivity.enabled=true", "adaptivity.capacity_factor=8",
                                    "adaptivity.decide_interval=10", "strategies.split={type=\"surface_only\"}",
                                    "strategies.surface.type=\"center_of_mass\"",
                                    "strategies.blending.type=\"" + blending + "\""};
-  if (!extra.empty()) sets.push_back(extra);
+  sets.insert(sets.end(), extra.begin(), extra.end());
   SceneConfig s = load_scene(scene_path("scenes/tests/dam_break_small.toml"), sets);
   auto w = World::create(s, Backend::Cpu);
   s.root.finish();
@@ -324,26 +324,35 @@ TEST(OrthmannKolb, LargestStableDtOfSplitMergeDamBreakAtLeastCflSimplified) {
   // its peak compression 12-17%. So the comparison meets the ceiling: what is asserted is
   // that Orthmann-Kolb is stable over the whole accepted range, hence at least as far as
   // the better cfl_simplified, and that it never lets a particle past 30% compression.
+  // The spikes were children placed next to a coarse neighbour (docs/physics.md,
+  // "Blending"); with adaptivity.split_clearance = 0.5 (35th session) cfl_simplified at
+  // alpha 0.06 peaked at 9-13% over 0.4-1.0 on this machine (60-87% without), and is
+  // asserted never to pass 30% either.
   const double cfls[] = {0.4, 0.6, 0.8, 1.0};
-  double best[3] = {0, 0, 0}, dt_ceiling = 0;
-  const char* ids[3] = {"cfl_simplified", "cfl_simplified", "orthmann_kolb_2012"};
-  const char* extra[3] = {"", "strategies.blending.alpha=0.06", ""};
-  for (int b = 0; b < 3; ++b) {
+  double best[4] = {0, 0, 0, 0}, dt_ceiling = 0;
+  const char* ids[4] = {"cfl_simplified", "cfl_simplified", "orthmann_kolb_2012", "cfl_simplified"};
+  const std::vector<std::string> extra[4] = {{},
+                                             {"strategies.blending.alpha=0.06"},
+                                             {},
+                                             {"strategies.blending.alpha=0.06", "adaptivity.split_clearance=0.5"}};
+  const char* label[4] = {"", "alpha=0.06", "", "alpha=0.06 split_clearance=0.5"};
+  for (int b = 0; b < 4; ++b) {
     for (double c : cfls) {
       const StableRun r = dam_break_stable(ids[b], extra[b], c);
       dt_ceiling = std::max(dt_ceiling, r.dt);
       std::printf("%-20s %-32s cfl_number %.2f dt %.3g s: %s (max speed %.3f m/s at the end, peak compression %.4f, "
                   "%d steps in a row above 30%%, %lld splits, %lld merges)\n",
-                  ids[b], extra[b], c, r.dt, r.ok ? "stable" : "UNSTABLE", r.last.max_speed, r.peak_compression,
+                  ids[b], label[b], c, r.dt, r.ok ? "stable" : "UNSTABLE", r.last.max_speed, r.peak_compression,
                   r.longest_spike, (long long)r.last.splits, (long long)r.last.merges);
       if (!r.ok) break;
       EXPECT_GT(r.last.splits, 0) << "the criterion must split for the sweep to mean anything";
-      if (b == 2)
-        EXPECT_EQ(r.longest_spike, 0) << "orthmann_kolb_2012 let a particle past 30% compression (peak "
+      if (b >= 2)
+        EXPECT_EQ(r.longest_spike, 0) << ids[b] << " " << label[b] << " let a particle past 30% compression (peak "
                                       << r.peak_compression << ") at cfl_number " << c;
       best[b] = r.dt;
     }
   }
+  EXPECT_EQ(best[3], dt_ceiling) << "cfl_simplified with split_clearance 0.5 is not stable up to cfl_number = 1";
   std::printf("largest stable dt: cfl_simplified %.3g s (alpha 0.5), %.3g s (alpha 0.06); orthmann_kolb_2012 %.3g s\n",
               best[0], best[1], best[2]);
   const double baseline = std::max(best[0], best[1]);
