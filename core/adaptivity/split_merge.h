@@ -33,6 +33,27 @@ SPH_HD SPH_INLINE int append_slot(const int* counters, const int* offsets, int i
   return at + per > capacity ? -1 : int(at);
 }
 
+// Where SplitPass puts the children of a parent at x (Eq. 11 / Fig. 2, and the wall
+// margin below): the cube's centre first, moved out of walls and obstacles whole, then
+// child k at the centre +-offset per axis, each moved out on its own (the corners of a
+// cylinder). SplitFlagPass's clearance test places them the same way.
+SPH_HD SPH_INLINE Vec3 split_cube_centre(const SolidSet& solids, Vec3 x, float offset, float wall_margin) {
+  if (wall_margin > 0.f) {  // the cube first, whole, so that siblings stay 2 offset apart
+    Vec3 v0{};
+    collide(solids, x, v0, offset + wall_margin);
+  }
+  return x;
+}
+SPH_HD SPH_INLINE Vec3 split_child_position(const SolidSet& solids, Vec3 centre, int k, float offset,
+                                            float wall_margin) {
+  Vec3 xc = centre + Vec3{(k & 1) ? offset : -offset, (k & 2) ? offset : -offset, (k & 4) ? offset : -offset};
+  if (wall_margin > 0.f) {
+    Vec3 vc{};
+    collide(solids, xc, vc, wall_margin);
+  }
+  return xc;
+}
+
 // Hysteresis (adaptivity.hysteresis_steps) works both ways: children merge no sooner
 // than that many steps after their split (MergeCountPass), and a low-resolution particle
 // made by a merge splits no sooner than that many steps after the merge. Particles of the
@@ -44,11 +65,11 @@ SPH_HD SPH_INLINE int append_slot(const int* counters, const int* offsets, int i
 // particle; otherwise it waits for a later decision. The cfl_simplified scheme's density
 // spikes (docs/physics.md, "Blending") were children placed 4-6 mm from a coarse
 // neighbour that sat nearer their parent than the lattice spacing: with the mean support
-// of a mixed pair that neighbour's 8 m_H counted near the kernel's peak. The nearest
-// child to a neighbour at d from the parent is the cube corner with d's signs. The test
-// uses the parent's position (the wall margin may move the cube a little) and the level-0
-// grid of this step's sort (positions have moved one step since: the walk reaches `slack`
-// further). Mass and momentum are untouched: a parent splits whole or not at all.
+// of a mixed pair that neighbour's 8 m_H counted near the kernel's peak. The children are
+// placed as SplitPass places them (split_child_position, walls included) and tested
+// against the level-0 grid of this step's sort (positions have moved one step since: the
+// walk reaches `slack` further). Mass and momentum are untouched: a parent splits whole
+// or not at all.
 struct SplitFlagPass {
   ParticleView P;
   const int8_t* decision;
@@ -58,6 +79,8 @@ struct SplitFlagPass {
   GridView coarse{};        // level-0 grid (used when clearance > 0)
   float offset = 0.f;       // the children's offset per axis (m)
   float clearance = 0.f;    // least distance of a child from another level-0 particle (m)
+  SolidSet solids{};        // as SplitPass's
+  float wall_margin = 0.f;
   SPH_HD void operator()(int i) const {
     int live = counters[C_LIVE];
     const bool settled = hysteresis == 0 || P.born[i] == 0 || step - P.born[i] >= hysteresis;
@@ -68,15 +91,20 @@ struct SplitFlagPass {
     flags[i] = f;
   }
   SPH_HD bool children_clear(int i) const {
-    const Vec3 x = P.pos[i];
+    const Vec3 centre = split_cube_centre(solids, P.pos[i], offset, wall_margin);
+    Vec3 xc[8];
+    for (int k = 0; k < 8; ++k) xc[k] = split_child_position(solids, centre, k, offset, wall_margin);
     const float c2 = clearance * clearance;
     const float slack = offset;
+    // Every child lies within sqrt(3) offset of the centre, which the walls moved by at
+    // most offset + wall_margin (a corner of a cylinder a little further on its own).
+    const float reach = 1.7320508f * offset + (offset + wall_margin) + clearance + slack;
     bool clear = true;
-    coarse.for_each_candidate(x, 1.7320508f * offset + clearance + slack, [&](uint32_t j) {
+    coarse.for_each_candidate(P.pos[i], reach, [&](uint32_t j) {
       if (!clear || int(j) == i || P.level[j] != 0) return;
-      const Vec3 d = P.pos[j] - x;
-      const Vec3 o{d.x >= 0.f ? offset : -offset, d.y >= 0.f ? offset : -offset, d.z >= 0.f ? offset : -offset};
-      if (length2(d - o) < c2) clear = false;
+      const Vec3 xj = P.pos[j];
+      for (int k = 0; k < 8; ++k)
+        if (length2(xj - xc[k]) < c2) clear = false;
     });
     return clear;
   }
@@ -109,18 +137,11 @@ struct SplitPass {
       counters[C_OVERFLOW] = 1;
       return;
     }
-    Vec3 x = P.pos[i];
-    if (wall_margin > 0.f) {  // the cube first, whole, so that siblings stay 2 offset apart
-      Vec3 v0{};
-      collide(solids, x, v0, offset + wall_margin);
-    }
+    const Vec3 x = split_cube_centre(solids, P.pos[i], offset, wall_margin);
     float m = P.mass[i] * 0.125f, h = P.h[i] * 0.5f;
     for (int k = 0; k < 8; ++k) {
       int c = base + k;
-      Vec3 o{(k & 1) ? offset : -offset, (k & 2) ? offset : -offset, (k & 4) ? offset : -offset};
-      Vec3 xc = x + o, vc{};
-      if (wall_margin > 0.f) collide(solids, xc, vc, wall_margin);
-      P.pos[c] = xc;
+      P.pos[c] = split_child_position(solids, x, k, offset, wall_margin);
       P.mass[c] = m;
       P.h[c] = h;
       P.level[c] = 1;
