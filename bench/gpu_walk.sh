@@ -60,9 +60,9 @@
 #     suite, high_res with lane_split candidates and rows, the adaptive scenes and low_res
 #     with the new and the old defaults (two rounds), 4M, the paper's list, ctest -L gpu
 #   source .device/prelude.sh && MODE=ab bash bench/gpu_walk.sh      # (34th session)
-#     this tree against a copy of it with the patches of AB applied (default
-#     bench/variants/rows_through_row_keys.patch, the rows path as it was before the 34th
-#     session): builds both side by side, the parity suite, high_res, split_merge,
+#     this tree against a copy of it with the patches of AB applied (AB=FILES, required;
+#     the 35th session timed the rows path before the 34th session's row_chord this way
+#     and dropped that patch, a tie): builds both side by side, the parity suite, high_res, split_merge,
 #     split_only and low_res on both (two rounds), lanes per particle 2 and 8 on
 #     split_merge and low_res, 4M, the paper's list, ctest -L gpu
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
@@ -454,7 +454,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   elif [ "$MODE" = ab ]; then
     # 34th session: this tree (built above) against a copy with the patches of AB applied,
     # built side by side in $LOGD/ab_tree (scene_bench only). Then the defaults' checks.
-    AB=${AB:-bench/variants/rows_through_row_keys.patch}
+    [ -n "${AB:-}" ] || { echo "MODE=ab needs AB='PATCH...' (patch files against this tree, e.g. in bench/variants/)"; exit 2; }
     rm -rf "$LOGD/ab_tree" && mkdir -p "$LOGD/ab_tree" &&
       tar -c --exclude='./build*' --exclude='./.git' . | tar -x -C "$LOGD/ab_tree" || exit 1
     for p in $AB; do
