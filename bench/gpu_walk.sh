@@ -76,6 +76,7 @@ LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
 case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto or ab, not '$MODE'" >&2; exit 2 ;; esac
+[ "$MODE" != ab ] || [ -n "${AB:-}" ] || { echo "MODE=ab needs AB='PATCH...' (patch files against this tree, e.g. in bench/variants/)" >&2; exit 2; }
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
 t0=$(date +%s)
@@ -454,7 +455,6 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   elif [ "$MODE" = ab ]; then
     # 34th session: this tree (built above) against a copy with the patches of AB applied,
     # built side by side in $LOGD/ab_tree (scene_bench only). Then the defaults' checks.
-    [ -n "${AB:-}" ] || { echo "MODE=ab needs AB='PATCH...' (patch files against this tree, e.g. in bench/variants/)"; exit 2; }
     rm -rf "$LOGD/ab_tree" && mkdir -p "$LOGD/ab_tree" &&
       tar -c --exclude='./build*' --exclude='./.git' . | tar -x -C "$LOGD/ab_tree" || exit 1
     for p in $AB; do
