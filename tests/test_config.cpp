@@ -531,6 +531,14 @@ TEST(SceneConfig, PerformanceKeys) {
   // 100,000 particles, "none" otherwise; explicit settings stay.
   EXPECT_EQ(load_scene_from_string(kBase, kFile).team_groups, -1);
   EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.team_groups=\"auto\""}).team_groups, -1);
+  // lanes_per_particle "auto" (an H100: 132 SMs of 2048 resident threads)
+  const int64_t h100 = 132 * 2048;
+  EXPECT_EQ(SceneConfig::auto_lanes(38474, h100, true), 8);    // split_merge with rows
+  EXPECT_EQ(SceneConfig::auto_lanes(38474, h100, false), 4);   // two scales, candidates
+  EXPECT_EQ(SceneConfig::auto_lanes(32768, h100, false), 4);   // low_res
+  EXPECT_EQ(SceneConfig::auto_lanes(90000, h100, true), 4);
+  EXPECT_EQ(SceneConfig::auto_lanes(274625, h100, false), 1);  // high_res
+  EXPECT_EQ(SceneConfig::auto_lanes(38474, 0, true), 1);       // the CPU backend
   EXPECT_EQ(SceneConfig::auto_team_groups(-1, true, false, 274625), 1);
   EXPECT_EQ(SceneConfig::auto_team_groups(-1, true, false, 99999), 0);
   EXPECT_EQ(SceneConfig::auto_team_groups(-1, true, true, 274625), 0);

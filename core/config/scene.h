@@ -268,6 +268,21 @@ struct SceneConfig {
     return cuda_backend && !adaptive && particles >= kAutoTeamGroupsMin ? 1 : 0;
   }
   static constexpr int64_t kAutoTeamGroupsMin = 100000;
+  // lanes_per_particle "auto" for `total` particles on a device with `resident_threads`
+  // resident threads (0 on the CPU backend: one lane): the most lanes, up to 8, while
+  // total * lanes stays within 3/4 of the resident threads, counting two threads per lane
+  // (so that the particles alone do not fill the card) except in two-scale worlds whose
+  // lanes take whole rows (lane_split "rows"), whose coarse particles next to fine ones
+  // walk many short rows of the fine grid that 8 lanes share better (H100, 35th session:
+  // split_merge at 38k particles 0.2541 -> 0.2145 ms/step at 8 lanes instead of 4; low_res,
+  // single scale, 0.1280 -> 0.1447, so single-scale worlds keep 4; bench/RESULTS.md).
+  static int auto_lanes(int64_t total, int64_t resident_threads, bool two_scale_rows) {
+    const int64_t budget = resident_threads * 3 / 4;
+    const int64_t per = two_scale_rows ? 1 : 2;
+    int l = 1;
+    while (l < 8 && total * (per * l) <= budget) l *= 2;
+    return l;
+  }
   // neighbor_list resolved to the row bits: "row_bits", or "auto" on the CUDA backend for
   // a single-scale world with search cells of h / 2 (cells_per_h 2; with other cells
   // the bits rarely fit) and without the staged search that runs one lane per particle

@@ -298,18 +298,10 @@ class WorldImpl final : public World {
     return auto_lanes();
   }
   int auto_lanes() const {
-    const int64_t budget = Exec::resident_threads() * 3 / 4;
     // From the total, not the launch bound (which CUDA graphs round up): the choice,
     // and with it the order of the neighbour sums, does not depend on graphs being on.
-    // Adaptive worlds whose lanes take whole rows (lane_split "rows") go one doubling
-    // further: their coarse particles next to fine ones walk the fine grid's many rows,
-    // which 8 lanes share better (H100, 35th session: split_merge 0.2541 -> 0.2145 ms/step
-    // at 8 instead of 4 lanes, split_only 0.2553 -> 0.2127, 16 lanes 0.2556; low_res,
-    // single scale, loses at 8: 0.1284 -> 0.1447; bench/RESULTS.md).
-    const int64_t per = (m_adaptive && m_scene.lane_split_rows > 0) ? 1 : 2;
-    int l = 1;
-    while (l < 8 && m_total_hint * int64_t(per * l) <= budget) l *= 2;
-    return l;
+    return SceneConfig::auto_lanes(m_total_hint, Exec::resident_threads(),
+                                   m_adaptive && m_scene.lane_split_rows > 0);
   }
   // Packs what neighbours read (positions, supports, velocities, weights), then the
   // density pass (Eqs. 4-5, 6, 8) over the packed arrays.
