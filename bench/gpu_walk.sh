@@ -65,6 +65,9 @@
 #     and dropped that patch, a tie): builds both side by side, the parity suite, high_res, split_merge,
 #     split_only and low_res on both (two rounds), lanes per particle 2 and 8 on
 #     split_merge and low_res, 4M, the paper's list, ctest -L gpu
+#   source .device/prelude.sh && MODE=clear bash bench/gpu_walk.sh   # (35th session, about 6 min)
+#     adaptivity.split_clearance: the parity suite, whole split_merge runs at clearances 0,
+#     0.3, 0.4, 0.5 and 0.6 (two rounds) against high_res, the paper's list, ctest -L gpu
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -75,7 +78,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto or ab, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab or clear, not '$MODE'" >&2; exit 2 ;; esac
 [ "$MODE" != ab ] || [ -n "${AB:-}" ] || { echo "MODE=ab needs AB='PATCH...' (patch files against this tree, e.g. in bench/variants/)" >&2; exit 2; }
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
@@ -88,7 +91,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
-  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
+  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
@@ -488,6 +491,22 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     run $HR $M
     stamp "the paper's list with the defaults"
     bash bench/gpu_ablation.sh $B 2>&1 | tail -26
+    quick_or_ctest
+  elif [ "$MODE" = clear ]; then
+    # 35th session: adaptivity.split_clearance (0.5 in the paper's split scenes). The
+    # parity suite, whole split_merge runs at clearances 0 to 0.6 (two rounds) with
+    # high_res as the reference, the paper's list, then every target and ctest -L gpu.
+    stamp "parity suite"
+    timeout 200 $B/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12
+    for rep in 1 2; do
+      stamp "whole runs, round $rep"
+      run $HR $W
+      for c in 0 0.3 0.4 0.5 0.6; do run $SM $W --set adaptivity.split_clearance=$c; done
+    done
+    if [ -x $B/bench/ablation ] || cmake --build $B -j 16 --target ablation > "$LOGD/build_ablation.log" 2>&1; then
+      stamp "the paper's list with the defaults"
+      bash bench/gpu_ablation.sh $B 2>&1 | tail -26
+    fi
     quick_or_ctest
   elif [ "$MODE" = late ]; then
     stamp "a -lineinfo build"
