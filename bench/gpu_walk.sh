@@ -65,7 +65,7 @@
 #     and dropped that patch, a tie): builds both side by side, the parity suite, high_res, split_merge,
 #     split_only and low_res on both (two rounds), lanes per particle 2 and 8 on
 #     split_merge and low_res, 4M, the paper's list, ctest -L gpu
-#   source .device/prelude.sh && MODE=clear bash bench/gpu_walk.sh   # (35th session, about 6 min)
+#   source .device/prelude.sh && MODE=clear bash bench/gpu_walk.sh   # (35th session, not run yet)
 #     adaptivity.split_clearance: the parity suite, whole split_merge runs at clearances 0,
 #     0.3, 0.4, 0.5 and 0.6 (two rounds) against high_res, the paper's list, ctest -L gpu
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)

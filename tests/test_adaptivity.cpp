@@ -609,7 +609,7 @@ TEST(Split, ChildrenKeepTheWallMargin) {
 // adaptivity.split_clearance (SplitFlagPass): a parent splits only where every child lands
 // at least clearance * dx_L from the other level-0 particles. Without it the settled
 // column's split puts its closest child d0 from a coarse neighbour; with a clearance just
-// above d0 no child is closer than it (less one step of travel), fewer parents split (the
+// above d0 no child is closer than it, fewer parents split (the
 // one that set d0 waits) but some still do, and the blended mass is unchanged.
 struct ClearanceSplit {
   double closest = 1e9;  // least distance of a child from a level-0 particle in state default
@@ -648,7 +648,7 @@ TEST(Split, ClearanceHoldsBackCrowdedParents) {
   const ClearanceSplit on = split_with_clearance(c, &dx);
   std::printf("closest child to a coarse particle: %.5f m (%lld children) without a clearance, %.5f m (%lld) with %.3f dx\n",
               off.closest, (long long)off.children, on.closest, (long long)on.children, c);
-  EXPECT_GE(on.closest, c * dx - 1e-4);  // less one step of travel at rest speeds
+  EXPECT_GE(on.closest, c * dx - 1e-4);  // the test and this snapshot see the same positions
   EXPECT_LT(on.children, off.children);
   EXPECT_GT(on.children, 0);
   EXPECT_EQ(on.children % 8, 0);

@@ -325,8 +325,8 @@ TEST(OrthmannKolb, LargestStableDtOfSplitMergeDamBreakAtLeastCflSimplified) {
   // that Orthmann-Kolb is stable over the whole accepted range, hence at least as far as
   // the better cfl_simplified, and that it never lets a particle past 30% compression.
   // The spikes were children placed next to a coarse neighbour (docs/physics.md,
-  // "Blending"); with adaptivity.split_clearance = 0.5 (35th session) cfl_simplified at
-  // alpha 0.06 peaked at 9-20% over 0.4-1.0 on this machine (60-87% without), and is
+  // "Children next to coarse neighbours"); with adaptivity.split_clearance = 0.5 (35th session) cfl_simplified at
+  // alpha 0.06 peaked at 9-13% over 0.4-1.0 on this machine (60-87% without), and is
   // asserted never to pass 30% either.
   const double cfls[] = {0.4, 0.6, 0.8, 1.0};
   double best[4] = {0, 0, 0, 0}, dt_ceiling = 0;

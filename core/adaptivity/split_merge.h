@@ -64,13 +64,12 @@ SPH_HD SPH_INLINE Vec3 split_child_position(const SolidSet& solids, Vec3 centre,
 // where none of its eight children would land closer than `clearance` to another level-0
 // particle; otherwise it waits for a later decision. The cfl_simplified scheme's density
 // spikes (docs/physics.md, "Children next to coarse neighbours") were children placed
-// 4-6 mm from a coarse neighbour that sat nearer their parent than the lattice spacing:
+// 4-8 mm from a coarse neighbour that sat nearer their parent than the lattice spacing:
 // with the mean support of a mixed pair that neighbour's 8 m_H counted near the kernel's
-// peak. The children are
-// placed as SplitPass places them (split_child_position, walls included) and tested
-// against the level-0 grid of this step's sort (positions have moved one step since: the
-// walk reaches `slack` further). Mass and momentum are untouched: a parent splits whole
-// or not at all.
+// peak. The children are placed as SplitPass places them (split_child_position, walls
+// included) and tested against the level-0 grid of this step's sort (positions have moved
+// one step since: the walk reaches `slack` further). Mass and momentum are untouched: a
+// parent splits whole or not at all.
 struct SplitFlagPass {
   ParticleView P;
   const int8_t* decision;

@@ -312,8 +312,9 @@ struct GridView {
   // out and the CPU timed the same, but the one-lane PTX differed in its branch layout and
   // high_res's density pass took 1.23 instead of 0.33 ms/step on an H200 (the 4M column's
   // 2.48 against 1.74 ms; bench/RESULTS.md, 33rd session). With row_chord the 27 one-lane
-  // kernels have the PTX shape of d6f6260's, whose next_row had the culling inline: check
-  // that with bench/ptx_of.sh and bench/ptx_diff.py when touching either.
+  // kernels have the PTX shape of d6f6260's, whose next_row had the culling inline, and
+  // high_res is back at 0.5150 ms/step on an H100 (35th session): check the shape with
+  // bench/ptx_of.sh and bench/ptx_diff.py when touching either.
   // tests/test_neighbors.cpp checks both walks against brute force.
   SPH_HD SPH_INLINE bool next_row(RowWalk& w, uint32_t& k0, uint32_t& k1) const {
     const Vec3 x = w.x;

@@ -443,11 +443,11 @@ class WorldImpl final : public World {
     const int cap = int(m_capacity);
     ParticleView P = view();
     int* cnt = m_counters.data();
-    float off = float(m_scene.adaptivity.split_offset * m_scene.spacing);
+    const float off = float(m_scene.adaptivity.split_offset * m_scene.spacing);
+    const float margin = float(m_scene.adaptivity.split_wall_margin * m_scene.spacing);
     SplitFlagPass flag{P, m_store.template get<int8_t>(F_DECISION), m_flags.data(), cnt, int(m_steps),
                        int(m_scene.adaptivity.hysteresis_steps), grid_view(0), off,
-                       float(m_scene.adaptivity.split_clearance * m_scene.spacing), m_consts.solids,
-                       float(m_scene.adaptivity.split_wall_margin * m_scene.spacing)};
+                       float(m_scene.adaptivity.split_clearance * m_scene.spacing), m_consts.solids, margin};
     Exec::for_each("split flags", cap, flag);
     m_scanner.exclusive_sum(m_flags.data(), m_offsets.data(), cap, cnt + C_NSPLIT);
     // Copy/Zero-policy fields first (they read the parent before anything changes).
@@ -464,7 +464,7 @@ class WorldImpl final : public World {
       }
     }
     SplitPass sp{P, m_flags.data(), m_offsets.data(), cnt, m_next_id.data(), cap, off, int(m_steps),
-                 m_consts.solids, float(m_scene.adaptivity.split_wall_margin * m_scene.spacing)};
+                 m_consts.solids, margin};
     Exec::for_each("split", cap, sp);
     Exec::for_each("split commit", 1, SplitCommit{cnt, m_next_id.data(), cap});
   }
