@@ -670,6 +670,100 @@ TEST(TeamGroups, PassesOrderTheFlaggedFirst) {
   }
 }
 
+// performance.team_brick: the passes take the particles brick by brick. A schedule only:
+// the same state bit for bit as the sorted order, with and without the walls' groups,
+// with bricks that do not divide the grid (5 x 3 x 2), with either sort and 4 lanes, and
+// in the adaptive scene (two grids, each with its own slots). A particle skipped or done
+// twice changes the state.
+TEST(TeamBricks, SameStateBitForBitAsTheSortedOrder) {
+  const std::vector<BitCase> cases = {
+      {"/scenes/paper/high_res.toml", {"resolution.target_count=30000", "performance.team_groups=\"walls\""}},
+      {"/scenes/paper/high_res.toml", {"resolution.target_count=30000", "performance.team_groups=\"none\""}},
+      {"/scenes/tests/dam_break_small.toml", {"performance.sort=\"radix\"", "performance.lanes_per_particle=4"}},
+      {"/scenes/paper/split_merge.toml",
+       {"resolution.target_count=4000", "adaptivity.decide_interval=5", "performance.team_groups=\"walls\""}}};
+  expect_same_bits_with(cases, "performance.team_brick=[1, 1, 1]", "performance.team_brick=[8, 2, 2]", 60);
+  expect_same_bits_with(cases, "performance.team_brick=[1, 1, 1]", "performance.team_brick=[5, 3, 2]", 40);
+}
+
+// The brick passes alone, on a grid of 13 x 7 x 5 cells (bricks of 4 x 3 x 2 that do not
+// divide it) with random particles sorted by cell: the order is a permutation of the live
+// particles; with groups the flagged ones come first; within a group the slots (brick
+// rows) follow each other in brick order and each slot's particles keep the sorted order.
+TEST(TeamBricks, PassesOrderBrickByBrick) {
+  for (const bool groups : {true, false}) {
+    SCOPED_TRACE(groups ? "with groups" : "one group");
+    GridGeom g;
+    g.origin = Vec3{0.f, 0.f, 0.f};
+    g.cell = 0.1f;
+    g.inv_cell = 10.f;
+    g.nx = 13;
+    g.ny = 7;
+    g.nz = 5;
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> ux(0.f, 1.3f), uy(0.f, 0.7f), uz(0.f, 0.5f);
+    const int live = 2000;
+    std::vector<Vec3> pos(live);
+    for (Vec3& p : pos) p = Vec3{ux(rng), uy(rng), uz(rng)};
+    std::stable_sort(pos.begin(), pos.end(), [&](const Vec3& a, const Vec3& b) { return g.key_of(a) < g.key_of(b); });
+    std::vector<int> off(g.ncells() + 1, 0);
+    for (const Vec3& p : pos) ++off[g.key_of(p) + 1];
+    for (uint32_t k = 0; k < g.ncells(); ++k) off[k + 1] += off[k];
+    std::vector<int8_t> level(live, 0);
+    std::vector<int> flag(live), ex(live);
+    int acc = 0;
+    for (int i = 0; i < live; ++i) {
+      flag[i] = groups ? int(rng() % 3 == 0) : 0;
+      ex[i] = acc;
+      acc += flag[i];
+    }
+    BrickSlots b;
+    b.bx = 4;
+    b.by = 3;
+    b.bz = 2;
+    b.g[0] = b.g[1] = g;
+    b.nbx[0] = b.nbx[1] = 4;
+    b.nby[0] = b.nby[1] = 3;
+    b.nslots = uint32_t(4 * 3 * 3 * b.by * b.bz);  // 4 x 3 x 3 bricks
+    std::vector<int> cnt(2 * b.nslots + 1, -1), order(live, -1);
+    const int* fl = groups ? flag.data() : nullptr;
+    const int* exp = groups ? ex.data() : nullptr;
+    BrickCountPass count{b, off.data(), fl, exp, cnt.data()};
+    for (uint32_t t = 0; t < b.nslots; ++t) count(int(t));
+    ASSERT_EQ(std::accumulate(cnt.begin(), cnt.end(), 0), live);
+    Scanner<CpuExec> scan;
+    scan.exclusive_sum_in_place(cnt.data(), int(cnt.size()));
+    CpuExec::sync();
+    int first = -1;
+    BrickOrderPass op{b, pos.data(), level.data(), off.data(), fl, exp, cnt.data(), &first, order.data()};
+    for (int i = 0; i < live; ++i) op(i);
+    ASSERT_EQ(first, groups ? acc : 0);
+    if (groups) ASSERT_GT(first, 0);
+    std::vector<char> seen(live, 0);
+    for (int t = 0; t < live; ++t) {
+      const int i = order[t];
+      ASSERT_GE(i, 0) << t;
+      ASSERT_LT(i, live) << t;
+      ASSERT_FALSE(seen[i]) << "particle " << i << " twice";
+      seen[i] = 1;
+      EXPECT_EQ(flag[i], t < first ? 1 : 0) << t;
+      if (t == 0 || t == first) continue;
+      // The slot of a particle by hand: brick (cx / 4, cy / 3, cz / 2) in x-fastest order,
+      // then the row (cy % 3, cz % 2) within it.
+      auto slot = [&](int j) {
+        const Int3 c = g.cell_of(pos[j]);
+        const int brick = ((c.z / 2) * 3 + c.y / 3) * 4 + c.x / 4;
+        return (brick * 2 + c.z % 2) * 3 + c.y % 3;
+      };
+      const int a = slot(order[t - 1]), c = slot(i);
+      ASSERT_LE(a, c) << "slots out of brick order at " << t;
+      if (a == c) EXPECT_LT(order[t - 1], i) << t;
+    }
+    // The order is not the sorted one: bricks group rows of different (y, z).
+    EXPECT_FALSE(std::is_sorted(order.begin() + first, order.end()));
+  }
+}
+
 // The counting sort's passes alone, against std::stable_sort of (key, index): random
 // keys over few cells (crowded ones among them), removed entries (the invalid key) and
 // entries past the total. The live region, its keys and the offsets are the stable

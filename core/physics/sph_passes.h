@@ -362,6 +362,92 @@ struct GroupOrderPass {
   }
 };
 
+// performance.team_brick (WorldImpl::group_order): the passes take the particles brick by
+// brick, a brick being bx * by * bz cells of a level's grid. A slot is one row of cells
+// of one brick (by * bz slots a brick; the bricks in key order, x fastest, and a brick's
+// rows in key order), whose particles are contiguous in the sorted order: the cells
+// x0 .. x0 + bx - 1 of row (cy, cz). Slots of a brick that the grid cuts off stay empty.
+// With groups (team_groups), every group takes its slots in this order, the first group
+// first.
+struct BrickSlots {
+  GridGeom g[2];
+  int bx = 1, by = 1, bz = 1;
+  int nbx[2] = {0, 0}, nby[2] = {0, 0};
+  uint32_t first[2] = {0, 0};  // first slot of each level
+  uint32_t nslots = 0;         // slots of both levels (a group's)
+  SPH_HD SPH_INLINE uint32_t slot(int l, Int3 c) const {
+    const int X = c.x / bx, Y = c.y / by, Z = c.z / bz;
+    const uint32_t brick = (uint32_t(Z) * uint32_t(nby[l]) + uint32_t(Y)) * uint32_t(nbx[l]) + uint32_t(X);
+    return first[l] + (brick * uint32_t(bz) + uint32_t(c.z - Z * bz)) * uint32_t(by) + uint32_t(c.y - Y * by);
+  }
+  // The first sorted particle of the row of c's slot (off: the dense cell offsets).
+  SPH_HD SPH_INLINE int row_start(const int* off, int l, Int3 c) const {
+    return off[g[l].key_offset + g[l].linear(c.x - c.x % bx, c.y, c.z)];
+  }
+};
+// One thread per slot t (of nslots): its particles, split by group (flag: GroupFlagPass's
+// flags, ex their exclusive scan; null without groups, when every particle counts as the
+// second group's): count[t] those of the first group, count[nslots + t] the others.
+// count has 2 * nslots + 1 entries; the last is 0.
+struct BrickCountPass {
+  BrickSlots b;
+  const int* off;
+  const int* flag;
+  const int* ex;
+  int* count;
+  SPH_HD void operator()(int t) const {
+    const int l = uint32_t(t) >= b.first[1] && b.first[1] > 0 ? 1 : 0;
+    const uint32_t r = uint32_t(t) - b.first[l];
+    const uint32_t per = uint32_t(b.by * b.bz);
+    const uint32_t brick = r / per, in = r % per;
+    const int X = int(brick % uint32_t(b.nbx[l])), Y = int((brick / uint32_t(b.nbx[l])) % uint32_t(b.nby[l]));
+    const int Z = int(brick / (uint32_t(b.nbx[l]) * uint32_t(b.nby[l])));
+    const int cy = Y * b.by + int(in % uint32_t(b.by)), cz = Z * b.bz + int(in / uint32_t(b.by));
+    const GridGeom& g = b.g[l];
+    int n = 0, w = 0;
+    if (cy < g.ny && cz < g.nz) {
+      const int x0 = X * b.bx, x1 = (x0 + b.bx < g.nx ? x0 + b.bx : g.nx) - 1;
+      const int s = off[g.key_offset + g.linear(x0, cy, cz)], e = off[g.key_offset + g.linear(x1, cy, cz) + 1];
+      n = e - s;
+      if (flag && n > 0) w = ex[e - 1] + flag[e - 1] - ex[s];
+    }
+    count[t] = w;
+    count[b.nslots + uint32_t(t)] = n - w;
+    if (t == 0) count[2 * b.nslots] = 0;
+  }
+};
+// One thread per live particle i (after the exclusive scan of BrickCountPass's counts,
+// base): its place in the order is its slot's base in its group plus its rank among the
+// slot's particles of that group (the slot's particles are contiguous in sorted order,
+// so the rank is a difference of positions, or of the flags' scan). The first group's
+// count goes to *first.
+struct BrickOrderPass {
+  BrickSlots b;
+  const Vec3* pos;
+  const int8_t* level;
+  const int* off;
+  const int* flag;
+  const int* ex;
+  const int* base;
+  int* first;
+  int* order;
+  SPH_HD void operator()(int i) const {  // i < live
+    const int l = level[i];
+    const Int3 c = b.g[l].cell_of(pos[i]);
+    const int s = b.row_start(off, l, c);
+    const uint32_t t = b.slot(l, c);
+    int at;
+    if (flag) {
+      const int before = ex[i] - ex[s];  // first-group particles of the slot before i
+      at = flag[i] ? base[t] + before : base[b.nslots + t] + (i - s - before);
+    } else {
+      at = base[b.nslots + t] + (i - s);  // (BrickCountPass counts every particle as the second group's)
+    }
+    if (i == 0) *first = flag ? base[b.nslots] : 0;
+    order[at] = i;
+  }
+};
+
 // Green 2008 cell ranges from sorted keys; also counts the live particles. The core's
 // fluid grids use dense offsets instead (KeysPass counts); this serves grids that
 // strategies and tests build themselves.
