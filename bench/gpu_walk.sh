@@ -68,10 +68,6 @@
 #   source .device/prelude.sh && MODE=clear bash bench/gpu_walk.sh   # (35th session, not run yet)
 #     adaptivity.split_clearance: the parity suite, whole split_merge runs at clearances 0,
 #     0.3, 0.4, 0.5 and 0.6 (two rounds) against high_res, the paper's list, ctest -L gpu
-#   source .device/prelude.sh && MODE=brick bash bench/gpu_walk.sh   # (36th session)
-#     performance.team_brick: the parity suite, high_res at the bricks of BRICKS (default
-#     "8,2,2 4,4,2 4,2,2 16,2,1 4,4,4 8,4,2 2,2,2") against the sorted order, two rounds;
-#     split_merge, low_res and the 4M column at two; ncu per kernel of high_res's late steps
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -82,7 +78,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | brick) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear or brick, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab or clear, not '$MODE'" >&2; exit 2 ;; esac
 [ "$MODE" != ab ] || [ -n "${AB:-}" ] || { echo "MODE=ab needs AB='PATCH...' (patch files against this tree, e.g. in bench/variants/)" >&2; exit 2; }
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
@@ -496,32 +492,6 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "the paper's list with the defaults"
     bash bench/gpu_ablation.sh $B 2>&1 | tail -26
     quick_or_ctest
-  elif [ "$MODE" = brick ]; then
-    # 36th session: performance.team_brick (the passes take the particles brick by brick,
-    # within the walls' groups): the parity suite, whole runs of high_res at several
-    # bricks against the sorted order (two rounds), split_merge and low_res, the 4M column,
-    # then ncu per kernel of high_res's late steps with the sorted order and the first brick.
-    stamp "parity suite"
-    timeout 200 $B/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12
-    BR=${BRICKS:-"8,2,2 4,4,2 4,2,2 16,2,1 4,4,4 8,4,2 2,2,2"}
-    TB="--set performance.team_brick"
-    for rep in 1 2; do
-      stamp "whole runs, round $rep"
-      run $HR $W
-      for b in $BR; do run $HR $W $TB="[$b]"; done
-    done
-    for sc in $SM $LR; do
-      run $sc $W
-      for b in ${BR%% *} 4,4,2; do run $sc $W $TB="[$b]"; done
-    done
-    stamp "4M"
-    run $HR $M
-    for b in ${BR%% *} 4,4,2; do run $HR $M $TB="[$b]"; done
-    if command -v ncu > /dev/null; then
-      stamp "ncu per kernel, high_res steps 1500-1509"
-      ncu_times ncu_high_res_sorted.txt $HR 1500 10
-      ncu_times ncu_high_res_brick.txt $HR 1500 10 $TB="[${BR%% *}]"
-    fi
   elif [ "$MODE" = clear ]; then
     # 35th session: adaptivity.split_clearance (0.5 in the paper's split scenes). The
     # parity suite, whole split_merge runs at clearances 0 to 0.6 (two rounds) with

@@ -568,23 +568,6 @@ TEST(SceneConfig, PerformanceKeys) {
   EXPECT_NE(msg.find("performance.team_groups"), npos) << msg;
   msg = load_error(kBase, {"performance.group_min_neighbors=-1"});
   EXPECT_NE(msg.find("performance.group_min_neighbors"), npos) << msg;
-  // team_brick: [1, 1, 1] (off) by default; three whole numbers in [1, 64].
-  {
-    const SceneConfig d = load_scene_from_string(kBase, kFile);
-    EXPECT_FALSE(d.team_bricks());
-    const SceneConfig b = load_scene_from_string(kBase, kFile, {"performance.team_brick=[8, 2, 3]"});
-    EXPECT_EQ(b.team_brick[0], 8);
-    EXPECT_EQ(b.team_brick[1], 2);
-    EXPECT_EQ(b.team_brick[2], 3);
-    EXPECT_TRUE(b.team_bricks());
-  }
-  msg = load_error(kBase, {"performance.team_brick=[8, 0, 2]"});
-  EXPECT_NE(msg.find("performance.team_brick"), npos) << msg;
-  EXPECT_NE(msg.find("its y is 0"), npos) << msg;
-  msg = load_error(kBase, {"performance.team_brick=[8, 2.5, 2]"});
-  EXPECT_NE(msg.find("performance.team_brick"), npos) << msg;
-  msg = load_error(kBase, {"performance.team_brick=[8, 2]"});
-  EXPECT_NE(msg.find("performance.team_brick"), npos) << msg;
   // lane_split: "auto" (-1) by default, which resolves to "rows" (1) on the CUDA backend and
   // "candidates" (0) on the CPU; "rows" and "candidates" are kept; anything else names them.
   EXPECT_EQ(load_scene_from_string(kBase, kFile).lane_split_rows, -1);

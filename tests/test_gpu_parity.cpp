@@ -392,16 +392,6 @@ TEST(GpuParity, TeamGroupsMatchTheSortedOrder) {
                              "performance.team_groups=\"neighbors\"");
 }
 
-// performance.team_brick on the GPU: brick by brick, a schedule only, so the single-scale
-// run is the same bit for bit (split-and-merge within its tolerance). With and without
-// graphs.
-TEST(GpuParity, TeamBricksMatchTheSortedOrder) {
-  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
-  register_builtin_strategies(StrategyRegistry::global());
-  expect_same_in_both_scenes("bricks vs sorted order", "performance.team_brick=[1, 1, 1]",
-                             "performance.team_brick=[8, 2, 2]");
-}
-
 // performance.neighbor_list on the GPU: each lane of the force pass reads the neighbours
 // its lane of the density pass listed, in the order it found them, so a single-scale
 // run is the same bit for bit as with the search at the same lanes. One lane and "auto"

@@ -158,7 +158,7 @@ TEST(Plugins, AbiMismatchIsRejectedAndRegistersNothing) {
   StrategyRegistry reg;
   std::string msg = load_error(bad("abi_mismatch"), reg);
   EXPECT_TRUE(contains(msg, "libspindrift_bad_abi_mismatch.so': ABI mismatch: plugin ABI version 999, engine ABI "
-                            "version 10")) << msg;
+                            "version 9")) << msg;
   EXPECT_TRUE(contains(msg, "rebuild the plugin")) << msg;
   EXPECT_FALSE(reg.has(StrategyKind::Split, "abi_test_should_not_register", Backend::Cpu));
   msg = load_error(bad("layout_mismatch"), reg);

@@ -13,7 +13,6 @@
 #include <filesystem>
 #include <limits>
 #include <optional>
-#include <sstream>
 
 #include "core/base/error.h"
 
@@ -243,17 +242,6 @@ void read_performance(const Params& root, SceneConfig& sc) {
     sc.team_groups = v == "auto" ? -1 : v == "walls" ? 1 : v == "neighbors" ? 2 : 0;
   }
   sc.group_min_neighbors = int(p.get_int_in("group_min_neighbors", sc.group_min_neighbors, 0, 100000));
-  // team_brick: [x, y, z] cells per brick of the passes' schedule (1 to 64 each).
-  if (p.has("team_brick")) {
-    const std::vector<double> b = p.get_vec("team_brick", 3);
-    for (int a = 0; a < 3; ++a) {
-      if (b[a] != std::floor(b[a]) || b[a] < 1 || b[a] > 64)
-        p.fail("team_brick", "must be three whole numbers of cells in [1, 64] ([x, y, z], e.g. [8, 2, 2]; "
-                             "[1, 1, 1] for the sorted order); its " + std::string(1, "xyz"[a]) + " is " +
-                                 [&] { std::ostringstream o; o << b[a]; return o.str(); }());
-      sc.team_brick[a] = int(b[a]);
-    }
-  }
   // lane_split: "candidates" (every T-th candidate of every row per lane), "rows" (every
   // T-th row per lane, whole) or "auto" (rows on the CUDA backend): how the lanes of a team
   // share a particle's search.

@@ -191,15 +191,6 @@ struct SceneConfig {
   // single-scale scenes of at least kAutoTeamGroupsMin particles on the CUDA backend,
   // "none" otherwise (auto_team_groups; the world holds the resolved value).
   signed char team_groups = -1;
-  // [performance] team_brick: cells [x, y, z] of the bricks that the density and force
-  // passes hand out together (WorldImpl::group_order): with a brick larger than one cell,
-  // the particles are taken brick by brick (the bricks in key order, within a brick its
-  // rows of cells in key order, each row's particles in sorted order), within each group
-  // of team_groups, so that a warp's particles lie close together in all three axes
-  // instead of along one row of cells. [1, 1, 1] (the default): the sorted order. The same
-  // results bit for bit (a schedule only).
-  int team_brick[3] = {1, 1, 1};
-  bool team_bricks() const { return team_brick[0] * team_brick[1] * team_brick[2] > 1; }
   // [performance] lane_split: how the lanes of a team (lanes_per_particle > 1) share a
   // particle's candidates (RowSplit, core/neighbors/grid.h): 0 "candidates": every lane
   // takes every T-th candidate of every row; 1 "rows": every lane takes every T-th row of

@@ -406,57 +406,12 @@ class WorldImpl final : public World {
     // flags cost 37 us a step on high_res, against 5 for the flag pass and 10 for a scan
     // of stored ints (H200, bench/RESULTS.md, 30th session).
     int* flag = reinterpret_cast<int*>(m_keys_in.data());
+    Exec::for_each("group flags", nb, GroupFlagPass{f, flag});
+    f.flag = flag;
+    m_order_scanner.exclusive_sum_of(IntsAt{flag}, ex, nb);
     int* order = reinterpret_cast<int*>(perm);
-    if (m_scene.team_groups > 0) {
-      Exec::for_each("group flags", nb, GroupFlagPass{f, flag});
-      f.flag = flag;
-      m_order_scanner.exclusive_sum_of(IntsAt{flag}, ex, nb);
-    } else {
-      flag = ex = nullptr;
-    }
-    if (m_scene.team_bricks()) {
-      // performance.team_brick: each group brick by brick (BrickSlots): the slots'
-      // counts per group, their exclusive scan, then every particle to its place.
-      int* cnt = m_brick_count.data();
-      const int nslot = int(m_bricks.nslots);
-      Exec::for_each("brick counts", nslot, BrickCountPass{m_bricks, m_cell_off.data(), flag, ex, cnt});
-      m_brick_scanner.exclusive_sum_in_place(cnt, 2 * nslot + 1);
-      Exec::for_each_dev("brick order", d_live(), m_bound,
-                         BrickOrderPass{m_bricks, m_store.template get<Vec3>(F_POS), m_store.template get<int8_t>(F_LEVEL),
-                                        m_cell_off.data(), flag, ex, cnt, m_counters.data() + C_GROUP, order});
-      return order;
-    }
     Exec::for_each_dev("group order", d_live(), m_bound, GroupOrderPass{f, ex, m_counters.data() + C_GROUP, order});
     return order;
-  }
-  // performance.team_brick: the slots of both grids (BrickSlots), set when the grids are.
-  void setup_bricks() {
-    BrickSlots& b = m_bricks;
-    b.bx = m_scene.team_brick[0];
-    b.by = m_scene.team_brick[1];
-    b.bz = m_scene.team_brick[2];
-    uint64_t total = 0;
-    for (int l = 0; l < m_consts.num_levels; ++l) {
-      const GridGeom& g = m_geom[l];
-      b.g[l] = g;
-      b.nbx[l] = (g.nx + b.bx - 1) / b.bx;
-      b.nby[l] = (g.ny + b.by - 1) / b.by;
-      const uint64_t nbz = uint64_t((g.nz + b.bz - 1) / b.bz);
-      b.first[l] = uint32_t(total);
-      total += uint64_t(b.nbx[l]) * uint64_t(b.nby[l]) * nbz * uint64_t(b.by) * uint64_t(b.bz);
-    }
-    if (m_consts.num_levels == 1) {
-      b.g[1] = b.g[0];
-      b.nbx[1] = b.nbx[0];
-      b.nby[1] = b.nby[0];
-      b.first[1] = 0;
-    }
-    if (2 * total + 1 >= 0x7fffffffull)
-      throw ConfigError(m_scene.file + ": performance.team_brick gives " + std::to_string(total) +
-                        " brick rows, too many to count; give larger bricks along x");
-    b.nslots = uint32_t(total);
-    m_brick_count.reserve(2 * total + 1, "brick counts");
-    m_brick_scanner.reserve(2 * total + 1);
   }
 
   StrategyContext context() {
@@ -592,7 +547,7 @@ class WorldImpl final : public World {
     auto t2 = lap(t1, m_scene.counting_sort ? m_times.keys_sort : m_times.cells);
     // 3. reorder every registered field into cell order (compacts removed particles).
     m_store.permute(perm, nb);
-    if (m_scene.team_groups > 0 || m_scene.team_bricks()) m_order = group_order();  // reads perm, then overwrites it
+    if (m_scene.team_groups > 0) m_order = group_order();  // reads perm, then overwrites it
     return lap(t2, m_times.reorder);
   }
 
@@ -1108,7 +1063,6 @@ class WorldImpl final : public World {
     m_scene.team_groups = static_cast<signed char>(SceneConfig::auto_team_groups(m_scene.team_groups, Exec::backend == Backend::Cuda,
                                                                      m_adaptive, n0));
     if (m_scene.team_groups > 0) m_order_scanner.reserve(m_capacity);
-    if (m_scene.team_bricks()) setup_bricks();
     m_counters.reserve(kNumCounters, "counters");
     m_guard_record.reserve(kGuardRecordInts, "guard record");
     m_stats_acc.reserve(kNumStatsSlots, "statistics");
@@ -1298,9 +1252,6 @@ class WorldImpl final : public World {
   Scanner<Exec> m_scanner;
   Scanner<Exec> m_order_scanner;               // performance.team_groups
   const int* m_order = nullptr;                // its order of the team passes, or null
-  BrickSlots m_bricks;                         // performance.team_brick
-  Buffer<int, Exec> m_brick_count;             // its counts per slot and group, then their scan
-  Scanner<Exec> m_brick_scanner;
   Scanner<Exec> m_cell_scanner;                // dense cell offsets (GridView::off)
   // Per key plus one: the keys pass counts particles per cell into it, and an exclusive
   // scan in place turns the counts into offsets, the last entry the live count.
