@@ -68,6 +68,12 @@
 #   source .device/prelude.sh && MODE=clear bash bench/gpu_walk.sh   # (35th session, not run yet)
 #     adaptivity.split_clearance: the parity suite, whole split_merge runs at clearances 0,
 #     0.3, 0.4, 0.5 and 0.6 (two rounds) against high_res, the paper's list, ctest -L gpu
+#   source .device/prelude.sh && MODE=pdl bash bench/gpu_walk.sh   # (36th session)
+#     SPH_PDL=1 (programmatic dependent launch in the step's graph) against the default
+#     build: its parity suite, the paper's scenes and the 4M column, two rounds
+#   source .device/prelude.sh && MODE=fast bash bench/gpu_walk.sh   # (36th session)
+#     the CUDA code with FAST (default "-prec-sqrt=false -prec-div=false -ftz=true")
+#     against the default build: its parity suite, the paper's scenes and the 4M column
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -78,7 +84,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab or clear, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | pdl | fast) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear, pdl or fast, not '$MODE'" >&2; exit 2 ;; esac
 [ "$MODE" != ab ] || [ -n "${AB:-}" ] || { echo "MODE=ab needs AB='PATCH...' (patch files against this tree, e.g. in bench/variants/)" >&2; exit 2; }
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
@@ -88,6 +94,11 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
   git rev-parse --short HEAD 2> /dev/null
   stamp "configure and build"
+  if [ "$MODE" = fast ]; then  # the variant builds beside the default build
+    FAST=${FAST:-"-prec-sqrt=false -prec-div=false -ftz=true"}
+    (cmake -S . -B $B-fast $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="$FAST" > "$LOGD/cmake_fast.log" 2>&1 &&
+       cmake --build $B-fast -j 8 --target scene_bench test_gpu_parity > "$LOGD/build_fast.log" 2>&1 || echo "build fast failed") &
+  fi
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
@@ -492,6 +503,34 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "the paper's list with the defaults"
     bash bench/gpu_ablation.sh $B 2>&1 | tail -26
     quick_or_ctest
+  elif [ "$MODE" = pdl ]; then
+    # 36th session: SPH_PDL=1 (programmatic dependent launch inside the step's graph,
+    # core/exec/cuda_exec.cuh) built beside the default (0): its parity suite, then whole
+    # runs of the paper's scenes and the 4M column with both builds, two rounds.
+    build_variants pdl SPH_PDL 1 "scene_bench test_gpu_parity"
+    wait
+    stamp "variant built; its parity suite"
+    timeout 200 $B-pdl1/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12
+    pdl_runs() {
+      local sc
+      for sc in $HR $SM $LR; do run $sc $W; done
+      [ $1 = 1 ] && run $HR $M
+    }
+    time_builds "$B $B-pdl1" pdl_runs
+  elif [ "$MODE" = fast ]; then
+    # 36th session: the CUDA code built with approximate square roots and divisions and
+    # denormals flushed (FAST, default "-prec-sqrt=false -prec-div=false -ftz=true") beside
+    # the default build: its parity suite (CPU against GPU within the stated tolerances),
+    # then whole runs of the paper's scenes and the 4M column with both, two rounds.
+    wait  # the variant's build, started with the default one
+    stamp "variant built ($FAST); its parity suite"
+    timeout 200 $B-fast/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|parity after|tests ran" | head -24
+    fast_runs() {
+      local sc
+      for sc in $HR $SM $LR; do run $sc $W; done
+      [ $1 = 1 ] && run $HR $M
+    }
+    time_builds "$B $B-fast" fast_runs
   elif [ "$MODE" = clear ]; then
     # 35th session: adaptivity.split_clearance (0.5 in the paper's split scenes). The
     # parity suite, whole split_merge runs at clearances 0 to 0.6 (two rounds) with

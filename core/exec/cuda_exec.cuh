@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 
 #include "core/base/error.h"
 #include "core/exec/backend.h"
@@ -13,15 +14,35 @@
 
 namespace sph {
 
+// SPH_PDL (build-time; 1, the default since the 36th session, or 0): the engine's kernels launch with
+// programmatic stream serialization (Hopper's programmatic dependent launch): a kernel may
+// be scheduled while the one before it in the stream drains, and its threads wait at
+// their start (griddepcontrol.wait) until that one has completed and its writes are
+// visible, so every read and write of a kernel still follows the whole of the one before.
+// What it can save is the gap between two kernels of a step (launch and ramp-up), about a
+// dozen times a step. Captured into the step's CUDA graph as programmatic edges. H100,
+// 36th session (bench/RESULTS.md): split_merge 0.2033 -> 0.2002 ms/step, low_res 0.1279
+// -> 0.1257; high_res (0.5147) and the 4M column (3.211), whose steps are a few long
+// kernels, unchanged; the parity suite passes with it.
+#ifndef SPH_PDL
+#define SPH_PDL 1
+#endif
 namespace detail {
+__device__ __forceinline__ void pdl_wait() {
+#if SPH_PDL && defined(__CUDA_ARCH__) && __CUDA_ARCH__ >= 900
+  asm volatile("griddepcontrol.wait;" ::: "memory");
+#endif
+}
 template <class F>
 __global__ void generic_kernel(int n, F f) {
+  pdl_wait();
   const int64_t i = int64_t(blockIdx.x) * blockDim.x + threadIdx.x;  // the last block may pass 2^31
   if (i < n) f(int(i));
 }
 // Grid-stride loop up to a count kept on the device: no host round trip to learn it.
 template <class F>
 __global__ void generic_kernel_dev(const int* __restrict__ count, F f) {
+  pdl_wait();
   const int64_t n = *count;  // 64-bit steps: i + stride may pass 2^31 near the largest counts
   for (int64_t i = int64_t(blockIdx.x) * blockDim.x + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x)
     f(int(i));
@@ -117,6 +138,7 @@ __device__ __forceinline__ void team_particle(F& f, int64_t g, int64_t n, int la
 template <int T, class F>
 __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_dev(const int* __restrict__ count, F f, bool last_first,
                                                       const int* __restrict__ order) {
+  pdl_wait();
   const int64_t n = *count;
   const int lane = int(threadIdx.x) & (T - 1);
   const unsigned mask = T == 32 ? 0xffffffffu : (((1u << T) - 1u) << ((threadIdx.x & 31u) & ~unsigned(T - 1)));
@@ -148,6 +170,7 @@ static __device__ unsigned team_ticket;
 template <int T, class F>
 __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_warps(const int* __restrict__ count, F f, bool last_first,
                                                         const int* __restrict__ order) {
+  pdl_wait();
   const int64_t n = *count;
   const unsigned wl = threadIdx.x & 31u;
   const int lane = int(wl) & (T - 1);
@@ -182,6 +205,7 @@ __global__ void SPH_TEAM_BOUNDS(T, F) team_kernel_warps(const int* __restrict__ 
 template <class F>
 __global__ void __launch_bounds__(F::kTile, 3) tile_kernel_dev(const int* __restrict__ count, F f) {
   extern __shared__ __align__(16) unsigned char smem[];
+  pdl_wait();
   const int n = *count;
   for (int64_t p0 = int64_t(blockIdx.x) * F::kTile; p0 < n; p0 += int64_t(gridDim.x) * F::kTile) {
 #pragma unroll 1
@@ -193,6 +217,32 @@ __global__ void __launch_bounds__(F::kTile, 3) tile_kernel_dev(const int* __rest
     if (i < n) f.compute(int(i), int(threadIdx.x), smem);
     __syncthreads();
   }
+}
+cudaStream_t& stream();
+// Launches kernel on the engine's stream; with SPH_PDL, while a step is being recorded
+// into a CUDA graph (the capture stream; not on the legacy stream) on a card of compute
+// capability 9 or later, with programmatic stream serialization (the kernels above wait
+// first).
+bool pdl_supported();
+template <class... P, class... A>
+inline void launch(void (*kernel)(P...), int grid, int block, size_t smem, A&&... args) {
+#if SPH_PDL
+  if (stream() != nullptr && pdl_supported()) {
+    cudaLaunchConfig_t cfg{};
+    cfg.gridDim = dim3(unsigned(grid));
+    cfg.blockDim = dim3(unsigned(block));
+    cfg.dynamicSmemBytes = smem;
+    cfg.stream = stream();
+    cudaLaunchAttribute at[1];
+    at[0].id = cudaLaunchAttributeProgrammaticStreamSerialization;
+    at[0].val.programmaticStreamSerializationAllowed = 1;
+    cfg.attrs = at;
+    cfg.numAttrs = 1;
+    (void)cudaLaunchKernelEx(&cfg, kernel, std::forward<A>(args)...);  // errors: cudaGetLastError after
+    return;
+  }
+#endif
+  kernel<<<grid, block, smem, stream()>>>(std::forward<A>(args)...);
 }
 inline void cuda_check(cudaError_t e, const char* phase, const std::string& detail = {}) {
   if (e != cudaSuccess) {
@@ -238,7 +288,7 @@ struct CudaExec {
     if (n > 0) tally_launch(name);
     if (n <= 0 || detail::replaying()) return;
     int grid = static_cast<int>((n + block - 1) / block);
-    detail::generic_kernel<<<grid, block, 0, detail::stream()>>>(static_cast<int>(n), f);
+    detail::launch(detail::generic_kernel<F>, grid, block, 0, static_cast<int>(n), f);
     cudaError_t e = cudaGetLastError();  // the message is built only on failure
     if (e != cudaSuccess) detail::cuda_check(e, name, "launch of " + std::to_string(n) + " threads");
   }
@@ -249,7 +299,7 @@ struct CudaExec {
     int64_t want = (capacity + block - 1) / block;
     int64_t cap = int64_t(detail::sm_count()) * 16;
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::generic_kernel_dev<<<grid, block, 0, detail::stream()>>>(d_count, f);
+    detail::launch(detail::generic_kernel_dev<F>, grid, block, 0, d_count, f);
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess) detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity));
   }
@@ -284,7 +334,7 @@ struct CudaExec {
     static const int per_sm = detail::resident_blocks(detail::team_kernel_warps<T, F>, block);
     int64_t cap = int64_t(detail::sm_count()) * per_sm;
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::team_kernel_warps<T><<<grid, block, 0, detail::stream()>>>(d_count, f, last_first, order);
+    detail::launch(detail::team_kernel_warps<T, F>, grid, block, 0, d_count, f, last_first, order);
 #else
     const int g = detail::team_grid_per_sm();
     int64_t cap = want;
@@ -297,7 +347,7 @@ struct CudaExec {
     // At most 2^31 - 1 blocks (CUDA's limit and an int); the grid-stride loop covers the rest.
     if (cap > int64_t(0x7fffffff)) cap = int64_t(0x7fffffff);
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::team_kernel_dev<T><<<grid, block, 0, detail::stream()>>>(d_count, f, last_first, order);
+    detail::launch(detail::team_kernel_dev<T, F>, grid, block, 0, d_count, f, last_first, order);
 #endif
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess)
@@ -323,7 +373,7 @@ struct CudaExec {
     int64_t want = (capacity + F::kTile - 1) / F::kTile;
     int64_t cap = int64_t(detail::sm_count()) * 8;
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::tile_kernel_dev<<<grid, F::kTile, smem_bytes, detail::stream()>>>(d_count, f);
+    detail::launch(detail::tile_kernel_dev<F>, grid, F::kTile, smem_bytes, d_count, f);
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess)
       detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity) + " with " +
