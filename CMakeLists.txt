@@ -54,6 +54,17 @@ if(SPINDRIFT_CUDA)
     # since it is installed and used outside this tree.
     set(SPINDRIFT_CUDA_COMPILE_OPTIONS
         "$<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda;--expt-relaxed-constexpr;-diag-suppress;20012;-Xcompiler=-fopenmp>")
+    # Approximate square roots and divisions (a few ulp instead of IEEE rounding) and
+    # denormals flushed to zero in the CUDA code: the pair loops take a square root and a
+    # division per neighbour, and the IEEE forms cost a dozen instructions and a slow-path
+    # branch each. H100, 36th session (bench/RESULTS.md): high_res 0.5152 -> 0.4575
+    # ms/step, split_merge 0.2001 -> 0.1726, low_res 0.1254 -> 0.1118, 4M 3.216 -> 2.943;
+    # the CPU/GPU parity suite passes (max position difference 0.0024 spacings after 200
+    # steps, density 0.14 %). The CPU backend keeps IEEE arithmetic. OFF for IEEE on both.
+    option(SPINDRIFT_CUDA_FAST_MATH "CUDA code with -prec-sqrt=false -prec-div=false -ftz=true" ON)
+    if(SPINDRIFT_CUDA_FAST_MATH)
+      list(APPEND SPINDRIFT_CUDA_COMPILE_OPTIONS "$<$<COMPILE_LANGUAGE:CUDA>:-prec-sqrt=false;-prec-div=false;-ftz=true>")
+    endif()
   endif()
 endif()
 message(STATUS "Spindrift CUDA backend: ${SPINDRIFT_HAVE_CUDA}")

@@ -74,6 +74,9 @@
 #   source .device/prelude.sh && MODE=fast bash bench/gpu_walk.sh   # (36th session)
 #     the CUDA code with FAST (default "-prec-sqrt=false -prec-div=false -ftz=true")
 #     against the default build: its parity suite, the paper's scenes and the 4M column
+#   source .device/prelude.sh && MODE=final bash bench/gpu_walk.sh   # (36th session, about 5 min)
+#     the defaults once through: parity suite, the paper's scenes twice, 4M, ncu per
+#     kernel of high_res's late steps, the paper's list, ctest -L gpu
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -84,7 +87,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | pdl | fast) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear, pdl or fast, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | pdl | fast | final) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear, pdl, fast or final, not '$MODE'" >&2; exit 2 ;; esac
 [ "$MODE" != ab ] || [ -n "${AB:-}" ] || { echo "MODE=ab needs AB='PATCH...' (patch files against this tree, e.g. in bench/variants/)" >&2; exit 2; }
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
@@ -102,7 +105,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
-  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
+  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || [ "$MODE" = final ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
@@ -531,6 +534,28 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       [ $1 = 1 ] && run $HR $M
     }
     time_builds "$B $B-fast" fast_runs
+  elif [ "$MODE" = final ]; then
+    # 36th session: the defaults (programmatic dependent launch, fast CUDA math) once
+    # through: the parity suite, whole runs of the paper's scenes (two rounds) and the 4M
+    # column, ncu per kernel of high_res's steps 1500-1509, the paper's list, ctest -L gpu.
+    stamp "parity suite"
+    timeout 200 $B/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|parity after|tests ran" | head -24
+    for rep in 1 2; do
+      stamp "whole runs, round $rep"
+      for sc in $HR $SM scenes/paper/split_only.toml $LR; do run $sc $W; done
+    done
+    stamp "4M"
+    run $HR $M
+    if command -v ncu > /dev/null; then
+      stamp "ncu per kernel, high_res steps 1500-1509"
+      ncu_times ncu_high_res_final.txt $HR 1500 10 > /dev/null
+      grep -E "team_kernel|gpu__time" "$OUTD/ncu_high_res_final.txt" | sed -E 's/^(.{110}).*/\1/' | head -8
+    fi
+    if [ -x $B/bench/ablation ] || cmake --build $B -j 16 --target ablation > "$LOGD/build_ablation.log" 2>&1; then
+      stamp "the paper's list with the defaults"
+      bash bench/gpu_ablation.sh $B 2>&1 | tail -26
+    fi
+    quick_or_ctest
   elif [ "$MODE" = clear ]; then
     # 35th session: adaptivity.split_clearance (0.5 in the paper's split scenes). The
     # parity suite, whole split_merge runs at clearances 0 to 0.6 (two rounds) with

@@ -44,6 +44,12 @@ function(spindrift_add_plugin name)
     endif()
     target_compile_options(${name} PRIVATE
       $<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda --expt-relaxed-constexpr -diag-suppress 20012 -Xcompiler=-fopenmp>)
+    # The engine's CUDA arithmetic (SPINDRIFT_CUDA_FAST_MATH, on by default): approximate
+    # square roots and divisions, denormals flushed, so that a plugin's passes built on the
+    # engine's kernels round as the engine's own do. SPINDRIFT_PLUGIN_IEEE_MATH=ON for IEEE.
+    if(NOT SPINDRIFT_PLUGIN_IEEE_MATH)
+      target_compile_options(${name} PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-prec-sqrt=false -prec-div=false -ftz=true>)
+    endif()
     set_target_properties(${name} PROPERTIES CUDA_SEPARABLE_COMPILATION OFF CUDA_RUNTIME_LIBRARY Shared)
   endif()
 endfunction()
