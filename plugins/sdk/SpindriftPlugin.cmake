@@ -6,7 +6,9 @@
 # enabled in the calling project (they then define SPINDRIFT_PLUGIN_HAVE_CUDA for every
 # source of the plugin, so the entry point can register the CUDA strategies); without
 # CUDA they are left out and only the CPU path is built. The plugin does not link the
-# engine: it resolves the engine's symbols from the host that loads it.
+# engine: it resolves the engine's symbols from the host that loads it. Its .cu files get
+# the engine's CUDA arithmetic (approximate square roots and divisions, denormals
+# flushed) unless SPINDRIFT_PLUGIN_IEEE_MATH is ON.
 # Used in the Spindrift tree and, installed, through find_package(spindrift).
 function(spindrift_add_plugin name)
   set(cxx_sources)
