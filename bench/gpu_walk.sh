@@ -77,6 +77,9 @@
 #   source .device/prelude.sh && MODE=final bash bench/gpu_walk.sh   # (36th session, about 5 min)
 #     the defaults once through: parity suite, the paper's scenes twice, 4M, ncu per
 #     kernel of high_res's late steps, the paper's list, ctest -L gpu
+#   source .device/prelude.sh && MODE=retune bash bench/gpu_walk.sh   # (36th session)
+#     settings only: lanes, cells_per_h, team groups and order, the row bits on high_res,
+#     split_merge and low_res (two rounds), 4M with and without groups
 #   source .device/prelude.sh && MODE=late bash bench/gpu_walk.sh    # (about 3 min)
 #     a -lineinfo build; ncu (full set, source counters) of high_res's density and
 #     force launches at step 1500 and at step 100; the source pages (SASS with stall
@@ -87,7 +90,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | pdl | fast | final) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear, pdl, fast or final, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | pdl | fast | final | retune) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear, pdl, fast, final or retune, not '$MODE'" >&2; exit 2 ;; esac
 [ "$MODE" != ab ] || [ -n "${AB:-}" ] || { echo "MODE=ab needs AB='PATCH...' (patch files against this tree, e.g. in bench/variants/)" >&2; exit 2; }
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
@@ -556,6 +559,28 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       bash bench/gpu_ablation.sh $B 2>&1 | tail -26
     fi
     quick_or_ctest
+  elif [ "$MODE" = retune ]; then
+    # 36th session: the scene-level choices again under fast math and PDL (settings only,
+    # one build): lanes, cells_per_h, team groups and order, the row bits, two rounds.
+    P=--set
+    for rep in 1 2; do
+      stamp "whole runs, round $rep"
+      run $HR $W
+      run $HR $W $P performance.team_groups='"none"'
+      run $HR $W $P performance.neighbor_list=0
+      run $HR $W $P performance.cells_per_h=3
+      run $SM $W
+      for n in 4 16; do run $SM $W $P performance.lanes_per_particle=$n; done
+      run $SM $W $P performance.cells_per_h=3
+      run $SM $W $P performance.team_order='"forward"'
+      run $SM $W $P performance.team_groups='"walls"'
+      run $LR $W
+      for n in 2 8; do run $LR $W $P performance.lanes_per_particle=$n; done
+      run $LR $W $P performance.cells_per_h=3
+    done
+    stamp "4M"
+    run $HR $M
+    run $HR $M $P performance.team_groups='"none"'
   elif [ "$MODE" = clear ]; then
     # 35th session: adaptivity.split_clearance (0.5 in the paper's split scenes). The
     # parity suite, whole split_merge runs at clearances 0 to 0.6 (two rounds) with
