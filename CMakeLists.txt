@@ -56,7 +56,7 @@ if(SPINDRIFT_CUDA)
         "$<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda;--expt-relaxed-constexpr;-diag-suppress;20012;-Xcompiler=-fopenmp>")
     # Approximate square roots and divisions (a few ulp instead of IEEE rounding) and
     # denormals flushed to zero in the CUDA code: the pair loops take a square root and a
-    # division per neighbour, and the IEEE forms cost a dozen instructions and a slow-path
+    # division per neighbour, and the IEEE forms cost several instructions and a slow-path
     # branch each. H100, 36th session (bench/RESULTS.md): high_res 0.5152 -> 0.4575
     # ms/step, split_merge 0.2001 -> 0.1726, low_res 0.1254 -> 0.1118, 4M 3.216 -> 2.943;
     # the CPU/GPU parity suite passes (max position difference 0.0024 spacings after 200

@@ -65,15 +65,15 @@
 #     and dropped that patch, a tie): builds both side by side, the parity suite, high_res, split_merge,
 #     split_only and low_res on both (two rounds), lanes per particle 2 and 8 on
 #     split_merge and low_res, 4M, the paper's list, ctest -L gpu
-#   source .device/prelude.sh && MODE=clear bash bench/gpu_walk.sh   # (35th session, not run yet)
+#   source .device/prelude.sh && MODE=clear bash bench/gpu_walk.sh   # (35th session; 241 s on an H100, 36th)
 #     adaptivity.split_clearance: the parity suite, whole split_merge runs at clearances 0,
 #     0.3, 0.4, 0.5 and 0.6 (two rounds) against high_res, the paper's list, ctest -L gpu
 #   source .device/prelude.sh && MODE=pdl bash bench/gpu_walk.sh   # (36th session)
-#     SPH_PDL=1 (programmatic dependent launch in the step's graph) against the default
-#     build: its parity suite, the paper's scenes and the 4M column, two rounds
+#     the default build (SPH_PDL=1) against SPH_PDL=0: its parity suite, the paper's
+#     scenes and the 4M column, two rounds
 #   source .device/prelude.sh && MODE=fast bash bench/gpu_walk.sh   # (36th session)
-#     the CUDA code with FAST (default "-prec-sqrt=false -prec-div=false -ftz=true")
-#     against the default build: its parity suite, the paper's scenes and the 4M column
+#     the default build (fast CUDA math) against -DSPINDRIFT_CUDA_FAST_MATH=OFF (IEEE):
+#     both parity suites, the paper's scenes and the 4M column, two rounds
 #   source .device/prelude.sh && MODE=final bash bench/gpu_walk.sh   # (36th session, about 5 min)
 #     the defaults once through: parity suite, the paper's scenes twice, 4M, ncu per
 #     kernel of high_res's late steps, the paper's list, ctest -L gpu
@@ -100,10 +100,10 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
   git rev-parse --short HEAD 2> /dev/null
   stamp "configure and build"
-  if [ "$MODE" = fast ]; then  # the variant builds beside the default build
-    FAST=${FAST:-"-prec-sqrt=false -prec-div=false -ftz=true"}
-    (cmake -S . -B $B-fast $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="$FAST" > "$LOGD/cmake_fast.log" 2>&1 &&
-       cmake --build $B-fast -j 8 --target scene_bench test_gpu_parity > "$LOGD/build_fast.log" 2>&1 || echo "build fast failed") &
+  if [ "$MODE" = fast ]; then  # the IEEE variant builds beside the default build
+    trap 'kill $(jobs -p) 2> /dev/null' EXIT
+    (cmake -S . -B $B-ieee $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DSPINDRIFT_CUDA_FAST_MATH=OFF > "$LOGD/cmake_ieee.log" 2>&1 &&
+       cmake --build $B-ieee -j 8 --target scene_bench test_gpu_parity > "$LOGD/build_ieee.log" 2>&1 || echo "build ieee failed") &
   fi
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
@@ -510,33 +510,39 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     bash bench/gpu_ablation.sh $B 2>&1 | tail -26
     quick_or_ctest
   elif [ "$MODE" = pdl ]; then
-    # 36th session: SPH_PDL=1 (programmatic dependent launch inside the step's graph,
-    # core/exec/cuda_exec.cuh) built beside the default (0): its parity suite, then whole
-    # runs of the paper's scenes and the 4M column with both builds, two rounds.
-    build_variants pdl SPH_PDL 1 "scene_bench test_gpu_parity"
+    # 36th session: the default build (SPH_PDL=1, programmatic dependent launch inside the
+    # step's graph, core/exec/cuda_exec.cuh) against SPH_PDL=0 built beside it: the
+    # variant's parity suite, then whole runs of the paper's scenes and the 4M column with
+    # both, two rounds. (The 36th session's call built 1 beside a default of 0.)
+    build_variants pdl SPH_PDL 0 "scene_bench test_gpu_parity"
     wait
     stamp "variant built; its parity suite"
-    timeout 200 $B-pdl1/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12
+    timeout 200 $B-pdl0/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12
     pdl_runs() {
       local sc
       for sc in $HR $SM $LR; do run $sc $W; done
       [ $1 = 1 ] && run $HR $M
     }
-    time_builds "$B $B-pdl1" pdl_runs
+    time_builds "$B $B-pdl0" pdl_runs
   elif [ "$MODE" = fast ]; then
-    # 36th session: the CUDA code built with approximate square roots and divisions and
-    # denormals flushed (FAST, default "-prec-sqrt=false -prec-div=false -ftz=true") beside
-    # the default build: its parity suite (CPU against GPU within the stated tolerances),
-    # then whole runs of the paper's scenes and the 4M column with both, two rounds.
+    # 36th session: the default build (SPINDRIFT_CUDA_FAST_MATH: approximate square roots
+    # and divisions, denormals flushed) against one with IEEE arithmetic
+    # (-DSPINDRIFT_CUDA_FAST_MATH=OFF, built beside it): the parity suite of each (CPU
+    # against GPU within the stated tolerances), then whole runs of the paper's scenes and
+    # the 4M column with both, two rounds. (The 36th session's call built the IEEE tree as
+    # the default and the fast one with -DCMAKE_CUDA_FLAGS.)
     wait  # the variant's build, started with the default one
-    stamp "variant built ($FAST); its parity suite"
-    timeout 200 $B-fast/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|parity after|tests ran" | head -24
+    for t in $B $B-ieee; do
+      stamp "$t: parity suite"
+      [ -x $t/tests/test_gpu_parity ] || { echo "$t: no test_gpu_parity (its build failed)"; continue; }
+      timeout 200 $t/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|parity after|tests ran" | head -24
+    done
     fast_runs() {
       local sc
       for sc in $HR $SM $LR; do run $sc $W; done
       [ $1 = 1 ] && run $HR $M
     }
-    time_builds "$B $B-fast" fast_runs
+    time_builds "$B $B-ieee" fast_runs
   elif [ "$MODE" = final ]; then
     # 36th session: the defaults (programmatic dependent launch, fast CUDA math) once
     # through: the parity suite, whole runs of the paper's scenes (two rounds) and the 4M

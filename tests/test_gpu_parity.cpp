@@ -57,9 +57,11 @@ TEST(GpuParity, DamBreakSmallSameStateAfterSteps) {
     }
     std::printf("parity after %d steps: max |dx| = %.3g m (%.3g spacings), mean %.3g m, max |drho|/rho0 = %.3g\n",
                 steps, max_dx, max_dx / s.spacing, sum_dx / a.count(), max_drho);
-    // Stated tolerance: float rounding differs (FMA contraction, summation order inside a
-    // cell is the same, but fmaf vs separate ops), and a dam break amplifies it; after 200
-    // steps every particle is within 5% of a spacing and densities within 0.5%.
+    // Stated tolerance: float rounding differs (FMA contraction, and the CUDA code's
+    // approximate square roots and divisions, SPINDRIFT_CUDA_FAST_MATH; the summation
+    // order inside a cell is the same), and a dam break amplifies it; after 200 steps
+    // every particle is within 5% of a spacing and densities within 0.5% (H100 with fast
+    // math, 36th session: at most 0.0024 spacings and 0.14%).
     EXPECT_LT(max_dx, 0.05 * s.spacing);
     EXPECT_LT(max_drho, 0.005);
   }

@@ -71,13 +71,6 @@ cudaStream_t& stream() {
   thread_local cudaStream_t s = nullptr;  // 0: the legacy default stream
   return s;
 }
-bool pdl_supported() {
-  static const bool ok = [] {
-    cudaDeviceProp p{};
-    return cudaGetDeviceProperties(&p, 0) == cudaSuccess && p.major >= 9;
-  }();
-  return ok;
-}
 cudaStream_t capture_stream() {
   // One per thread, so that worlds stepped on different threads record independently.
   // Never destroyed: it lives as long as the thread's CUDA context use.

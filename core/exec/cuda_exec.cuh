@@ -218,16 +218,33 @@ __global__ void __launch_bounds__(F::kTile, 3) tile_kernel_dev(const int* __rest
     __syncthreads();
   }
 }
+// The stream the engine's launches, copies and fills go to: the legacy default stream
+// (0), so that they stay ordered with any other work of the process as they always were,
+// except while World::step records a CUDA graph (performance.cuda_graphs): then they go to
+// this thread's capture stream (created at its first capture, non-blocking, so that
+// legacy-stream work of other threads neither joins nor breaks the capture). Recorded
+// graphs are launched on the legacy stream again.
 cudaStream_t& stream();
-// Launches kernel on the engine's stream; with SPH_PDL, while a step is being recorded
-// into a CUDA graph (the capture stream; not on the legacy stream) on a card of compute
-// capability 9 or later, with programmatic stream serialization (the kernels above wait
-// first).
-bool pdl_supported();
-template <class... P, class... A>
-inline void launch(void (*kernel)(P...), int grid, int block, size_t smem, A&&... args) {
+
+// Launches Kernel on the engine's stream. With SPH_PDL, while a
+// step is being recorded into a CUDA graph (the capture stream; direct launches go to the
+// legacy stream without it), with programmatic stream serialization, where the kernel's
+// code came from PTX of compute capability 9.0 or later: only that code has the wait
+// (pdl_wait); a build for an older architecture that runs on a newer card through the
+// driver's JIT launches plainly. The check runs once per kernel, at its first launch
+// (a direct one: the first step of every graph key runs directly, WorldImpl::step).
+template <auto Kernel, class... A>
+inline void launch(int grid, int block, size_t smem, A&&... args) {
 #if SPH_PDL
-  if (stream() != nullptr && pdl_supported()) {
+  static const bool pdl = [] {
+    cudaFuncAttributes fa{};
+    if (cudaFuncGetAttributes(&fa, Kernel) != cudaSuccess) {
+      cudaGetLastError();  // a failed query must not stay behind as the next launch's error
+      return false;
+    }
+    return fa.ptxVersion >= 90;
+  }();
+  if (pdl && stream() != nullptr) {
     cudaLaunchConfig_t cfg{};
     cfg.gridDim = dim3(unsigned(grid));
     cfg.blockDim = dim3(unsigned(block));
@@ -238,11 +255,12 @@ inline void launch(void (*kernel)(P...), int grid, int block, size_t smem, A&&..
     at[0].val.programmaticStreamSerializationAllowed = 1;
     cfg.attrs = at;
     cfg.numAttrs = 1;
-    (void)cudaLaunchKernelEx(&cfg, kernel, std::forward<A>(args)...);  // errors: cudaGetLastError after
+    // A failure shows in the cudaGetLastError() that follows every launch of CudaExec.
+    (void)cudaLaunchKernelEx(&cfg, Kernel, std::forward<A>(args)...);
     return;
   }
 #endif
-  kernel<<<grid, block, smem, stream()>>>(std::forward<A>(args)...);
+  Kernel<<<grid, block, smem, stream()>>>(std::forward<A>(args)...);
 }
 inline void cuda_check(cudaError_t e, const char* phase, const std::string& detail = {}) {
   if (e != cudaSuccess) {
@@ -267,13 +285,6 @@ int resident_blocks(K k, int block) {
   }
   return nb;
 }
-// The stream the engine's launches, copies and fills go to: the legacy default stream
-// (0), so that they stay ordered with any other work of the process as they always were,
-// except while World::step records a CUDA graph (performance.cuda_graphs): then they go to
-// this thread's capture stream (created at its first capture, non-blocking, so that
-// legacy-stream work of other threads neither joins nor breaks the capture). Recorded
-// graphs are launched on the legacy stream again.
-cudaStream_t& stream();
 cudaStream_t capture_stream();
 bool& replaying();
 [[noreturn]] void replay_violation(const char* what);
@@ -288,7 +299,7 @@ struct CudaExec {
     if (n > 0) tally_launch(name);
     if (n <= 0 || detail::replaying()) return;
     int grid = static_cast<int>((n + block - 1) / block);
-    detail::launch(detail::generic_kernel<F>, grid, block, 0, static_cast<int>(n), f);
+    detail::launch<detail::generic_kernel<F>>(grid, block, 0, static_cast<int>(n), f);
     cudaError_t e = cudaGetLastError();  // the message is built only on failure
     if (e != cudaSuccess) detail::cuda_check(e, name, "launch of " + std::to_string(n) + " threads");
   }
@@ -299,7 +310,7 @@ struct CudaExec {
     int64_t want = (capacity + block - 1) / block;
     int64_t cap = int64_t(detail::sm_count()) * 16;
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::launch(detail::generic_kernel_dev<F>, grid, block, 0, d_count, f);
+    detail::launch<detail::generic_kernel_dev<F>>(grid, block, 0, d_count, f);
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess) detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity));
   }
@@ -334,7 +345,7 @@ struct CudaExec {
     static const int per_sm = detail::resident_blocks(detail::team_kernel_warps<T, F>, block);
     int64_t cap = int64_t(detail::sm_count()) * per_sm;
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::launch(detail::team_kernel_warps<T, F>, grid, block, 0, d_count, f, last_first, order);
+    detail::launch<detail::team_kernel_warps<T, F>>(grid, block, 0, d_count, f, last_first, order);
 #else
     const int g = detail::team_grid_per_sm();
     int64_t cap = want;
@@ -347,7 +358,7 @@ struct CudaExec {
     // At most 2^31 - 1 blocks (CUDA's limit and an int); the grid-stride loop covers the rest.
     if (cap > int64_t(0x7fffffff)) cap = int64_t(0x7fffffff);
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::launch(detail::team_kernel_dev<T, F>, grid, block, 0, d_count, f, last_first, order);
+    detail::launch<detail::team_kernel_dev<T, F>>(grid, block, 0, d_count, f, last_first, order);
 #endif
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess)
@@ -373,7 +384,7 @@ struct CudaExec {
     int64_t want = (capacity + F::kTile - 1) / F::kTile;
     int64_t cap = int64_t(detail::sm_count()) * 8;
     int grid = static_cast<int>(want < cap ? want : cap);
-    detail::launch(detail::tile_kernel_dev<F>, grid, F::kTile, smem_bytes, d_count, f);
+    detail::launch<detail::tile_kernel_dev<F>>(grid, F::kTile, smem_bytes, d_count, f);
     cudaError_t e = cudaGetLastError();
     if (e != cudaSuccess)
       detail::cuda_check(e, name, "launch over capacity " + std::to_string(capacity) + " with " +

@@ -8,7 +8,8 @@
 # CUDA they are left out and only the CPU path is built. The plugin does not link the
 # engine: it resolves the engine's symbols from the host that loads it. Its .cu files get
 # the engine's CUDA arithmetic (approximate square roots and divisions, denormals
-# flushed) unless SPINDRIFT_PLUGIN_IEEE_MATH is ON.
+# flushed) unless SPINDRIFT_PLUGIN_IEEE_MATH is ON (or, in the Spindrift tree,
+# SPINDRIFT_CUDA_FAST_MATH is OFF).
 # Used in the Spindrift tree and, installed, through find_package(spindrift).
 function(spindrift_add_plugin name)
   set(cxx_sources)
@@ -48,8 +49,9 @@ function(spindrift_add_plugin name)
       $<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda --expt-relaxed-constexpr -diag-suppress 20012 -Xcompiler=-fopenmp>)
     # The engine's CUDA arithmetic (SPINDRIFT_CUDA_FAST_MATH, on by default): approximate
     # square roots and divisions, denormals flushed, so that a plugin's passes built on the
-    # engine's kernels round as the engine's own do. SPINDRIFT_PLUGIN_IEEE_MATH=ON for IEEE.
-    if(NOT SPINDRIFT_PLUGIN_IEEE_MATH)
+    # engine's kernels round as the engine's own do. SPINDRIFT_PLUGIN_IEEE_MATH=ON for IEEE;
+    # inside the Spindrift tree, SPINDRIFT_CUDA_FAST_MATH=OFF turns it off for the plugins too.
+    if(NOT SPINDRIFT_PLUGIN_IEEE_MATH AND (NOT DEFINED SPINDRIFT_CUDA_FAST_MATH OR SPINDRIFT_CUDA_FAST_MATH))
       target_compile_options(${name} PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:-prec-sqrt=false -prec-div=false -ftz=true>)
     endif()
     set_target_properties(${name} PROPERTIES CUDA_SEPARABLE_COMPILATION OFF CUDA_RUNTIME_LIBRARY Shared)
