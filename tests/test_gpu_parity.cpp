@@ -469,3 +469,65 @@ TEST(GpuParity, HeavyLanesChangeOnlyRounding) {
                     {"performance.heavy_lanes=0", g}, {"performance.heavy_lanes=16", g});
   }
 }
+
+// Checkpoints written on the GPU (World::save_state, what `spindrift run` stores every
+// output.checkpoint_every frames): restored into a new CUDA world, the run continues as
+// the one it was saved from (bit for bit single-scale; the split-and-merge scene within
+// its tolerance, since its merge elects owners by atomics); restored into a CPU world
+// (`spindrift run --resume DIR --backend cpu`), it continues within the parity
+// tolerances of the tests above: positions within 5% of a spacing single-scale, and for
+// split_merge the counts per level of expect_counts_agree and a median difference of
+// the particles both hold within a hundredth of a spacing. Saved at step 400 (the
+// reduced split_merge scene's first splits come between steps 250 and 400: 72 fine
+// particles at 400 on the CPU), then 150 steps more, with 15 decisions.
+TEST(GpuParity, GpuCheckpointResumesOnBothBackends) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  struct Case {
+    const char* scene;
+    std::vector<std::string> sets;
+  };
+  const std::vector<Case> cases = {
+      {"/scenes/tests/dam_break_small.toml", {}},
+      {"/scenes/paper/split_merge.toml", {"resolution.target_count=4000", "adaptivity.decide_interval=10"}}};
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.scene);
+    const bool adaptive = std::string(c.scene).find("split") != std::string::npos;
+    const SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + c.scene, c.sets);
+    auto original = World::create(s, Backend::Cuda);
+    for (int k = 0; k < 400; ++k) original->step();
+    if (adaptive) EXPECT_GT(original->stats().per_level[1], 0) << "nothing had split when the state was saved";
+    const WorldState saved = original->save_state();
+    auto on_gpu = World::create(s, Backend::Cuda);
+    auto on_cpu = World::create(s, Backend::Cpu);
+    on_gpu->restore_state(saved);
+    on_cpu->restore_state(saved);
+    EXPECT_EQ(on_gpu->steps(), original->steps());
+    EXPECT_EQ(on_cpu->steps(), original->steps());
+    for (int k = 0; k < 150; ++k) {
+      original->step();
+      on_gpu->step();
+      on_cpu->step();
+    }
+    EXPECT_DOUBLE_EQ(on_gpu->time(), original->time());
+    EXPECT_DOUBLE_EQ(on_cpu->time(), original->time());
+    const FrameSnapshot a = original->snapshot(), g = on_gpu->snapshot(), p = on_cpu->snapshot();
+    if (!adaptive) {
+      ASSERT_EQ(g.count(), a.count());
+      ASSERT_EQ(p.count(), a.count());
+      const double dg = max_position_difference(a, g), dp = max_position_difference(a, p);
+      std::printf("resumed from a GPU checkpoint: on the GPU max |dx| %.3g m, on the CPU %.3g m (%.3g spacings)\n", dg,
+                  dp, dp / s.spacing);
+      EXPECT_EQ(dg, 0.0);
+      EXPECT_LT(dp, 0.05 * s.spacing);
+      continue;
+    }
+    expect_close_allowing_flips("resumed on the GPU", a, g, s.spacing);
+    expect_counts_agree({on_cpu->stats(), original->stats()}, "resumed on the CPU vs the original GPU run");
+    const SharedDifference sd = shared_id_difference(p, a);
+    std::printf("resumed on the CPU: %zu of %zu particles shared, median |dx| %.3g m, max %.3g m (spacing %.3g m)\n",
+                sd.shared, a.count(), sd.median, sd.max, s.spacing);
+    EXPECT_GE(double(sd.shared), 0.95 * double(std::min(a.count(), p.count())));
+    EXPECT_LT(sd.median, 1e-2 * s.spacing);
+  }
+}
