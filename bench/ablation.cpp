@@ -180,6 +180,26 @@ class Bench {
 
   std::optional<std::vector<View>>& reference_views() { return m_ref_views; }
 
+  // --check: the configuration's scene is loaded with its overrides and its world built on
+  // the chosen backend (every strategy constructed, every key read), without a step or an
+  // output file. Returns "ok: ..." or the status a run would have reported.
+  std::string check(const Config& cfg) const {
+    try {
+      SceneConfig sc = scene_of(cfg);
+      auto world = World::create(sc, resolve_backend(m_opt.backend));
+      sc.root.finish();  // unknown keys are errors (the strategies have read theirs now)
+      const WorldStats st = world->stats();
+      return fmt::format("ok: {} particles (low {}, high {}), dt {:g} s", st.count, st.per_level[0], st.per_level[1],
+                         sc.dt);
+    } catch (const ConfigError& e) {
+      const std::string m = e.what();
+      const bool unknown = m.find("unknown") != std::string::npos && m.find("strategy") != std::string::npos;
+      return (unknown ? "unavailable: " : "invalid: ") + m;
+    } catch (const std::exception& e) {
+      return std::string("failed: ") + e.what();
+    }
+  }
+
   // --reference-from DIR: the reference as an earlier run of the tool stored it in
   // DIR/configs/<name>/reference.toml (its timings, counts, curve and probe samples), with
   // its renders made again from the frames it wrote at the sample times. The stored run must
@@ -670,7 +690,10 @@ int main(int argc, char** argv) {
                  "Take the reference from an earlier --out directory of this tool (the same list entry, --end, "
                  "--times, --set, --count-scale and device) instead of running it again")
       ->check(CLI::ExistingDirectory);
-  bool no_quality = false;
+  bool no_quality = false, check_only = false;
+  app.add_flag("--check", check_only,
+               "Only load every configuration of the list (scene, overrides, strategies, world) and say which would "
+               "not run; no step, no output; exit 2 if any would not");
   app.add_flag("--no-quality", no_quality, "No renders: no IoU, depth, fine share or frame grid (probes still)");
   app.add_option("--width", o.width, "Render width for the quality measures (default: the scene camera's)")
       ->check(CLI::Range(1, 16384));
@@ -722,6 +745,17 @@ int main(int argc, char** argv) {
     for (const auto& c : L.configs)
       if (c.name == L.reference) todo.insert(todo.begin(), c);  // the reference first
       else if (o.only.empty() || std::find(o.only.begin(), o.only.end(), c.name) != o.only.end()) todo.push_back(c);
+    if (check_only) {  // a list is checked before device time is spent on it
+      Bench bench(o);
+      int bad = 0;
+      for (const auto& c : todo) {
+        const std::string st = bench.check(c);
+        if (st.rfind("ok", 0) != 0) ++bad;
+        std::printf("%s:%d: %s: %s\n", list_path.c_str(), c.line, c.name.c_str(), st.c_str());
+      }
+      std::printf("%zu configurations, %d would not run\n", todo.size(), bad);
+      return bad ? 2 : 0;
+    }
     fs::create_directories(o.out);
     Bench bench(o);
     std::vector<Result> results;

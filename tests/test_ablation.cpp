@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include <sys/wait.h>
+
 #include "bench/ablation_quality.h"
 #include "render/fluid_renderer.h"
 
@@ -304,6 +306,58 @@ TEST(AblationTool, OnlyPicksNamesThatHoldCommas) {
   std::ifstream f(dir / "log.txt");
   const std::string log((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
   EXPECT_NE(log.find("no configuration 'nope'"), std::string::npos) << log;
+  fs::remove_all(dir);
+}
+
+// --check loads every row (scene, overrides, strategies, world) without a step, so a list
+// is known to run before device time is spent on it. Every list shipped in bench/configs
+// must load: a renamed key or strategy would otherwise show only on the GPU machine. The
+// smoke list's no_such row is the one row that must not, and a row with a misspelled key
+// is named with its line and key.
+TEST(AblationTool, CheckLoadsEveryShippedListAndNamesTheRowThatWouldNotRun) {
+  const fs::path dir = fs::temp_directory_path() / ("spindrift_test_ablation_check_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const auto check = [&](const std::string& list, std::string* log) {
+    const fs::path lp = dir / "log.txt";
+    const std::string cmd = std::string(ABLATION_BIN) + " --configs " + list + " --check --backend cpu --out " +
+                            (dir / "out").string() + " > " + lp.string() + " 2>&1";
+    const int st = std::system(cmd.c_str());
+    std::ifstream f(lp);
+    log->assign((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  };
+  int lists = 0;
+  for (const auto& e : fs::directory_iterator(fs::path(SPINDRIFT_SOURCE_DIR) / "bench" / "configs")) {
+    if (e.path().extension() != ".txt") continue;
+    ++lists;
+    std::string log;
+    const int rc = check(e.path().string(), &log);
+    if (e.path().filename() == "ci_smoke.txt") {
+      EXPECT_EQ(rc, 2) << log;
+      EXPECT_NE(log.find("no_such: unavailable: "), std::string::npos) << log;
+      EXPECT_NE(log.find(", 1 would not run"), std::string::npos) << log;
+    } else {
+      EXPECT_EQ(rc, 0) << e.path() << "\n" << log;
+      EXPECT_NE(log.find(", 0 would not run"), std::string::npos) << log;
+    }
+    EXPECT_EQ(log.find("invalid: "), std::string::npos) << e.path() << "\n" << log;
+  }
+  EXPECT_GE(lists, 2);
+  const std::string scene = std::string(SPINDRIFT_SOURCE_DIR) + "/scenes/tests/dam_break_small.toml";
+  const fs::path list = dir / "typo.txt";
+  {
+    std::ofstream f(list);
+    f << "reference ref\n";
+    f << "ref    " << scene << "  resolution.spacing=0.02\n";
+    f << "# a comment line\n";
+    f << "typo   " << scene << "  resolution.spacing=0.02 adaptivity.split_clearence=0.5\n";
+  }
+  std::string log;
+  EXPECT_EQ(check(list.string(), &log), 2) << log;
+  EXPECT_NE(log.find(list.string() + ":2: ref: ok: "), std::string::npos) << log;
+  EXPECT_NE(log.find(list.string() + ":4: typo: invalid: "), std::string::npos) << log;
+  EXPECT_NE(log.find("split_clearence"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(dir / "out")) << "--check wrote output";
   fs::remove_all(dir);
 }
 #endif
