@@ -147,6 +147,14 @@ std::string sanitize(const std::string& n) {
   return s;
 }
 
+// A row's status when its scene is in error: "unavailable: ..." where a strategy id is not
+// registered, else "invalid: ...", each with the loader's message.
+std::string config_error_status(const ConfigError& e) {
+  const std::string m = e.what();
+  const bool unknown = m.find("unknown") != std::string::npos && m.find("strategy") != std::string::npos;
+  return (unknown ? "unavailable: " : "invalid: ") + m;
+}
+
 class Bench {
  public:
   explicit Bench(const Options& o) : m_opt(o) {}
@@ -163,9 +171,7 @@ class Bench {
     try {
       run_impl(r, is_reference);
     } catch (const ConfigError& e) {
-      const std::string m = e.what();
-      const bool unknown = m.find("unknown") != std::string::npos && m.find("strategy") != std::string::npos;
-      r.status = (unknown ? "unavailable: " : "invalid: ") + m;
+      r.status = config_error_status(e);
     } catch (const std::exception& e) {
       r.status = std::string("failed: ") + e.what();
     }
@@ -186,15 +192,12 @@ class Bench {
   std::string check(const Config& cfg) const {
     try {
       SceneConfig sc = scene_of(cfg);
-      auto world = World::create(sc, resolve_backend(m_opt.backend));
-      sc.root.finish();  // unknown keys are errors (the strategies have read theirs now)
+      auto world = make_world(sc, resolve_backend(m_opt.backend));
       const WorldStats st = world->stats();
       return fmt::format("ok: {} particles (low {}, high {}), dt {:g} s", st.count, st.per_level[0], st.per_level[1],
                          sc.dt);
     } catch (const ConfigError& e) {
-      const std::string m = e.what();
-      const bool unknown = m.find("unknown") != std::string::npos && m.find("strategy") != std::string::npos;
-      return (unknown ? "unavailable: " : "invalid: ") + m;
+      return config_error_status(e);
     } catch (const std::exception& e) {
       return std::string("failed: ") + e.what();
     }
@@ -313,6 +316,12 @@ class Bench {
     }
     return sc;
   }
+  // The row's world; then its unknown keys are errors (the strategies have read theirs).
+  static std::unique_ptr<World> make_world(SceneConfig& sc, Backend backend) {
+    auto world = World::create(sc, backend);
+    sc.root.finish();
+    return world;
+  }
   static std::string device_of(Backend b) { return b == Backend::Cuda ? cuda_device_name() : "cpu"; }
 
   void run_impl(Result& r, bool is_reference) {
@@ -321,8 +330,7 @@ class Bench {
     const Backend backend = resolve_backend(m_opt.backend);
     r.device = device_of(backend);
     r.dt = sc.dt;
-    auto world = World::create(sc, backend);
-    sc.root.finish();  // unknown keys are errors (the strategies have read theirs now)
+    auto world = make_world(sc, backend);
 
     fs::remove_all(r.dir);
     OutputWriter out(r.dir, to_toml(*sc.root.node()));

@@ -471,7 +471,7 @@ TEST(GpuParity, HeavyLanesChangeOnlyRounding) {
 }
 
 // Checkpoints written on the GPU (World::save_state, what `spindrift run` stores every
-// output.checkpoint_every frames): restored into a new CUDA world, the run continues as
+// checkpoint.every_frames frames): restored into a new CUDA world, the run continues as
 // the one it was saved from (bit for bit single-scale; the split-and-merge scene within
 // its tolerance, since its merge elects owners by atomics); restored into a CPU world
 // (`spindrift run --resume DIR --backend cpu`), it continues within the parity
