@@ -76,7 +76,9 @@
 #     both parity suites, the paper's scenes and the 4M column, two rounds
 #   source .device/prelude.sh && MODE=final bash bench/gpu_walk.sh   # (36th session, about 5 min)
 #     the defaults once through: parity suite, the paper's scenes twice, 4M, ncu per
-#     kernel of high_res's late steps, the paper's list, ctest -L gpu
+#     kernel of high_res's late steps, the copy ceiling and ncu's DRAM and L2 bytes per
+#     kernel of high_res, split_merge and low_res (tables by bench/ncu_table.py, 39th
+#     session), the paper's list, ctest -L gpu
 #   source .device/prelude.sh && MODE=retune bash bench/gpu_walk.sh   # (36th session)
 #     settings only: lanes, cells_per_h, team groups and order, the row bits on high_res,
 #     split_merge and low_res (two rounds), 4M with and without groups
@@ -134,6 +136,26 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       --metrics gpu__time_duration.sum $SB $scene --backend cuda --warmup $warmup --steps $steps --profile \
       --set performance.cuda_graphs=false "$@" > "$OUTD/$file" 2>&1
     grep -E "^  [a-zA-Z_].*\(|gpu__time_duration" "$OUTD/$file" | sed -E 's/^(.{150}).*/\1/' | head -80
+  }
+  # Issue 8's per-kernel table against the card's ceilings (39th session): the copy
+  # ceiling (bench/bandwidth), then ncu with DRAM and L2 bytes per kernel (caches kept
+  # between kernels, as in a real step) of high_res's steps 1500-1509 and of
+  # split_merge's and low_res's late steps, each turned into a table by bench/ncu_table.py
+  # (also runnable on the fetched files).
+  ceilings() {
+    local sc tag warm
+    $B/bench/bandwidth 2048 > "$OUTD/bandwidth.txt" 2>&1 && cat "$OUTD/bandwidth.txt"
+    for tag in high_res split_merge low_res; do
+      sc=scenes/paper/$tag.toml; warm=1500
+      [ $tag = low_res ] && warm=750  # its 2 ms steps: the same simulated time
+      timeout 150 ncu --clock-control none --cache-control none --profile-from-start off \
+        --print-summary per-kernel --metrics gpu__time_duration.sum,dram__bytes_read.sum,dram__bytes_write.sum,lts__t_bytes.sum \
+        $SB $sc --backend cuda --warmup $warm --steps 10 --profile --set performance.cuda_graphs=false \
+        > "$OUTD/ncu_ceil_$tag.txt" 2>&1 || echo "ncu $tag: exit $?"
+      if command -v python3 > /dev/null; then
+        python3 bench/ncu_table.py "$OUTD/ncu_ceil_$tag.txt" --bandwidth "$OUTD/bandwidth.txt" 2>&1 | head -12
+      fi
+    done
   }
   # QUICK=1 stops here; otherwise every target, then ctest -L gpu.
   quick_or_ctest() {
@@ -559,6 +581,8 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       stamp "ncu per kernel, high_res steps 1500-1509"
       ncu_times ncu_high_res_final.txt $HR 1500 10 > /dev/null
       grep -E "team_kernel|gpu__time" "$OUTD/ncu_high_res_final.txt" | sed -E 's/^(.{110}).*/\1/' | head -8
+      stamp "per kernel against the card's ceilings"
+      ceilings
     fi
     if [ -x $B/bench/ablation ] || cmake --build $B -j 16 --target ablation > "$LOGD/build_ablation.log" 2>&1; then
       stamp "the paper's list with the defaults"
