@@ -80,3 +80,23 @@ target_link_libraries(test_ablation PRIVATE ablation_quality spindrift_render)
 add_dependencies(test_ablation ablation spindrift)
 target_compile_definitions(test_ablation PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   ABLATION_BIN="$<TARGET_FILE:ablation>" SPINDRIFT_BIN="$<TARGET_FILE:spindrift>")
+# bench/ncu_table.py (issue 8's per-kernel table, 39th session) on a recorded ncu run of
+# low_res on an H100 (tests/data/ncu_low_res_h100.txt, bench/results/s39_20261225/h100/):
+# the density pass's pairs/s is 32,768 particles x 29.1 neighbours / 47.5 us = 2.01e10,
+# its DRAM share of the 3,036 GB/s copy ceiling 0.0 %, and a file without ncu's summary is
+# refused by name. Needs a Python 3 interpreter; without one the tests are not added.
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME NcuTable.PairsPerSecondAndCeilingShareOfARecordedRun
+    COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/bench/ncu_table.py
+      ${CMAKE_CURRENT_SOURCE_DIR}/data/ncu_low_res_h100.txt --bandwidth ${CMAKE_CURRENT_SOURCE_DIR}/data/bandwidth_h100.txt)
+  set_tests_properties(NcuTable.PairsPerSecondAndCeilingShareOfARecordedRun PROPERTIES LABELS "cpu"
+    PASS_REGULAR_EXPRESSION "kernel time 131\\.5 us per step; DRAM ceiling 3036 GB/s.*\\| team DensityPassT<0> \\| 1 \\| 47\\.5 \\| 47\\.5 \\| 36\\.1 % \\| 0 \\| 0\\.0 % \\| 665 \\| 2\\.01e\\+10 \\|")
+  add_test(NAME NcuTable.RefusesAFileWithoutAKernelSummary
+    COMMAND sh -c "\"$0\" \"$1\" \"$2\"; echo \"exit status $?\"" ${Python3_EXECUTABLE}
+      ${PROJECT_SOURCE_DIR}/bench/ncu_table.py ${CMAKE_CURRENT_SOURCE_DIR}/data/bandwidth_h100.txt)
+  set_tests_properties(NcuTable.RefusesAFileWithoutAKernelSummary PROPERTIES LABELS "cpu"
+    PASS_REGULAR_EXPRESSION "ncu_table: .*bandwidth_h100\\.txt holds no per-kernel summary.*exit status 2")
+else()
+  message(STATUS "No Python 3 interpreter: the NcuTable tests of bench/ncu_table.py are not added")
+endif()
