@@ -79,6 +79,12 @@
 #     kernel of high_res's late steps, the copy ceiling and ncu's DRAM and L2 bytes per
 #     kernel of high_res, split_merge and low_res (tables by bench/ncu_table.py, 39th
 #     session), the paper's list, ctest -L gpu
+#   source .device/prelude.sh && MODE=defaults bash bench/gpu_walk.sh   # (39th session)
+#     a change of defaults, short: ctest -L gpu, the paper's scenes and dam_break_pillar
+#     (two rounds), 4M, the paper's list
+#   source .device/prelude.sh && MODE=lists bash bench/gpu_walk.sh   # (39th session)
+#     settings only: neighbour lists with several lanes and the row bits at one lane on
+#     low_res, lists on split_merge, high_res as the reference, two rounds
 #   source .device/prelude.sh && MODE=retune bash bench/gpu_walk.sh   # (36th session)
 #     settings only: lanes, cells_per_h, team groups and order, the row bits on high_res,
 #     split_merge and low_res (two rounds), 4M with and without groups
@@ -92,7 +98,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | pdl | fast | final | retune) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear, pdl, fast, final or retune, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | pdl | fast | final | retune | lists | defaults) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear, pdl, fast, final, retune, lists or defaults, not '$MODE'" >&2; exit 2 ;; esac
 [ "$MODE" != ab ] || [ -n "${AB:-}" ] || { echo "MODE=ab needs AB='PATCH...' (patch files against this tree, e.g. in bench/variants/)" >&2; exit 2; }
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
@@ -110,7 +116,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
-  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || [ "$MODE" = final ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
+  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || [ "$MODE" = final ] || [ "$MODE" = defaults ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
@@ -589,6 +595,53 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       bash bench/gpu_ablation.sh $B 2>&1 | tail -26
     fi
     quick_or_ctest
+  elif [ "$MODE" = defaults ]; then
+    # 39th session: a change of defaults in one short call (about 170 s on a fresh H100):
+    # ctest -L gpu first (the parity suite among it), then whole runs of the paper's
+    # scenes and dam_break_pillar (two rounds), the 4M column and the paper's list.
+    stamp "ctest -L gpu"
+    timeout 200 ctest --test-dir $B -L gpu 2>&1 | grep -E "Failed|\*\*\*|tests passed|tests failed" | head -30
+    for rep in 1 2; do
+      stamp "whole runs, round $rep"
+      for sc in $HR $SM scenes/paper/split_only.toml $LR scenes/dam_break_pillar.toml; do run $sc $W; done
+    done
+    stamp "4M"
+    run $HR $M
+    stamp "the paper's list with the defaults"
+    bash bench/gpu_ablation.sh $B 2>&1 | tail -26
+    stamp "done"
+  elif [ "$MODE" = lists ]; then
+    # 39th session: the small scenes' floor. Neighbour lists with several lanes (each lane
+    # keeps slots / lanes of its own) and the row bits at one lane on low_res, lists on
+    # split_merge, high_res as the reference, two rounds (settings only, one build).
+    # LISTS=2 (the second call): 16, 24 and 32 slots per lane on low_res (4 lanes),
+    # split_merge and split_only (8 lanes) and dam_break_pillar, and lanes 8 with lists.
+    P=--set
+    for rep in 1 2; do
+      stamp "whole runs, round $rep"
+      run $HR $W
+      if [ "${LISTS:-1}" = 2 ]; then
+        for sc in $LR scenes/dam_break_pillar.toml; do
+          run $sc $W
+          for n in 64 96 128; do run $sc $W $P performance.neighbor_list=$n; done
+          run $sc $W $P performance.lanes_per_particle=8 $P performance.neighbor_list=128
+        done
+        for sc in $SM scenes/paper/split_only.toml; do
+          run $sc $W
+          for n in 128 192 256; do run $sc $W $P performance.neighbor_list=$n; done
+        done
+        run $SM $W $P performance.lanes_per_particle=4 $P performance.neighbor_list=64
+        run $SM $W $P performance.lanes_per_particle=16 $P performance.neighbor_list=256
+        continue
+      fi
+      run $LR $W
+      for n in 32 64; do run $LR $W $P performance.neighbor_list=$n; done
+      run $LR $W $P performance.lanes_per_particle=8 $P performance.neighbor_list=64
+      run $LR $W $P performance.lanes_per_particle=2 $P performance.neighbor_list=32
+      run $LR $W $P performance.lanes_per_particle=1 $P performance.neighbor_list='"row_bits"'
+      run $SM $W
+      for n in 64 128; do run $SM $W $P performance.neighbor_list=$n; done
+    done
   elif [ "$MODE" = retune ]; then
     # 36th session: the scene-level choices again under fast math and PDL (settings only,
     # one build): lanes, cells_per_h, team groups and order, the row bits, two rounds.

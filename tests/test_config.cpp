@@ -114,9 +114,21 @@ TEST(SceneConfig, MinimalSceneLoadsWithDefaultsAndDerivedValues) {
   EXPECT_FALSE(sc.adaptivity.enabled);
   EXPECT_EQ(sc.frame_every, 1);
   EXPECT_TRUE(sc.background_writes);
-  EXPECT_EQ(sc.neighbor_list, -1);  // "auto": 64 slots on the CPU backend, off on CUDA
+  EXPECT_EQ(sc.neighbor_list, -1);  // "auto": 64 slots on the CPU backend, on CUDA by lanes
   EXPECT_EQ(sc.neighbor_list_slots(false), SceneConfig::kAutoNeighborListCpu);
   EXPECT_EQ(sc.neighbor_list_slots(true), 0);
+  // On the CUDA backend "auto" resolves with the world's lanes and capacity: off at one
+  // lane or with the row bits, 32 slots per lane where the list takes at most 256 MiB,
+  // else 24 or 16 per lane, else off. The CPU backend keeps its 64.
+  EXPECT_EQ(sc.neighbor_list_slots(true, false, 1, 32768), 0);
+  EXPECT_EQ(sc.neighbor_list_slots(true, true, 4, 32768), 0);
+  EXPECT_EQ(sc.neighbor_list_slots(true, false, 4, 32768), 128);
+  EXPECT_EQ(sc.neighbor_list_slots(true, false, 8, 196608), 256);      // split_merge's capacity: 201 MB
+  EXPECT_EQ(sc.neighbor_list_slots(true, false, 8, 300000), 192);      // 32 per lane: 307 MB
+  EXPECT_EQ(sc.neighbor_list_slots(true, false, 8, 450000), 128);      // 24 per lane: 346 MB
+  EXPECT_EQ(sc.neighbor_list_slots(true, false, 8, 600000), 0);        // 16 per lane: 307 MB
+  EXPECT_EQ(sc.neighbor_list_slots(false, false, 8, 196608), SceneConfig::kAutoNeighborListCpu);
+  EXPECT_EQ(sc.neighbor_list_slots(false, true, 1, 32768), 0);
   EXPECT_EQ(sc.camera.width, 1280);
   EXPECT_DOUBLE_EQ(sc.camera.up[1], 1.0);
 }
@@ -487,6 +499,8 @@ TEST(SceneConfig, PerformanceKeys) {
   const SceneConfig aut = load_scene_from_string(kBase, kFile, {"performance.neighbor_list=\"auto\""});
   EXPECT_EQ(aut.neighbor_list, -1);
   EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.neighbor_list=48"}).neighbor_list_slots(true), 48);
+  EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.neighbor_list=48"}).neighbor_list_slots(true, false, 8, 1 << 20),
+            48);  // given slots are kept at any lanes and capacity
   // "auto" serves any lanes (64 slots, at most 32 lanes).
   EXPECT_EQ(load_scene_from_string(kBase, kFile, {"performance.lanes_per_particle=32"}).neighbor_list, -1);
   // A particle's lanes share its slots: fewer slots than lanes would never be read.

@@ -419,6 +419,44 @@ TEST(GpuParity, NeighborListMatchesTheSearch) {
   }
 }
 
+// neighbor_list "auto" on the GPU (39th session): worlds of several lanes per particle
+// that do not use the row bits get a list of 16-32 slots per lane
+// (SceneConfig::auto_list_slots_cuda), so the default run must be the same bit for bit
+// as the search (neighbor_list = 0) at the same lanes, with and without graphs; and the
+// world must really hold the list ("neighbour list" among its buffers, a whole number of
+// slots per particle of capacity and at least 16 per lane at its lanes), which one lane
+// does not.
+TEST(GpuParity, AutoNeighborListOnSmallScenesMatchesTheSearch) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  for (const char* scene : {"/scenes/tests/dam_break_small.toml", "/scenes/paper/split_merge.toml"}) {
+    for (const char* graphs : {"false", "true"}) {
+      SCOPED_TRACE(std::string(scene) + ", cuda_graphs " + graphs);
+      const std::string g = std::string("performance.cuda_graphs=") + graphs;
+      expect_same_run(std::string("auto list vs search (cuda_graphs ") + graphs + ")", scene,
+                      {"performance.neighbor_list=0", g}, {g});
+    }
+    for (const char* lanes : {"1", "4"}) {
+      SceneConfig s = load_scene(std::string(SPINDRIFT_SOURCE_DIR) + scene,
+                                 {std::string("performance.lanes_per_particle=") + lanes});
+      auto w = World::create(s, Backend::Cuda);
+      size_t list = 0;
+      for (const auto& [name, b] : w->device_bytes_by_buffer())
+        if (name == "neighbour list") list += b;
+      SCOPED_TRACE(std::string(scene) + ", lanes " + lanes);
+      if (std::string(lanes) == "1") {
+        EXPECT_EQ(list, 0u);
+      } else {
+        ASSERT_GT(list, 0u);
+        const size_t per = 4 * w->capacity();
+        EXPECT_EQ(list % per, 0u);
+        EXPECT_GE(list / per, size_t(16 * 4));
+        EXPECT_LE(list, size_t(SceneConfig::kAutoListMaxBytes));
+      }
+    }
+  }
+}
+
 // performance.neighbor_list = "row_bits" on the GPU: the force pass visits the row bits
 // the density pass set, in the search's order, so a single-scale run is the same bit for
 // bit as with the search at one lane, with and without graphs. Both small single-scale

@@ -157,8 +157,9 @@ struct SceneConfig {
   // found, which the force pass then reads instead of searching again (0 = off). A
   // particle's T lanes get slots / T each; a lane with more neighbours than fit searches
   // again. -1 = "auto" (the default): kAutoNeighborListCpu slots on the CPU backend,
-  // where the list is measured faster, off on the CUDA backend until timed there
-  // (World resolves it; neighbor_list_slots()). kNeighborRowBits (-2) = "row_bits": one
+  // where the list is measured faster; on the CUDA backend the row bits where they apply
+  // (auto_row_bits), else a list for worlds of several lanes per particle
+  // (auto_list_slots_cuda), else off (World resolves it; neighbor_list_slots()). kNeighborRowBits (-2) = "row_bits": one
   // bit per candidate of the search's rows instead of slots (single-scale worlds).
   int neighbor_list = -1;
   // [performance] staged_search: the density pass of a single-scale world searches a
@@ -235,7 +236,10 @@ struct SceneConfig {
   double h() const { return h_ratio * spacing; }  // base (level 0) support radius
   double h_min() const { return adaptivity.enabled ? 0.5 * h() : h(); }
   double fluid_height() const;  // highest fluid top above the tank floor (m)
-  // The neighbour-list slots a world on this backend uses (neighbor_list, "auto" resolved).
+  // The neighbour-list slots of this scene on a backend before the world's choice of
+  // lanes: neighbor_list, or for "auto" 64 on the CPU backend and 0 on the CUDA backend,
+  // where the world may still choose a list from its lanes and capacity (the overload
+  // below; the slots a world uses are NeighborPack::slots).
   int neighbor_list_slots(bool cuda_backend) const {
     if (neighbor_list == kNeighborRowBits) return 0;
     return neighbor_list >= 0 ? neighbor_list : (cuda_backend ? 0 : kAutoNeighborListCpu);
@@ -298,6 +302,35 @@ struct SceneConfig {
   // "auto" on the CPU backend: 64 slots (bench/RESULTS.md, ninth session: the force pass
   // 1.8-1.9 times faster on the dam break, split_merge and high_res; 256 B per particle).
   static constexpr int kAutoNeighborListCpu = 64;
+  // neighbor_list "auto" on the CUDA backend for a world whose density and force passes
+  // run `lanes` threads per particle (the most of lanes_per_particle and heavy_lanes)
+  // and do not use the row bits, with room for `capacity` particles: kAutoListPerLane
+  // slots per lane where that list takes at most kAutoListMaxBytes, else 24 or 16 per
+  // lane where those fit, else off; off with one lane (the scenes of 100k particles and
+  // more, where the row bits serve and the memory per particle counts). H100, 39th
+  // session (bench/RESULTS.md): low_res and dam_break_pillar 0.1113 -> 0.0966 ms/step
+  // (4 lanes; 16, 24 and 32 slots per lane alike), split_merge 0.1725 -> 0.1500 and
+  // split_only 0.1717 -> 0.1488 (8 lanes; 16 per lane 0.1657, 24 0.1511, 32 0.1500);
+  // 8 slots per lane lose (low_res 0.1185 on an H200): lanes that overflow search again.
+  static int auto_list_slots_cuda(int lanes, int64_t capacity) {
+    if (lanes < 2) return 0;
+    for (int per : {kAutoListPerLane, 24, 16}) {
+      const int64_t slots = int64_t(per) * lanes;
+      if (capacity * slots * int64_t(sizeof(uint32_t)) <= kAutoListMaxBytes) return int(slots);
+    }
+    return 0;
+  }
+  static constexpr int kAutoListPerLane = 32;
+  static constexpr int64_t kAutoListMaxBytes = int64_t(256) << 20;
+  // The slots a world with `lanes` lanes per particle and room for `capacity` particles
+  // uses on a backend: neighbor_list_slots(cuda_backend), with "auto" on the CUDA
+  // backend resolved by auto_list_slots_cuda (row_bits: whether the world uses the bits,
+  // auto_row_bits, which take the place of slots).
+  int neighbor_list_slots(bool cuda_backend, bool row_bits, int lanes, int64_t capacity) const {
+    if (row_bits) return 0;
+    if (neighbor_list == -1 && cuda_backend) return auto_list_slots_cuda(lanes, capacity);
+    return neighbor_list_slots(cuda_backend);
+  }
 };
 
 // Empty where a two-scale scene's particle capacity (adaptivity.capacity_factor times its

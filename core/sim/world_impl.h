@@ -1040,11 +1040,14 @@ class WorldImpl final : public World {
     if (m_adaptive || !s.fuse_integrate) m_acc.reserve(m_capacity, "acceleration");
     m_gnorm.reserve(m_capacity, "gradient normalisation");
     m_posh.reserve(m_capacity, "packed neighbour positions");
-    m_list_slots = s.neighbor_list_slots(Exec::backend == Backend::Cuda);  // "auto" resolved
-    if (m_list_slots > 0) m_nlist.reserve(m_capacity * size_t(m_list_slots), "neighbour list");
     // neighbor_list = "row_bits": single-scale worlds (one grid, one lane per particle).
     m_row_bits = SceneConfig::auto_row_bits(s.neighbor_list, Exec::backend == Backend::Cuda, levels > 1,
                                             s.staged_search, s.cells_per_h, s.lanes_per_particle, auto_lanes());
+    // The slots ("auto" resolved; on the CUDA backend from the lanes the world starts with:
+    // a later total that changes "auto" lanes changes only each lane's share of them).
+    m_list_slots = s.neighbor_list_slots(Exec::backend == Backend::Cuda, m_row_bits,
+                                         std::max(lanes(), heavy_lanes()), int64_t(m_capacity));
+    if (m_list_slots > 0) m_nlist.reserve(m_capacity * size_t(m_list_slots), "neighbour list");
     if (m_row_bits) {
       // The loader's check, for a SceneConfig made in code ("auto" resolves to the bits
       // only where it passes).
