@@ -421,8 +421,9 @@ TEST(GpuParity, NeighborListMatchesTheSearch) {
 
 // neighbor_list "auto" on the GPU (39th session): worlds of several lanes per particle
 // that do not use the row bits get a list of 16-32 slots per lane
-// (SceneConfig::auto_list_slots_cuda), so the default run must be the same bit for bit
-// as the search (neighbor_list = 0) at the same lanes, with and without graphs; and the
+// (SceneConfig::auto_list_slots_cuda), so the default run must be the search's
+// (neighbor_list = 0) at the same lanes, with and without graphs (bit for bit on the
+// dam break, split_merge within expect_same_run's flip-tolerant comparison); and the
 // world must really hold the list ("neighbour list" among its buffers, a whole number of
 // slots per particle of capacity and at least 16 per lane at its lanes), which one lane
 // does not.

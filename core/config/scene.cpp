@@ -197,9 +197,10 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // neighbor_list: the density pass keeps up to this many neighbours per particle for the
   // force pass (0 = off). Same neighbours in the same order, so the same results bit for
   // bit; 4 bytes per slot and particle of capacity.
-  // "auto" (the default, -1 here): 64 slots on the CPU backend, off on the CUDA backend
-  // (48 slots: high_res -19 % on an H200, split_merge unchanged, +192 B per particle;
-  // bench/RESULTS.md, 21st session) (SceneConfig::neighbor_list_slots).
+  // "auto" (the default, -1 here): 64 slots on the CPU backend; on the CUDA backend the
+  // row bits where they apply, else 32 slots per lane for worlds of several lanes per
+  // particle (16-24 where 32 would pass 256 MiB; bench/RESULTS.md, 39th session), else off
+  // (SceneConfig::neighbor_list_slots, auto_list_slots_cuda).
   // "row_bits" (-2 here, SceneConfig::kNeighborRowBits): single-scale scenes, one lane per
   // particle: a bit per candidate of each row of the search, 28 B per particle that the
   // reorder's free scratch holds (core/physics/sph_passes.h, RowBitsView).
@@ -258,7 +259,7 @@ void read_performance(const Params& root, SceneConfig& sc) {
     if (!why.empty()) p.fail("neighbor_list", why);
   }
   // A particle's lanes share its slots ("auto" takes at most 8 lanes, which 8 slots serve).
-  // "auto" slots (64) serve any lanes (at most 32).
+  // "auto" slots (64 on the CPU backend, a multiple of the lanes on CUDA) serve any lanes.
   const int most_lanes = std::max(sc.lanes_per_particle, sc.heavy_lanes);
   if (sc.neighbor_list > 0 && sc.neighbor_list < most_lanes)
     p.fail("neighbor_list", std::to_string(sc.neighbor_list) + " slots leave some of the " + std::to_string(most_lanes) +

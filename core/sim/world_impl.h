@@ -1045,8 +1045,11 @@ class WorldImpl final : public World {
                                             s.staged_search, s.cells_per_h, s.lanes_per_particle, auto_lanes());
     // The slots ("auto" resolved; on the CUDA backend from the lanes the world starts with:
     // a later total that changes "auto" lanes changes only each lane's share of them).
+    // The staged density pass writes a list with one lane's layout, so "auto" gives it
+    // none (one lane; a SceneConfig made in code may pair it with more lanes, which the
+    // loader refuses).
     m_list_slots = s.neighbor_list_slots(Exec::backend == Backend::Cuda, m_row_bits,
-                                         std::max(lanes(), heavy_lanes()), int64_t(m_capacity));
+                                         staged_on() ? 1 : std::max(lanes(), heavy_lanes()), int64_t(m_capacity));
     if (m_list_slots > 0) m_nlist.reserve(m_capacity * size_t(m_list_slots), "neighbour list");
     if (m_row_bits) {
       // The loader's check, for a SceneConfig made in code ("auto" resolves to the bits
