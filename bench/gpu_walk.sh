@@ -79,6 +79,8 @@
 #     kernel of high_res's late steps, the copy ceiling and ncu's DRAM and L2 bytes per
 #     kernel of high_res, split_merge and low_res (tables by bench/ncu_table.py, 39th
 #     session), the paper's list, ctest -L gpu
+#   source .device/prelude.sh && MODE=ceilings bash bench/gpu_walk.sh   # (39th session)
+#     only the per-kernel table against the card's ceilings (as in MODE=final)
 #   source .device/prelude.sh && MODE=defaults bash bench/gpu_walk.sh   # (39th session)
 #     a change of defaults, short: ctest -L gpu, the paper's scenes and dam_break_pillar
 #     (two rounds), 4M, the paper's list
@@ -98,7 +100,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | pdl | fast | final | retune | lists | defaults) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear, pdl, fast, final, retune, lists or defaults, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | pdl | fast | final | retune | lists | defaults | ceilings) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear, pdl, fast, final, retune, lists, defaults or ceilings, not '$MODE'" >&2; exit 2 ;; esac
 [ "$MODE" != ab ] || [ -n "${AB:-}" ] || { echo "MODE=ab needs AB='PATCH...' (patch files against this tree, e.g. in bench/variants/)" >&2; exit 2; }
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
@@ -117,6 +119,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
   [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || [ "$MODE" = final ] || [ "$MODE" = defaults ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
+  [ "$MODE" = ceilings ] && TARGETS="scene_bench bandwidth"
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
@@ -595,6 +598,12 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       bash bench/gpu_ablation.sh $B 2>&1 | tail -26
     fi
     quick_or_ctest
+  elif [ "$MODE" = ceilings ]; then
+    # 39th session: only issue 8's per-kernel table (the copy ceiling, ncu of high_res,
+    # split_merge and low_res; bench/ncu_table.py), for a short call.
+    stamp "per kernel against the card's ceilings"
+    ceilings
+    stamp "done"
   elif [ "$MODE" = defaults ]; then
     # 39th session: a change of defaults in one short call (about 170 s on a fresh H100):
     # ctest -L gpu first (the parity suite among it), then whole runs of the paper's
