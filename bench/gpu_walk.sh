@@ -75,10 +75,10 @@
 #     the default build (fast CUDA math) against -DSPINDRIFT_CUDA_FAST_MATH=OFF (IEEE):
 #     both parity suites, the paper's scenes and the 4M column, two rounds
 #   source .device/prelude.sh && MODE=final bash bench/gpu_walk.sh   # (36th session, about 5 min)
-#     the defaults once through: parity suite, the paper's scenes twice, 4M, ncu per
-#     kernel of high_res's late steps, the copy ceiling and ncu's DRAM and L2 bytes per
-#     kernel of high_res, split_merge and low_res (tables by bench/ncu_table.py, 39th
-#     session), the paper's list, ctest -L gpu
+#     the defaults once through: parity suite, the paper's scenes twice, 4M, the copy
+#     ceiling and ncu's time, DRAM and L2 bytes per kernel of late steps of high_res,
+#     split_merge and low_res (tables by bench/ncu_table.py, 39th session), the paper's
+#     list, ctest -L gpu
 #   source .device/prelude.sh && MODE=ceilings bash bench/gpu_walk.sh   # (39th session)
 #     only the per-kernel table against the card's ceilings (as in MODE=final)
 #   source .device/prelude.sh && MODE=defaults bash bench/gpu_walk.sh   # (39th session)
@@ -587,9 +587,8 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "4M"
     run $HR $M
     if command -v ncu > /dev/null; then
-      stamp "ncu per kernel, high_res steps 1500-1509"
-      ncu_times ncu_high_res_final.txt $HR 1500 10 > /dev/null
-      grep -E "team_kernel|gpu__time" "$OUTD/ncu_high_res_final.txt" | sed -E 's/^(.{110}).*/\1/' | head -8
+      # high_res's steps 1500-1509 per kernel are among them (until the 39th session a
+      # separate times-only ncu run with the caches flushed, ncu_high_res_final.txt).
       stamp "per kernel against the card's ceilings"
       ceilings
     fi
@@ -641,15 +640,15 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         done
         run $SM $W $P performance.lanes_per_particle=4 $P performance.neighbor_list=64
         run $SM $W $P performance.lanes_per_particle=16 $P performance.neighbor_list=256
-        continue
+      else
+        run $LR $W
+        for n in 32 64; do run $LR $W $P performance.neighbor_list=$n; done
+        run $LR $W $P performance.lanes_per_particle=8 $P performance.neighbor_list=64
+        run $LR $W $P performance.lanes_per_particle=2 $P performance.neighbor_list=32
+        run $LR $W $P performance.lanes_per_particle=1 $P performance.neighbor_list='"row_bits"'
+        run $SM $W
+        for n in 64 128; do run $SM $W $P performance.neighbor_list=$n; done
       fi
-      run $LR $W
-      for n in 32 64; do run $LR $W $P performance.neighbor_list=$n; done
-      run $LR $W $P performance.lanes_per_particle=8 $P performance.neighbor_list=64
-      run $LR $W $P performance.lanes_per_particle=2 $P performance.neighbor_list=32
-      run $LR $W $P performance.lanes_per_particle=1 $P performance.neighbor_list='"row_bits"'
-      run $SM $W
-      for n in 64 128; do run $SM $W $P performance.neighbor_list=$n; done
     done
   elif [ "$MODE" = retune ]; then
     # 36th session: the scene-level choices again under fast math and PDL (settings only,

@@ -25,7 +25,7 @@ import sys
 UNITS = {"byte": 1.0, "Kbyte": 1e3, "Mbyte": 1e6, "Gbyte": 1e9, "Tbyte": 1e12,
          "ns": 1e-9, "us": 1e-6, "usecond": 1e-6, "ms": 1e-3, "msecond": 1e-3, "s": 1.0,
          "nsecond": 1e-9, "second": 1.0}
-PAIR_PASSES = ("DensityPass", "ForcesPass", "ForcesIntegratePass")
+PAIR_PASSES = ("DensityPass", "ForcesPass")  # ForcesIntegratePassT<ForcesPassT<..>> too
 
 
 def fail(msg):
@@ -61,21 +61,22 @@ def parse(path):
         info["steps"] = int(m.group(1))
     m = re.search(r"device (NVIDIA[^\n]*)", text)
     info["card"] = m.group(1).strip() if m else "unknown card"
-    kernels = []
-    cur = None
+    # Per kernel name: launches and each metric's sum over them. ncu lists launches of one
+    # pass with other grid sizes (another lane count, a decision step's extra passes)
+    # apart; they are summed into one row per name.
+    kernels = {}
+    cur = calls = None
     for line in text.splitlines():
         km = re.match(r"^  (\S.*\)) \((\d+), 1, 1\)x\((\d+), 1, 1\), Device \d+, CC [0-9.]+, Invocations (\d+)", line)
         if km:
-            cur = {"sig": km.group(1), "name": short_name(km.group(1)), "calls": int(km.group(4)), "m": {}}
-            kernels.append(cur)
+            name, calls = short_name(km.group(1)), int(km.group(4))
+            cur = kernels.setdefault(name, {"calls": 0, "sum": {}})
+            cur["calls"] += calls
             continue
         mm = re.match(r"^\s+(\w[\w.]*)\s+(\S+)\s+([0-9.,]+)\s+([0-9.,]+)\s+([0-9.,]+)\s*$", line)
-        if mm and cur is not None:
-            unit = mm.group(2)
-            if unit not in UNITS:
-                continue
-            avg = float(mm.group(5).replace(",", "")) * UNITS[unit]
-            cur["m"][mm.group(1)] = avg
+        if mm and cur is not None and mm.group(2) in UNITS:
+            avg = float(mm.group(5).replace(",", "")) * UNITS[mm.group(2)]
+            cur["sum"][mm.group(1)] = cur["sum"].get(mm.group(1), 0.0) + avg * calls
     if not kernels:
         fail(f"{path} holds no per-kernel summary (was ncu run with --print-summary per-kernel?)")
     return info, kernels
@@ -106,34 +107,18 @@ def main():
         fail(f"{a.ncu_file} does not say how many steps were profiled; give --steps")
     ceil = ceiling(a.bandwidth)
     pairs = info.get("particles", 0) * info.get("neighbours", 0.0)
-    # Launches of one pass with other grid sizes (another lane count, a decision step's
-    # extra passes) are listed apart by ncu; they are summed into one row per name.
-    merged = {}
-    for k in kernels:
-        t = k["m"].get("gpu__time_duration.sum")
-        if t is None:
-            continue
-        e = merged.setdefault(k["name"], {"name": k["name"], "calls": 0, "m": {}})
-        for key, v in k["m"].items():
-            e["m"][key] = e["m"].get(key, 0.0) + v * k["calls"]
-        e["calls"] += k["calls"]
-    kernels = []
-    for e in merged.values():
-        e["m"] = {key: v / e["calls"] for key, v in e["m"].items()}
-        kernels.append(e)
     rows = []
-    for k in kernels:
-        t = k["m"].get("gpu__time_duration.sum")
-        if t is None:
+    for name, k in kernels.items():
+        m = {key: v / k["calls"] for key, v in k["sum"].items()}  # per launch
+        t = m.get("gpu__time_duration.sum")
+        if not t:
             continue
-        per_step = t * k["calls"] / steps
         dram = None
-        if "dram__bytes_read.sum" in k["m"]:
-            dram = k["m"]["dram__bytes_read.sum"] + k["m"].get("dram__bytes_write.sum", 0.0)
-        l2 = k["m"].get("lts__t_bytes.sum")
-        rows.append((k["name"], k["calls"] / steps, t, per_step, (dram / t) if (dram is not None and t > 0) else None,
-                     (l2 / t) if (l2 is not None and t > 0) else None,
-                     any(p in k["name"] for p in PAIR_PASSES)))
+        if "dram__bytes_read.sum" in m:
+            dram = m["dram__bytes_read.sum"] + m.get("dram__bytes_write.sum", 0.0)
+        l2 = m.get("lts__t_bytes.sum")
+        rows.append((name, k["calls"] / steps, t, t * k["calls"] / steps, dram / t if dram is not None else None,
+                     l2 / t if l2 is not None else None, any(p in name for p in PAIR_PASSES)))
     total = sum(r[3] for r in rows)
     rows.sort(key=lambda r: -r[3])
     print(f"{info['card']}; {info.get('particles', '?')} particles, {info.get('neighbours', '?')} neighbours "

@@ -306,8 +306,9 @@ struct SceneConfig {
   // run `lanes` threads per particle (the most of lanes_per_particle and heavy_lanes)
   // and do not use the row bits, with room for `capacity` particles: kAutoListPerLane
   // slots per lane where that list takes at most kAutoListMaxBytes, else 24 or 16 per
-  // lane where those fit, else off; off with one lane (the scenes of 100k particles and
-  // more, where the row bits serve and the memory per particle counts). H100, 39th
+  // lane where those fit, else off; off with one lane (on an H100 single-scale scenes of
+  // about 100k particles and more, two-scale ones of 200k: auto_lanes; there the row bits
+  // serve where they apply, and the memory per particle counts). H100, 39th
   // session (bench/RESULTS.md): low_res and dam_break_pillar 0.1113 -> 0.0966 ms/step
   // (4 lanes; 16, 24 and 32 slots per lane alike), split_merge 0.1725 -> 0.1500 and
   // split_only 0.1717 -> 0.1488 (8 lanes; 16 per lane 0.1657, 24 0.1511, 32 0.1500);

@@ -291,10 +291,12 @@ class WorldImpl final : public World {
   // fastest of 1/2/4/8 there, or within 2% of it (8 lanes at 40k). The CPU backend
   // emulates a team (CpuExec); "auto" is one lane there. With performance.staged_search
   // (single-scale worlds) both passes run one lane: the staged density pass is one thread
-  // per particle, and the force pass must read the neighbour list with the same lanes.
+  // per particle, and the force pass must read the neighbour list with the same lanes
+  // (also where a SceneConfig made in code gives more lanes, which the loader refuses).
+  // The row bits run one lane too (more given lanes are refused, row_bits_conflict).
   int lanes() const {
-    if (m_lanes > 0) return m_lanes;
     if (staged_on() || m_row_bits) return 1;
+    if (m_lanes > 0) return m_lanes;
     return auto_lanes();
   }
   int auto_lanes() const {
@@ -1045,11 +1047,8 @@ class WorldImpl final : public World {
                                             s.staged_search, s.cells_per_h, s.lanes_per_particle, auto_lanes());
     // The slots ("auto" resolved; on the CUDA backend from the lanes the world starts with:
     // a later total that changes "auto" lanes changes only each lane's share of them).
-    // The staged density pass writes a list with one lane's layout, so "auto" gives it
-    // none (one lane; a SceneConfig made in code may pair it with more lanes, which the
-    // loader refuses).
     m_list_slots = s.neighbor_list_slots(Exec::backend == Backend::Cuda, m_row_bits,
-                                         staged_on() ? 1 : std::max(lanes(), heavy_lanes()), int64_t(m_capacity));
+                                         std::max(lanes(), heavy_lanes()), int64_t(m_capacity));
     if (m_list_slots > 0) m_nlist.reserve(m_capacity * size_t(m_list_slots), "neighbour list");
     if (m_row_bits) {
       // The loader's check, for a SceneConfig made in code ("auto" resolves to the bits
