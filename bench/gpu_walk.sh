@@ -84,6 +84,9 @@
 #   source .device/prelude.sh && MODE=defaults bash bench/gpu_walk.sh   # (39th session)
 #     a change of defaults, short: ctest -L gpu, the paper's scenes and dam_break_pillar
 #     (two rounds), 4M, the paper's list
+#   source .device/prelude.sh && MODE=multirate bash bench/gpu_walk.sh  # (40th session)
+#     adaptivity.multi_rate: ctest -L gpu, whole runs without and with it, the paper's list,
+#     ncu's per-kernel table of split_merge with it
 #   source .device/prelude.sh && MODE=lists bash bench/gpu_walk.sh   # (39th session)
 #     settings only: neighbour lists with several lanes and the row bits at one lane on
 #     low_res, lists on split_merge, high_res as the reference, two rounds
@@ -118,7 +121,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
-  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || [ "$MODE" = final ] || [ "$MODE" = defaults ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
+  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || [ "$MODE" = final ] || [ "$MODE" = defaults ] || [ "$MODE" = multirate ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   [ "$MODE" = ceilings ] && TARGETS="scene_bench bandwidth"
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
@@ -617,6 +620,32 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     run $HR $M
     stamp "the paper's list with the defaults"
     bash bench/gpu_ablation.sh $B 2>&1 | tail -26
+    stamp "done"
+  elif [ "$MODE" = multirate ]; then
+    # 40th session: adaptivity.multi_rate (level-0 particles in state default step 2 dt
+    # every second step; the second step keeps the first one's sort). ctest -L gpu (its
+    # parity test among it), whole runs of high_res, the two split scenes without and with
+    # it, low_res (two rounds), the paper's list (rows multi_rate), then ncu's per-kernel
+    # table of split_merge's late steps with it (both kinds of step).
+    stamp "ctest -L gpu"
+    timeout 240 ctest --test-dir $B -L gpu 2>&1 | grep -E "Failed|\*\*\*|tests passed|tests failed" | head -30
+    MR="--set adaptivity.multi_rate=true"
+    for rep in 1 2; do
+      stamp "whole runs, round $rep"
+      run $HR $W
+      for sc in $SM scenes/paper/split_only.toml; do run $sc $W; run $sc $W $MR; done
+      run $LR $W
+    done
+    stamp "the paper's list"
+    bash bench/gpu_ablation.sh $B 2>&1 | tail -30
+    if command -v ncu > /dev/null; then
+      stamp "ncu per kernel, split_merge steps 1500-1509, multi-rate"
+      timeout 150 ncu --clock-control none --cache-control none --profile-from-start off \
+        --print-summary per-kernel --metrics gpu__time_duration.sum,dram__bytes_read.sum,dram__bytes_write.sum,lts__t_bytes.sum \
+        $SB $SM --backend cuda --warmup 1500 --steps 10 --profile --set performance.cuda_graphs=false $MR \
+        > "$OUTD/ncu_ceil_split_merge_mr.txt" 2>&1 || echo "ncu: exit $?"
+      python3 bench/ncu_table.py "$OUTD/ncu_ceil_split_merge_mr.txt" 2>&1 | head -16
+    fi
     stamp "done"
   elif [ "$MODE" = lists ]; then
     # 39th session: the small scenes' floor. Neighbour lists with several lanes (each lane

@@ -45,6 +45,8 @@ target_compile_definitions(test_adaptivity PRIVATE SPINDRIFT_SOURCE_DIR="${PROJE
 spindrift_test(test_strategies)
 spindrift_test(test_blending)
 target_compile_definitions(test_blending PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+spindrift_test(test_multi_rate)
+target_compile_definitions(test_multi_rate PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 spindrift_test(test_soak)
 target_compile_definitions(test_soak PRIVATE SPINDRIFT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_executable(test_soak_gpu test_soak.cpp)

@@ -14,6 +14,7 @@
 #include "core/strategy/registry.h"
 #include "strategies/builtin.h"
 #include "tests/neighbor_list_exact.h"
+#include "tests/multi_rate_exact.h"
 #include "tests/staged_exact.h"
 
 using namespace sph;
@@ -267,6 +268,9 @@ TEST(GpuParity, CudaGraphStepsMatchDirectLaunches) {
       {"/scenes/paper/split_merge.toml",
        {"resolution.target_count=4000", "adaptivity.decide_interval=10",
         "strategies.blending={type=\"orthmann_kolb_2012\"}"}},
+      // the two kinds of step of a multi-rate pair, and second steps with and without a sort
+      {"/scenes/paper/split_merge.toml",
+       {"resolution.target_count=4000", "adaptivity.decide_interval=10", "adaptivity.multi_rate=true"}},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(std::string(c.scene) + (c.sets.size() > 1 ? " " + c.sets.back() : std::string()));
@@ -354,6 +358,24 @@ static void expect_same_in_both_scenes(const std::string& what, const std::strin
 // shows it bit for bit there); on the GPU the compiler may contract differently inside
 // one kernel, so after 100 steps positions must agree within a thousandth of a spacing,
 // with and without CUDA graphs.
+// Multi-rate time stepping (adaptivity.multi_rate) on the GPU: the second steps of the
+// pairs keep the first step's sort, widen the searches by the skin and sum only the fast
+// particles, through the neighbour lists and several lanes of this backend ("auto"):
+// every fast particle finds exactly its brute-force neighbours (tests/multi_rate_exact.h),
+// and the CPU and CUDA runs agree on the counts per level and the density error.
+TEST(GpuParity, MultiRateSecondStepsFindEveryNeighbourAndAgreeWithTheCpu) {
+  if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
+  register_builtin_strategies(StrategyRegistry::global());
+  {
+    auto w = World::create(small_split_merge(SPINDRIFT_SOURCE_DIR, true), Backend::Cuda);
+    EXPECT_GT(expect_second_steps_exact(*w, 1000, 1300), 100);
+  }
+  const BothBackends r = split_merge_on_both({"adaptivity.multi_rate=true"});
+  expect_counts_agree(r, "split_merge, multi-rate, after 400 steps");
+  std::printf("mean density error cpu %.4f gpu %.4f\n", r.cpu.mean_density_error, r.gpu.mean_density_error);
+  EXPECT_NEAR(r.cpu.mean_density_error, r.gpu.mean_density_error, 0.1 * r.cpu.mean_density_error + 1e-4);
+}
+
 TEST(GpuParity, FusedIntegrationMatchesTwoPasses) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());

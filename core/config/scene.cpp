@@ -474,6 +474,10 @@ void read_adaptivity(const Params& root, SceneConfig& sc) {
   // (fraction of dx_L) from every other level-0 particle (SplitFlagPass); 0 is off.
   a.split_clearance = p.get_double_in("split_clearance", 0.0, 0.0, 1.0, false, false);
   a.merge = p.get_bool("merge", true);
+  a.multi_rate = p.get_bool("multi_rate", false);
+  if (a.multi_rate && !a.enabled)
+    p.fail("multi_rate", "gives level-0 particles a step of 2 dt, which needs two scales: set adaptivity.enabled = "
+                         "true, or drop multi_rate");
   a.hysteresis_steps = p.get_int_in("hysteresis_steps", 0, 0, std::numeric_limits<int32_t>::max());  // an int on the device
   a.capacity_factor = p.get_double_in("capacity_factor", 4.0, 1.0, 64.0);
   const std::string overflow = capacity_overflow(fluid_lattice_count(sc), sc);

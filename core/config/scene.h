@@ -76,6 +76,11 @@ struct AdaptivityConfig {
   double split_wall_margin = 0.25;  // least distance of a new child from walls and obstacles (fraction of dx_L)
   double split_clearance = 0.0;  // least distance of a new child from another level-0 particle (fraction of dx_L; 0: off)
   bool merge = true;             // merging of 8 high-resolution particles
+  // Two time steps (issue 8): level-0 particles in state default advance by 2 dt every
+  // second step (kick 2 dt, then a drift of dt on each of the two steps), the rest by dt
+  // every step; on the second step only the latter are summed (docs/physics.md,
+  // "Multi-rate time stepping"). Beyond the paper, which steps every particle with dt.
+  bool multi_rate = false;
   int64_t hysteresis_steps = 0;  // minimum steps between a split and a merge of the result
   double capacity_factor = 4.0;  // particle capacity = factor * initial count (>= 1)
   int64_t decide_interval = 1;   // run detector/criterion every k steps

@@ -136,6 +136,10 @@ struct SphConsts {
   // a fine particle's neighbour may have a larger support than its own and both must
   // find each other for the pair forces to stay antisymmetric.
   float gather_reach = 0.f;
+  // Widening of every fluid grid search (m): 0, or on the second step of a multi-rate pair
+  // (adaptivity.multi_rate), which keeps the first step's sort, a bound on how far any
+  // particle has moved since that sort, so that the old cells still hold every neighbour.
+  float search_margin = 0.f;
   int grad_correction; // scalar kernel-gradient normalisation of pressure forces
   // Per level-0 cell: 1 if a level-1 particle lies within h_L of it (KeysPass marks it).
   // A level-0 particle skips the level-1 grid (125 cells of h_H) where this is 0.
@@ -152,6 +156,7 @@ SPH_HD SPH_INLINE float blend_weight(int8_t /*si*/, int8_t /*sj*/, float lambda_
 SPH_HD SPH_INLINE float fluid_search_radius(const SphConsts& C, int l, Vec3 x, float hi) {
   float r = hi > C.level_h[l] ? hi : C.level_h[l];
   if (C.gather_reach > r) r = C.gather_reach;
+  r += C.search_margin;
   // (CrossingTest, performance.heavy_lanes, restates when this search widens: keep both.)
   if (l == 1 && C.level1_near && hi > C.level_h[1]) {
     Int3 c = C.level0_geom.cell_of(x);
@@ -822,17 +827,44 @@ struct ForcesPassT {
 using ForcesPass = ForcesPassT<kListOff>;
 
 // Symplectic Euler (velocity first), the Eq. 10 velocity limit, and the Eq. 7 blend update.
+// Multi-rate time stepping (adaptivity.multi_rate): the phase of a step in its pair.
+enum RatePhase : int {
+  kRateSingle = 0,  // every particle advances by dt
+  kRateFirst = 1,   // slow particles: kick 2 dt, drift dt; the others: one dt
+  kRateSecond = 2,  // slow particles: drift dt on the first step's velocity; the others: one dt
+};
+// A slow particle of a multi-rate pair: level 0 in state default. Both steps of a pair
+// classify alike (only integration changes states, and a level-0 particle leaves the
+// insert state on a second step only: IntegratePass); splits and merges, which change
+// states too, run on first steps after the integration, and their particles are
+// classified anew from the next step on.
+SPH_HD SPH_INLINE bool rate_slow(int8_t level, int8_t state) { return level == 0 && state == kStateDefault; }
+
 struct IntegratePass {
   ParticleView P;
   const Vec3* acc;
   SphConsts C;
   float delta_lambda;
+  int rate = kRateSingle;  // RatePhase
   SPH_HD void operator()(int i) const { apply(i, acc[i]); }
   // Integrates particle i with acceleration a (ForcesIntegratePass passes it directly).
+  // Semi-implicit Euler; with multi-rate the slow particles' step of 2 dt is split into a
+  // kick of 2 dt and two drifts of dt, so that every position is at the same time after
+  // every step (Verlet-style splitting, as in multiple-time-step integrators).
   SPH_HD void apply(int i, Vec3 a) const {
-    Vec3 v = P.vel[i] + a * C.dt;
+    const bool slow = rate != kRateSingle && rate_slow(P.level[i], P.state[i]);
+    if (slow && rate == kRateSecond) {  // drift only: no force was summed for it
+      Vec3 v = P.vel[i];
+      Vec3 x = P.pos[i] + v * C.dt;
+      collide(C.solids, x, v);
+      P.vel[i] = v;
+      P.pos[i] = x;
+      return;
+    }
+    const float kick = slow ? 2.f * C.dt : C.dt;
+    Vec3 v = P.vel[i] + a * kick;
     if (C.vel_alpha > 0.f) {
-      float vmax = C.vel_alpha * P.h[i] / C.dt;  // Eq. 9
+      float vmax = C.vel_alpha * P.h[i] / kick;  // Eq. 9 (with the particle's own step)
       float s = length(v);
       if (s > vmax) v *= vmax / s;               // Eq. 10
     }
@@ -843,7 +875,11 @@ struct IntegratePass {
     int8_t s = P.state[i];
     if (s == kStateInsert) {
       float b = P.blend[i] + delta_lambda;
-      if (b >= 1.f - 1e-6f) { b = 1.f; P.state[i] = kStateDefault; }
+      if (b >= 1.f - 1e-6f) {
+        b = 1.f;
+        // A level-0 particle turns slow on a second step only, after both halves of a pair.
+        if (!(rate == kRateFirst && P.level[i] == 0)) P.state[i] = kStateDefault;
+      }
       P.blend[i] = b;
     } else if (s == kStateDelete) {
       float b = P.blend[i] - delta_lambda;
@@ -937,5 +973,41 @@ struct ForcesIntegratePassT {
 };
 
 using ForcesIntegratePass = ForcesIntegratePassT<ForcesPass>;
+
+// The second step of a multi-rate pair (adaptivity.multi_rate): a team pass that sums only
+// the particles that are not slow (rate_slow). With kDrift (the fused force and
+// integration pass) a slow particle's finish drifts it (IntegratePass, kRateSecond);
+// otherwise it is left alone (its density, pressure and neighbour list stay those of the
+// first step; the separate IntegratePass drifts it).
+template <class F, bool kDrift>
+struct FastOnly {
+  F f;
+  using Acc = typename F::Acc;
+  using Wrapped = F;  // its launch bounds (team_min_blocks, core/exec/cuda_exec.cuh)
+  SPH_HD SPH_INLINE bool slow(int i) const { return rate_slow(f_view().level[i], f_view().state[i]); }
+  SPH_HD void gather(int i, RowSplit& rows, Acc& acc) const {
+    if (!slow(i)) f.gather(i, rows, acc);
+  }
+  SPH_HD void finish(int i, const Acc& a) const {
+    if (!slow(i))
+      f.finish(i, a);
+    else if constexpr (kDrift)
+      f.integ.apply(i, Vec3{0.f, 0.f, 0.f});
+  }
+  SPH_HD void operator()(int i) const {
+    Acc a{};
+    RowSplit rows;
+    gather(i, rows, a);
+    finish(i, a);
+  }
+
+ private:
+  SPH_HD SPH_INLINE const ParticleView& f_view() const {
+    if constexpr (kDrift)
+      return f.integ.P;
+    else
+      return f.P;
+  }
+};
 
 }  // namespace sph

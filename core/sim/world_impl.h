@@ -100,29 +100,41 @@ class WorldImpl final : public World {
   // One step of Algorithm 1 (below), launched directly, or recorded into / replayed from a
   // CUDA graph by step_from_graph().
   void step_body() {
-    auto t3 = rebuild();
+    const int rate = rate_phase();
+    // The second step of a multi-rate pair keeps the first one's sort where it may
+    // (substep_keeps_sort): the searches widen by m_skin instead, and level-0 particles
+    // search the level-1 grid wherever they are (the occupancy is the first step's).
+    const bool keep = substep_keeps_sort();
+    auto t3 = keep ? now() : rebuild();
+    ConstsOverride widen(m_consts, keep, m_skin);
     // Algorithm 1: density and pressure (Eqs. 4-5, 8), forces (Eqs. 1-3, 6, 8), the
     // resampling criteria (Section 4.3), integration with blending (Eqs. 7, 10), then
     // splitting and merging (Sections 5.1, 5.2).
     ParticleView P = view();
-    density(P);
+    // A second step sums only the particles that are not slow; after a sort, though,
+    // every particle needs its packed density again (the packed arrays follow the order).
+    density(P, rate == kRateSecond && keep);
     if (m_adaptive) {
       m_blending->after_density(context());  // no-op for cfl_simplified
       if (m_blending->changes_density())
         Exec::for_each_dev("pack aux", d_live(), m_bound, PackAuxPass{P, m_gnorm.data(), pack()});
     }
     auto t4 = lap(t3, m_times.density);
-    IntegratePass integ{P, m_acc.data(), m_consts, m_delta_lambda};
-    const bool decide = m_adaptive && m_steps % m_scene.adaptivity.decide_interval == 0;
+    IntegratePass integ{P, m_acc.data(), m_consts, m_delta_lambda, rate};
+    const bool decide = deciding();
     // Nothing runs between the forces and the integration on this step: one fused pass
     // (its time counts as forces; performance.fuse_integrate).
     const bool fused = m_scene.fuse_integrate && !decide && !(m_adaptive && m_blending->has_step_hook());
+    const bool fast_only = rate == kRateSecond;
     if (m_row_bits)
-      forces_pass<kListRowBits>(P, integ, fused);
+      forces_pass<kListRowBits>(P, integ, fused, fast_only);
     else if (use_list())
-      forces_pass<kListSlots>(P, integ, fused);
+      forces_pass<kListSlots>(P, integ, fused, fast_only);
     else
-      forces_pass<kListOff>(P, integ, fused);
+      forces_pass<kListOff>(P, integ, fused, fast_only);
+    // The next step (the second of a pair) may keep this sort unless particles were
+    // appended (a decision) or the skin is off.
+    m_sort_reusable = rate == kRateFirst && !decide && m_skin > 0.f;
     if (fused) {
       lap(t4, m_times.forces);
       finish_step();
@@ -152,6 +164,55 @@ class WorldImpl final : public World {
     lap(t6, m_times.adapt);
     finish_step();
   }
+  // --- multi-rate time stepping (adaptivity.multi_rate; docs/physics.md) ---
+  // Steps come in pairs: the first (even step count) sums every particle and gives the
+  // slow ones (rate_slow: level 0, state default) a kick of 2 dt; the second sums only the
+  // others and drifts the slow ones. Decisions run on first steps only.
+  int rate_phase() const {
+    if (!m_multi_rate) return kRateSingle;
+    return m_steps % 2 == 0 ? kRateFirst : kRateSecond;
+  }
+  // Split/merge decisions every decide_interval steps; with multi-rate on the first step
+  // of the pair that holds the multiple (the same count of decisions, one step later at most).
+  bool deciding() const {
+    if (!m_adaptive) return false;
+    const int64_t k = m_scene.adaptivity.decide_interval;
+    if (!m_multi_rate) return m_steps % k == 0;
+    return m_steps % 2 == 0 && (m_steps % k == 0 || (m_steps + 1) % k == 0);
+  }
+  bool substep_keeps_sort() const { return rate_phase() == kRateSecond && m_sort_reusable; }
+  // The skin of a second step that keeps the first step's sort: no particle moves more
+  // than alpha h_L in one step (Eq. 10 caps |v| at alpha h / dt for a particle's own step,
+  // 2 dt for the slow ones), and a collision moves it at most as far again (it is
+  // projected back to the surface it crossed within that step). 0 (sort every step) where
+  // the bound exceeds kMaxSkin h_L, or where the "gather" support's pass would need it too.
+  static constexpr float kMaxSkin = 0.25f;
+  float multi_rate_skin() const {
+    if (!m_multi_rate || !(m_consts.vel_alpha > 0.f)) return 0.f;
+    if (m_consts.density_kernel & kMixedGather) return 0.f;
+    const float skin = 2.f * m_consts.vel_alpha * m_consts.level_h[0];
+    return skin <= kMaxSkin * m_consts.level_h[0] ? skin : 0.f;
+  }
+  // The constants of one step with the skin (restored when the step ends, or throws).
+  struct ConstsOverride {
+    SphConsts& c;
+    SphConsts saved;
+    bool on;
+    ConstsOverride(SphConsts& cs, bool widen, float skin) : c(cs), saved(cs), on(widen) {
+      if (!on) return;
+      c.search_margin = skin;
+      c.level1_near = nullptr;
+    }
+    ~ConstsOverride() {
+      if (on) c = saved;
+    }
+    ConstsOverride(const ConstsOverride&) = delete;
+    ConstsOverride& operator=(const ConstsOverride&) = delete;
+  };
+  bool m_multi_rate = false;
+  bool m_sort_reusable = false;  // the last step was a first step without a decision
+  float m_skin = 0.f;            // multi_rate_skin()
+
   void finish_step() {
     Exec::check("step");
     ++m_steps;
@@ -170,7 +231,7 @@ class WorldImpl final : public World {
   bool graphs_usable() const {
     if (!m_scene.cuda_graphs || m_timing) return false;
     if (m_adaptive) {
-      if (m_steps % m_scene.adaptivity.decide_interval == 0) return false;
+      if (deciding()) return false;
       if (!m_blending || !m_blending->graph_safe()) return false;
     }
     return true;
@@ -193,6 +254,8 @@ class WorldImpl final : public World {
     m_store.buffer_pointers(key);
     key.push_back(reinterpret_cast<const void*>(uintptr_t(m_bound)));
     key.push_back(reinterpret_cast<const void*>(uintptr_t(lanes())));
+    // Multi-rate: the phase, and whether a second step sorts, change what is launched.
+    key.push_back(reinterpret_cast<const void*>(uintptr_t(rate_phase() * 2 + (substep_keeps_sort() ? 1 : 0))));
     ++m_graph_clock;
     auto it = std::find_if(m_graphs.begin(), m_graphs.end(), [&](const GraphEntry& e) { return e.key == key; });
     if (it == m_graphs.end()) {
@@ -307,7 +370,7 @@ class WorldImpl final : public World {
   }
   // Packs what neighbours read (positions, supports, velocities, weights), then the
   // density pass (Eqs. 4-5, 6, 8) over the packed arrays.
-  void density(const ParticleView& P) {
+  void density(const ParticleView& P, bool fast_only = false) {
     Exec::for_each_dev("pack", d_live(), m_bound, PackPass{P, pack()});
     if ((m_consts.density_kernel & kMixedGather) && m_consts.num_levels > 1)
       Exec::for_each_dev("gather support", d_live(), m_bound,
@@ -325,11 +388,11 @@ class WorldImpl final : public World {
       return;
     }
     if (m_row_bits)
-      density_pass<kListRowBits>(P);
+      density_pass<kListRowBits>(P, fast_only);
     else if (use_list())
-      density_pass<kListSlots>(P);
+      density_pass<kListSlots>(P, fast_only);
     else
-      density_pass<kListOff>(P);
+      density_pass<kListOff>(P, fast_only);
   }
   // performance.staged_search: single-scale worlds only (the tile's window covers the
   // level-0 grid), one thread per particle.
@@ -345,16 +408,27 @@ class WorldImpl final : public World {
   // The density pass, listing each particle's neighbours for the force pass with kList
   // (performance.neighbor_list).
   template <int kList>
-  void density_pass(const ParticleView& P) {
-    team_pass("density", DensityPassT<kList>{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()});
+  void density_pass(const ParticleView& P, bool fast_only) {
+    const DensityPassT<kList> d{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()};
+    if (fast_only)
+      team_pass("density", FastOnly<DensityPassT<kList>, false>{d});
+    else
+      team_pass("density", d);
   }
   // The force pass (Eqs. 1-3, 6, 8), reading the density pass's neighbour list with kList;
   // with `fused` each particle is integrated at its end (ForcesIntegratePassT).
+  // With fast_only (the second step of a multi-rate pair) only the particles that are
+  // not slow are summed (FastOnly).
   template <int kList>
-  void forces_pass(const ParticleView& P, const IntegratePass& integ, bool fused) {
+  void forces_pass(const ParticleView& P, const IntegratePass& integ, bool fused, bool fast_only) {
     const ForcesPassT<kList> f{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
-    if (fused)
-      team_pass("forces and integrate", ForcesIntegratePassT<ForcesPassT<kList>>{f, integ});
+    using FI = ForcesIntegratePassT<ForcesPassT<kList>>;
+    if (fused && fast_only)
+      team_pass("forces and integrate", FastOnly<FI, true>{FI{f, integ}});
+    else if (fused)
+      team_pass("forces and integrate", FI{f, integ});
+    else if (fast_only)
+      team_pass("forces", FastOnly<ForcesPassT<kList>, false>{f});
     else
       team_pass("forces", f);
   }
@@ -625,6 +699,7 @@ class WorldImpl final : public World {
     m_bound = launch_bound(int(n));
     m_total_hint = std::max<int64_t>(int64_t(n), 1);
     m_guard_pending = false;
+    m_sort_reusable = false;  // the packed arrays and neighbour lists are not saved
     drop_graphs();
     Exec::sync();
   }
@@ -927,6 +1002,9 @@ class WorldImpl final : public World {
 
   // --- embedding API (issue 6) ---
   DeviceArrays device_arrays() override {
+    // The caller may move particles: the next step sorts (adaptivity.multi_rate's skin
+    // holds only for the world's own steps).
+    m_sort_reusable = false;
     auto& s = m_store;
     return DeviceArrays{s.template get<Vec3>(F_POS),    s.template get<Vec3>(F_VEL),    s.template get<int8_t>(F_LEVEL),
                         s.template get<int64_t>(F_ID),  s.template get<int8_t>(F_STATE), s.template get<float>(F_BLEND),
@@ -1167,6 +1245,18 @@ class WorldImpl final : public World {
       m_heavy_count.reserve(1, "heavy particle count");
     }
     m_consts.level1_near = m_level1_near.data();
+    if (m_scene.adaptivity.multi_rate) {
+      // A second step sums the fast particles only, reading the slow ones' packed density
+      // of the first: a scheme that changes densities or runs per-step work cannot split so.
+      if (m_blending->changes_density() || m_blending->has_step_hook())
+        throw ConfigError(m_scene.file + ": key 'adaptivity.multi_rate': blending scheme '" +
+                          std::string(m_blending->id()) +
+                          "' changes densities or runs a hook every step, which the second step of a multi-rate "
+                          "pair cannot leave out for the slow particles; use strategies.blending.type = "
+                          "\"cfl_simplified\", or set adaptivity.multi_rate = false");
+      m_multi_rate = true;
+      m_skin = multi_rate_skin();
+    }
   }
 
   // Boundary sets, one per level, each sorted once into its own grid (cells h_l).

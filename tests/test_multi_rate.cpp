@@ -1,0 +1,196 @@
+// Multi-rate time stepping (adaptivity.multi_rate, issue 8): level-0 particles in state
+// default advance by 2 dt every second step, the others by dt every step; the second
+// step of a pair keeps the first one's sort and widens the searches by a skin.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/base/error.h"
+#include "core/config/scene.h"
+#include "core/physics/sph_passes.h"
+#include "core/sim/world.h"
+#include "core/strategy/registry.h"
+#include "strategies/builtin.h"
+#include "tests/multi_rate_exact.h"
+
+using namespace sph;
+
+namespace {
+
+std::string scene_path(const std::string& rel) { return std::string(SPINDRIFT_SOURCE_DIR) + "/" + rel; }
+
+void register_once() {
+  static bool done = false;
+  if (done) return;
+  done = true;
+  register_builtin_strategies(StrategyRegistry::global());
+}
+
+SceneConfig small_split_merge(bool multi_rate, std::vector<std::string> extra = {}) {
+  return sph::small_split_merge(SPINDRIFT_SOURCE_DIR, multi_rate, std::move(extra));
+}
+
+bool slow(const FrameSnapshot& f, size_t i) { return rate_slow(f.level[i], f.state[i]); }
+
+double total_mass(const FrameSnapshot& f) {
+  double m = 0;
+  for (size_t i = 0; i < f.count(); ++i) m += double(f.blend[i]) * f.mass[i];
+  return m;
+}
+
+}  // namespace
+
+// The second step of a pair keeps the first step's cells and widens every search by the
+// skin: each fast particle must still find exactly the neighbours a brute-force search
+// over the positions it was summed at finds (|x_i - x_j| < max(h_i, h_j)), in the splashing
+// dam break with both scales present. Slow particles are not summed: their counts stay.
+TEST(MultiRate, SecondStepWithTheFirstSortFindsEveryNeighbour) {
+  register_once();
+  SceneConfig s = small_split_merge(true);
+  auto w = World::create(s, Backend::Cpu);
+  // 1.0 to 1.6 s: the splash off the pillar, the fastest particles. Measured: with the
+  // skin set to 0 one particle of 260k checked misses a neighbour (step 1278).
+  EXPECT_GT(expect_second_steps_exact(*w, 1000, 1600), 200);
+}
+
+// On a second step a slow particle drifts on the velocity of the first step's kick of
+// 2 dt (no force is summed for it); the fast ones are integrated with their own forces.
+// Mass is exact through the pairs, and the positions all stay at the same time.
+TEST(MultiRate, SlowParticlesDriftOnTheSecondStepAndFastOnesAreIntegrated) {
+  register_once();
+  SceneConfig s = small_split_merge(true);
+  auto w = World::create(s, Backend::Cpu);
+  while (w->steps() < 702) w->step();
+  const FrameSnapshot a = w->snapshot();
+  w->step();  // first step (702 % 10 != 0: no decision)
+  const FrameSnapshot b = w->snapshot();
+  w->step();  // second step
+  const FrameSnapshot c = w->snapshot();
+  ASSERT_EQ(a.count(), c.count());
+  ASSERT_EQ(b.count(), c.count());
+  // The first step sorts: a's order is another one (c's is b's, the second step keeps it).
+  std::map<int64_t, size_t> in_a;
+  for (size_t i = 0; i < a.count(); ++i) in_a[a.id[i]] = i;
+  const float dt = float(s.dt);
+  int64_t slow_n = 0, slow_kicked = 0, fast_n = 0, fast_changed = 0;
+  for (size_t i = 0; i < c.count(); ++i) {
+    bool wall = false;  // collisions change the drift; leave those out
+    for (int k = 0; k < 3; ++k) {
+      const float x = b.position[3 * i + k];
+      wall |= x < s.domain_min[k] + 0.5 * s.h() || (x > s.domain_max[k] - 0.5 * s.h() && k != s.up_axis);
+    }
+    const float px = b.position[3 * i] - 25.6f, pz = b.position[3 * i + 2] - 6.4f;  // the pillar
+    wall |= std::sqrt(px * px + pz * pz) < 1.6f + float(s.h());
+    if (wall) continue;
+    if (slow(b, i)) {
+      ++slow_n;
+      bool same_v = true;
+      for (int k = 0; k < 3; ++k) {
+        same_v &= c.velocity[3 * i + k] == b.velocity[3 * i + k];
+        EXPECT_NEAR(c.position[3 * i + k], b.position[3 * i + k] + b.velocity[3 * i + k] * dt, 1e-5f);
+        // the first step moved it by dt on its new velocity too
+        ASSERT_EQ(b.id[i], c.id[i]);
+        const size_t ia = in_a.at(b.id[i]);
+        EXPECT_NEAR(b.position[3 * i + k], a.position[3 * ia + k] + b.velocity[3 * i + k] * dt, 1e-5f);
+      }
+      EXPECT_TRUE(same_v) << "slow particle " << c.id[i] << " was kicked on a second step";
+      slow_kicked += !same_v;
+    } else {
+      ++fast_n;
+      bool changed = false;
+      for (int k = 0; k < 3; ++k) changed |= c.velocity[3 * i + k] != b.velocity[3 * i + k];
+      fast_changed += changed;
+    }
+  }
+  EXPECT_GT(slow_n, 1000);
+  EXPECT_EQ(slow_kicked, 0);
+  EXPECT_GT(fast_n, 100);
+  EXPECT_GT(fast_changed, fast_n * 9 / 10) << "fast particles feel gravity and pressure on every step";
+  EXPECT_NEAR(total_mass(c), total_mass(a), 1e-6 * total_mass(a));
+}
+
+// The two rates against one: the same dam break to 0.6 s, mass exact (splits and merges
+// conserve it), the fluid's centre of mass and the front within a few percent of the
+// single-rate run (multi-rate changes the coarse particles' integration error only).
+TEST(MultiRate, DamBreakFollowsTheSingleRateRun) {
+  register_once();
+  FrameSnapshot f[2];
+  int64_t splits[2] = {0, 0};
+  for (int mr = 0; mr < 2; ++mr) {
+    SceneConfig s = small_split_merge(mr == 1);
+    auto w = World::create(s, Backend::Cpu);
+    const int steps = int(std::lround(0.6 / s.dt));
+    for (int k = 0; k < steps; ++k) w->step();
+    f[mr] = w->snapshot();
+    for (size_t i = 0; i < f[mr].count(); ++i) splits[mr] += f[mr].level[i] == 1;
+  }
+  double com[2][3] = {}, front[2] = {0, 0}, m[2] = {0, 0};
+  for (int mr = 0; mr < 2; ++mr) {
+    for (size_t i = 0; i < f[mr].count(); ++i) {
+      const double w = double(f[mr].blend[i]) * f[mr].mass[i];
+      m[mr] += w;
+      for (int k = 0; k < 3; ++k) com[mr][k] += w * f[mr].position[3 * i + k];
+      front[mr] = std::max(front[mr], double(f[mr].position[3 * i]));
+    }
+    for (int k = 0; k < 3; ++k) com[mr][k] /= m[mr];
+  }
+  EXPECT_NEAR(m[1], m[0], 1e-5 * m[0]) << "mass is the same in both runs";
+  const double L = 12.8;  // the column's size
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(com[1][k], com[0][k], 0.02 * L) << "axis " << k;
+  EXPECT_NEAR(front[1], front[0], 0.05 * L);
+  EXPECT_GT(splits[1], 0);
+  std::printf("0.6 s: centre of mass (%.3f %.3f %.3f) single rate, (%.3f %.3f %.3f) multi-rate; front %.3f / %.3f m; "
+              "fine particles %lld / %lld\n",
+              com[0][0], com[0][1], com[0][2], com[1][0], com[1][1], com[1][2], front[0], front[1],
+              (long long)splits[0], (long long)splits[1]);
+}
+
+// Bad combinations stop at load or creation, naming the key.
+TEST(MultiRate, RefusedWithoutTwoScalesAndWithBlendingHooks) {
+  register_once();
+  try {
+    load_scene(scene_path("scenes/paper/low_res.toml"), {"adaptivity.multi_rate=true"});
+    FAIL() << "a single-scale scene must refuse multi_rate";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("multi_rate"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("adaptivity.enabled"), std::string::npos) << e.what();
+  }
+  SceneConfig s = small_split_merge(true, {"strategies.blending={type=\"orthmann_kolb_2012\"}"});
+  try {
+    auto w = World::create(s, Backend::Cpu);
+    FAIL() << "orthmann_kolb_2012 changes densities every step";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("adaptivity.multi_rate"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("cfl_simplified"), std::string::npos) << e.what();
+  }
+}
+
+// The second step's two paths: the fused force and integration pass (a slow particle's
+// finish drifts it) and the separate passes (the force pass skips it, IntegratePass
+// drifts it) are the same arithmetic: the same state after 300 steps with splits.
+TEST(MultiRate, FusedAndSeparateIntegrationAgree) {
+  register_once();
+  FrameSnapshot f[2];
+  for (int fused = 0; fused < 2; ++fused) {
+    SceneConfig s = small_split_merge(true, {std::string("performance.fuse_integrate=") + (fused ? "true" : "false"),
+                                             "adaptivity.decide_interval=5"});
+    auto w = World::create(s, Backend::Cpu);
+    for (int k = 0; k < 600; ++k) w->step();
+    f[fused] = w->snapshot();
+  }
+  ASSERT_EQ(f[0].count(), f[1].count());
+  int64_t fine = 0;
+  double dx = 0;
+  for (size_t i = 0; i < f[0].count(); ++i) {
+    ASSERT_EQ(f[0].id[i], f[1].id[i]);
+    fine += f[0].level[i] == 1;
+    for (int k = 0; k < 3; ++k) dx = std::max(dx, double(std::fabs(f[0].position[3 * i + k] - f[1].position[3 * i + k])));
+  }
+  EXPECT_GT(fine, 0);
+  EXPECT_LE(dx, 1e-4) << "max |dx| between the fused and the separate passes (m)";
+}
