@@ -634,6 +634,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       stamp "whole runs, round $rep"
       run $HR $W
       for sc in $SM scenes/paper/split_only.toml; do run $sc $W; run $sc $W $MR; done
+      for sl in 8 32; do run $SM $W $MR --set performance.substep_lanes=$sl; done
       run $LR $W
     done
     stamp "the paper's list"

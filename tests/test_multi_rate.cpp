@@ -58,6 +58,18 @@ TEST(MultiRate, SecondStepWithTheFirstSortFindsEveryNeighbour) {
   EXPECT_GT(expect_second_steps_exact(*w, 1000, 1600), 200);
 }
 
+// The same with teams and a neighbour list, as on the CUDA backend: the first steps' passes
+// with 4 lanes, the second steps' passes over the fast particles with 8 (their own list
+// layout, written and read with the same lanes), and the second step after each decision
+// (which sorts) with the first steps' lanes.
+TEST(MultiRate, SecondStepsWithTeamsAndAListFindEveryNeighbour) {
+  register_once();
+  SceneConfig s = small_split_merge(true, {"performance.lanes_per_particle=4", "performance.substep_lanes=8",
+                                           "performance.neighbor_list=64"});
+  auto w = World::create(s, Backend::Cpu);
+  EXPECT_GT(expect_second_steps_exact(*w, 1000, 1200), 60);
+}
+
 // On a second step a slow particle drifts on the velocity of the first step's kick of
 // 2 dt (no force is summed for it); the fast ones are integrated with their own forces.
 // Mass is exact through the pairs, and the positions all stay at the same time.

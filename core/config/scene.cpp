@@ -173,6 +173,11 @@ void read_performance(const Params& root, SceneConfig& sc) {
   // the neighbours of the others) get this many lanes in launches of their own.
   // 0 keeps one launch for every particle.
   sc.heavy_lanes = lanes_in(p, "heavy_lanes", sc.heavy_lanes, 0, "0 (off)");
+  // substep_lanes: the second steps of adaptivity.multi_rate; "auto" (0 here) or 1-32.
+  if (is_auto(p, "substep_lanes", "\"auto\" or one of 1, 2, 4, 8, 16, 32"))
+    sc.substep_lanes = 0;
+  else if (p.has("substep_lanes"))
+    sc.substep_lanes = lanes_in(p, "substep_lanes", std::nullopt, 1, "\"auto\"");
   // cuda_graphs: on the CUDA backend, record a step once as a CUDA graph and replay it on
   // the steps that make no split/merge decision (World::step). The CPU backend emulates
   // the graphs (CpuExec: recorded closures), the same results without a speed-up.

@@ -146,6 +146,10 @@ struct SceneConfig {
   // two) for the particles whose search widens next to fine ones (CrossingTest), in
   // launches of their own; 0 (the default; 8 lost on an H200, bench/RESULTS.md): one launch for all.
   int heavy_lanes = 0;
+  // [performance] substep_lanes (adaptivity.multi_rate): threads per particle (1-32, a power
+  // of two) of the second steps' passes over the fast particles; 0 "auto": 16 on the CUDA
+  // backend, lanes_per_particle on the CPU.
+  int substep_lanes = 0;
   bool fuse_integrate = true;  // integrate in the forces pass where nothing runs between ([performance])
   // [performance] sort: 0 "radix" (CUB's radix sort of the cell keys), 1 "counting" (each
   // particle to its cell's offset plus its atomic rank, then ordered by index within the

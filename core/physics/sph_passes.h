@@ -136,10 +136,11 @@ struct SphConsts {
   // a fine particle's neighbour may have a larger support than its own and both must
   // find each other for the pair forces to stay antisymmetric.
   float gather_reach = 0.f;
-  // Widening of every fluid grid search (m): 0, or on the second step of a multi-rate pair
-  // (adaptivity.multi_rate), which keeps the first step's sort, a bound on how far any
-  // particle has moved since that sort, so that the old cells still hold every neighbour.
-  float search_margin = 0.f;
+  // Widening of the search of each fluid grid (m): 0, or on the second step of a
+  // multi-rate pair (adaptivity.multi_rate), which keeps the first step's sort, a bound on
+  // how far a particle of that grid's level has moved since that sort, so that the old
+  // cells still hold every neighbour.
+  float search_margin[2] = {0.f, 0.f};
   int grad_correction; // scalar kernel-gradient normalisation of pressure forces
   // Per level-0 cell: 1 if a level-1 particle lies within h_L of it (KeysPass marks it).
   // A level-0 particle skips the level-1 grid (125 cells of h_H) where this is 0.
@@ -156,7 +157,7 @@ SPH_HD SPH_INLINE float blend_weight(int8_t /*si*/, int8_t /*sj*/, float lambda_
 SPH_HD SPH_INLINE float fluid_search_radius(const SphConsts& C, int l, Vec3 x, float hi) {
   float r = hi > C.level_h[l] ? hi : C.level_h[l];
   if (C.gather_reach > r) r = C.gather_reach;
-  r += C.search_margin;
+  r += C.search_margin[l];
   // (CrossingTest, performance.heavy_lanes, restates when this search widens: keep both.)
   if (l == 1 && C.level1_near && hi > C.level_h[1]) {
     Int3 c = C.level0_geom.cell_of(x);
@@ -974,8 +975,8 @@ struct ForcesIntegratePassT {
 
 using ForcesIntegratePass = ForcesIntegratePassT<ForcesPass>;
 
-// The second step of a multi-rate pair (adaptivity.multi_rate): a team pass that sums only
-// the particles that are not slow (rate_slow). With kDrift (the fused force and
+// The second step of a multi-rate pair after a sort (adaptivity.multi_rate; the others
+// run over FastListPass's list): a team pass that sums only the particles that are not slow (rate_slow). With kDrift (the fused force and
 // integration pass) a slow particle's finish drifts it (IntegratePass, kRateSecond);
 // otherwise it is left alone (its density, pressure and neighbour list stay those of the
 // first step; the separate IntegratePass drifts it).
@@ -1007,6 +1008,26 @@ struct FastOnly {
       return f.integ.P;
     else
       return f.P;
+  }
+};
+
+// The second step of a multi-rate pair (adaptivity.multi_rate): lists the particles that
+// are not slow (rate_slow) for the density and force passes, which then run over the list
+// (OverList) with lanes of their own, and with `drift` (the fused force and integration
+// pass, which the slow particles skip) drifts the slow ones (IntegratePass, kRateSecond).
+// Safe after the pack: the passes read neighbours through the packed arrays only. The
+// list's order follows the atomics: each particle is summed by one team in a fixed lane
+// order, so results do not depend on it.
+struct FastListPass {
+  IntegratePass integ;  // its view, and the drift
+  int* list;
+  int* count;
+  bool drift;
+  SPH_HD void operator()(int i) const {
+    if (!rate_slow(integ.P.level[i], integ.P.state[i]))
+      list[atomic_add_i(count, 1)] = i;
+    else if (drift)
+      integ.apply(i, Vec3{0.f, 0.f, 0.f});
   }
 };
 

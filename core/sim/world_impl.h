@@ -111,30 +111,31 @@ class WorldImpl final : public World {
     // resampling criteria (Section 4.3), integration with blending (Eqs. 7, 10), then
     // splitting and merging (Sections 5.1, 5.2).
     ParticleView P = view();
-    // A second step sums only the particles that are not slow; after a sort, though,
-    // every particle needs its packed density again (the packed arrays follow the order).
-    density(P, rate == kRateSecond && keep);
+    IntegratePass integ{P, m_acc.data(), m_consts, m_delta_lambda, rate};
+    const bool decide = deciding();
+    // Nothing runs between the forces and the integration on this step: one fused pass
+    // (its time counts as forces; performance.fuse_integrate).
+    const bool fused = m_scene.fuse_integrate && !decide && !(m_adaptive && m_blending->has_step_hook());
+    // A second step sums only the particles that are not slow (listed after the pack,
+    // FastListPass); after a sort, though, every particle needs its packed density again
+    // (the packed arrays follow the order).
+    const bool fast_only = rate == kRateSecond;
+    density(P, fast_only && keep, fast_only && keep, &integ, fused);
     if (m_adaptive) {
       m_blending->after_density(context());  // no-op for cfl_simplified
       if (m_blending->changes_density())
         Exec::for_each_dev("pack aux", d_live(), m_bound, PackAuxPass{P, m_gnorm.data(), pack()});
     }
     auto t4 = lap(t3, m_times.density);
-    IntegratePass integ{P, m_acc.data(), m_consts, m_delta_lambda, rate};
-    const bool decide = deciding();
-    // Nothing runs between the forces and the integration on this step: one fused pass
-    // (its time counts as forces; performance.fuse_integrate).
-    const bool fused = m_scene.fuse_integrate && !decide && !(m_adaptive && m_blending->has_step_hook());
-    const bool fast_only = rate == kRateSecond;
     if (m_row_bits)
-      forces_pass<kListRowBits>(P, integ, fused, fast_only);
+      forces_pass<kListRowBits>(P, integ, fused, fast_only, keep);
     else if (use_list())
-      forces_pass<kListSlots>(P, integ, fused, fast_only);
+      forces_pass<kListSlots>(P, integ, fused, fast_only, keep);
     else
-      forces_pass<kListOff>(P, integ, fused, fast_only);
+      forces_pass<kListOff>(P, integ, fused, fast_only, keep);
     // The next step (the second of a pair) may keep this sort unless particles were
     // appended (a decision) or the skin is off.
-    m_sort_reusable = rate == kRateFirst && !decide && m_skin > 0.f;
+    m_sort_reusable = rate == kRateFirst && !decide && m_skin[0] > 0.f;
     if (fused) {
       lap(t4, m_times.forces);
       finish_step();
@@ -181,26 +182,28 @@ class WorldImpl final : public World {
     return m_steps % 2 == 0 && (m_steps % k == 0 || (m_steps + 1) % k == 0);
   }
   bool substep_keeps_sort() const { return rate_phase() == kRateSecond && m_sort_reusable; }
-  // The skin of a second step that keeps the first step's sort: no particle moves more
-  // than alpha h_L in one step (Eq. 10 caps |v| at alpha h / dt for a particle's own step,
-  // 2 dt for the slow ones), and a collision moves it at most as far again (it is
-  // projected back to the surface it crossed within that step). 0 (sort every step) where
-  // the bound exceeds kMaxSkin h_L, or where the "gather" support's pass would need it too.
+  // The skin of a second step that keeps the first step's sort, per grid: no particle of
+  // level l moves more than alpha h_l in one step (Eq. 10 caps |v| at alpha h / dt for a
+  // particle's own step: dt, or 2 dt for the slow ones, which drift dt of it), and a
+  // collision moves it at most as far again (it is projected back to the surface it
+  // crossed within that step): 2 alpha h_l. 0 (sort every step) where the level-0 skin
+  // exceeds kMaxSkin h_L, or where the "gather" support's pass would need it too.
   static constexpr float kMaxSkin = 0.25f;
-  float multi_rate_skin() const {
+  float multi_rate_skin(int l) const {
     if (!m_multi_rate || !(m_consts.vel_alpha > 0.f)) return 0.f;
     if (m_consts.density_kernel & kMixedGather) return 0.f;
-    const float skin = 2.f * m_consts.vel_alpha * m_consts.level_h[0];
-    return skin <= kMaxSkin * m_consts.level_h[0] ? skin : 0.f;
+    if (2.f * m_consts.vel_alpha > kMaxSkin) return 0.f;
+    return 2.f * m_consts.vel_alpha * m_consts.level_h[l];
   }
   // The constants of one step with the skin (restored when the step ends, or throws).
   struct ConstsOverride {
     SphConsts& c;
     SphConsts saved;
     bool on;
-    ConstsOverride(SphConsts& cs, bool widen, float skin) : c(cs), saved(cs), on(widen) {
+    ConstsOverride(SphConsts& cs, bool widen, const float* skin) : c(cs), saved(cs), on(widen) {
       if (!on) return;
-      c.search_margin = skin;
+      c.search_margin[0] = skin[0];
+      c.search_margin[1] = skin[1];
       c.level1_near = nullptr;
     }
     ~ConstsOverride() {
@@ -210,8 +213,9 @@ class WorldImpl final : public World {
     ConstsOverride& operator=(const ConstsOverride&) = delete;
   };
   bool m_multi_rate = false;
+  Buffer<int, Exec> m_fast, m_fast_count;  // FastListPass
   bool m_sort_reusable = false;  // the last step was a first step without a decision
-  float m_skin = 0.f;            // multi_rate_skin()
+  float m_skin[2] = {0.f, 0.f};  // multi_rate_skin() of each grid
 
   void finish_step() {
     Exec::check("step");
@@ -370,8 +374,16 @@ class WorldImpl final : public World {
   }
   // Packs what neighbours read (positions, supports, velocities, weights), then the
   // density pass (Eqs. 4-5, 6, 8) over the packed arrays.
-  void density(const ParticleView& P, bool fast_only = false) {
+  // On the second step of a multi-rate pair (list_fast) the particles that are not slow
+  // are listed after the pack (and with `drift` the slow ones drifted, FastListPass); with
+  // fast_only the density pass sums the listed ones only.
+  void density(const ParticleView& P, bool list_fast = false, bool fast_only = false,
+               const IntegratePass* integ = nullptr, bool drift = false) {
     Exec::for_each_dev("pack", d_live(), m_bound, PackPass{P, pack()});
+    if (list_fast) {
+      Exec::fill_bytes(m_fast_count.data(), 0, sizeof(int));
+      Exec::for_each_dev("fast list", d_live(), m_bound, FastListPass{*integ, m_fast.data(), m_fast_count.data(), drift});
+    }
     if ((m_consts.density_kernel & kMixedGather) && m_consts.num_levels > 1)
       Exec::for_each_dev("gather support", d_live(), m_bound,
                          GatherSupportPass{P.level, pack(), grid_view(0), m_consts.level_h[0], m_consts.level_h[1]});
@@ -410,27 +422,50 @@ class WorldImpl final : public World {
   template <int kList>
   void density_pass(const ParticleView& P, bool fast_only) {
     const DensityPassT<kList> d{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_gnorm.data(), pack()};
-    if (fast_only)
-      team_pass("density", FastOnly<DensityPassT<kList>, false>{d});
+    if (fast_only)  // FastListPass's list (a second step that kept the sort)
+      fast_pass("density", d);
     else
       team_pass("density", d);
   }
   // The force pass (Eqs. 1-3, 6, 8), reading the density pass's neighbour list with kList;
   // with `fused` each particle is integrated at its end (ForcesIntegratePassT).
   // With fast_only (the second step of a multi-rate pair) only the particles that are
-  // not slow are summed (FastOnly).
+  // not slow are summed:
   template <int kList>
-  void forces_pass(const ParticleView& P, const IntegratePass& integ, bool fused, bool fast_only) {
+  // listed: over FastListPass's list (a second step that kept the sort, whose density
+  // pass listed the neighbours with the same lanes); otherwise, after a sort, FastOnly
+  // with the density pass's lanes.
+  void forces_pass(const ParticleView& P, const IntegratePass& integ, bool fused, bool fast_only, bool listed) {
     const ForcesPassT<kList> f{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
     using FI = ForcesIntegratePassT<ForcesPassT<kList>>;
-    if (fused && fast_only)
+    if (fused && fast_only && listed)
+      fast_pass("forces and integrate", FI{f, integ});  // FastListPass drifted the slow ones
+    else if (fused && fast_only)
       team_pass("forces and integrate", FastOnly<FI, true>{FI{f, integ}});
     else if (fused)
       team_pass("forces and integrate", FI{f, integ});
+    else if (fast_only && listed)
+      fast_pass("forces", f);
     else if (fast_only)
       team_pass("forces", FastOnly<ForcesPassT<kList>, false>{f});
     else
       team_pass("forces", f);
+  }
+  // A density or force pass over the particles FastListPass listed (the second step of a
+  // multi-rate pair), with substep_lanes() lanes each.
+  template <class F>
+  void fast_pass(const char* name, const F& f) {
+    Exec::for_each_team_dev(name, m_fast_count.data(), m_bound, substep_lanes(), OverList<F>{f, m_fast.data()},
+                            team_last_first());
+  }
+  // performance.substep_lanes: lanes per particle of the second steps' passes, which sum
+  // only the fast particles (about an eighth of split_merge's); "auto": 16 on the CUDA
+  // backend (within the neighbour list's slots), lanes() on the CPU.
+  int substep_lanes() const {
+    int l = m_scene.substep_lanes > 0 ? m_scene.substep_lanes : (Exec::backend == Backend::Cuda ? 16 : lanes());
+    if (use_list())
+      while (l > 1 && m_list_slots / l < 4) l /= 2;  // at least 4 slots per lane
+    return l;
   }
   // performance.heavy_lanes (adaptive worlds): threads per particle for the particles
   // whose level-1 search widens next to fine ones (CrossingTest), in a launch of their
@@ -1255,7 +1290,9 @@ class WorldImpl final : public World {
                           "pair cannot leave out for the slow particles; use strategies.blending.type = "
                           "\"cfl_simplified\", or set adaptivity.multi_rate = false");
       m_multi_rate = true;
-      m_skin = multi_rate_skin();
+      m_fast.reserve(m_capacity, "multi-rate fast list");
+      m_fast_count.reserve(1, "multi-rate fast count");
+      for (int l = 0; l < 2; ++l) m_skin[l] = multi_rate_skin(l);
     }
   }
 
