@@ -123,6 +123,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
   [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || [ "$MODE" = final ] || [ "$MODE" = defaults ] || [ "$MODE" = multirate ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   [ "$MODE" = ceilings ] && TARGETS="scene_bench bandwidth"
+  [ "$MODE" = multirate ] && [ "$QUICK" = 1 ] && TARGETS="scene_bench ablation"
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
@@ -627,8 +628,10 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     # parity test among it), whole runs of high_res, the two split scenes without and with
     # it, low_res (two rounds), the paper's list (rows multi_rate), then ncu's per-kernel
     # table of split_merge's late steps with it (both kinds of step).
-    stamp "ctest -L gpu"
-    timeout 240 ctest --test-dir $B -L gpu 2>&1 | grep -E "Failed|\*\*\*|tests passed|tests failed" | head -30
+    if [ "$QUICK" != 1 ]; then
+      stamp "ctest -L gpu"
+      timeout 240 ctest --test-dir $B -L gpu 2>&1 | grep -E "Failed|\*\*\*|tests passed|tests failed" | head -30
+    fi
     MR="--set adaptivity.multi_rate=true"
     for rep in 1 2; do
       stamp "whole runs, round $rep"
@@ -637,9 +640,9 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       for sl in 8 32; do run $SM $W $MR --set performance.substep_lanes=$sl; done
       run $LR $W
     done
-    stamp "the paper's list"
+    stamp "the paper's list (CONFIGS=${CONFIGS:-bench/configs/paper.txt})"
     bash bench/gpu_ablation.sh $B 2>&1 | tail -30
-    if command -v ncu > /dev/null; then
+    if [ "$QUICK" != 1 ] && command -v ncu > /dev/null; then
       stamp "ncu per kernel, split_merge steps 1500-1509, multi-rate"
       timeout 150 ncu --clock-control none --cache-control none --profile-from-start off \
         --print-summary per-kernel --metrics gpu__time_duration.sum,dram__bytes_read.sum,dram__bytes_write.sum,lts__t_bytes.sum \

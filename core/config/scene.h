@@ -147,7 +147,7 @@ struct SceneConfig {
   // launches of their own; 0 (the default; 8 lost on an H200, bench/RESULTS.md): one launch for all.
   int heavy_lanes = 0;
   // [performance] substep_lanes (adaptivity.multi_rate): threads per particle (1-32, a power
-  // of two) of the second steps' passes over the fast particles; 0 "auto": 16 on the CUDA
+  // of two) of the second steps' passes over the fast particles; 0 "auto": 32 on the CUDA
   // backend, lanes_per_particle on the CPU.
   int substep_lanes = 0;
   bool fuse_integrate = true;  // integrate in the forces pass where nothing runs between ([performance])

@@ -430,11 +430,10 @@ class WorldImpl final : public World {
   // The force pass (Eqs. 1-3, 6, 8), reading the density pass's neighbour list with kList;
   // with `fused` each particle is integrated at its end (ForcesIntegratePassT).
   // With fast_only (the second step of a multi-rate pair) only the particles that are
-  // not slow are summed:
+  // not slow are summed: with `listed` over FastListPass's list (a second step that kept
+  // the sort, whose density pass listed the neighbours with the same lanes), otherwise,
+  // after a sort, by FastOnly with the density pass's lanes.
   template <int kList>
-  // listed: over FastListPass's list (a second step that kept the sort, whose density
-  // pass listed the neighbours with the same lanes); otherwise, after a sort, FastOnly
-  // with the density pass's lanes.
   void forces_pass(const ParticleView& P, const IntegratePass& integ, bool fused, bool fast_only, bool listed) {
     const ForcesPassT<kList> f{P, {grid_view(0), grid_view(1)}, m_bview, m_consts, m_acc.data(), m_gnorm.data(), pack()};
     using FI = ForcesIntegratePassT<ForcesPassT<kList>>;
@@ -459,10 +458,11 @@ class WorldImpl final : public World {
                             team_last_first());
   }
   // performance.substep_lanes: lanes per particle of the second steps' passes, which sum
-  // only the fast particles (about an eighth of split_merge's); "auto": 16 on the CUDA
-  // backend (within the neighbour list's slots), lanes() on the CPU.
+  // only the fast particles (about an eighth of split_merge's); "auto": 32 on the CUDA
+  // backend (within the neighbour list's slots; H200, 40th session: split_merge 0.1204,
+  // 0.1143 and 0.1126 ms/step with 8, 16 and 32), lanes() on the CPU.
   int substep_lanes() const {
-    int l = m_scene.substep_lanes > 0 ? m_scene.substep_lanes : (Exec::backend == Backend::Cuda ? 16 : lanes());
+    int l = m_scene.substep_lanes > 0 ? m_scene.substep_lanes : (Exec::backend == Backend::Cuda ? 32 : lanes());
     if (use_list())
       while (l > 1 && m_list_slots / l < 4) l /= 2;  // at least 4 slots per lane
     return l;

@@ -49,7 +49,7 @@
 // until the world resolves it (World::scene() holds the resolved value); cells_per_h is 2
 // by default.
 // 9: AdaptivityConfig::split_clearance (SceneConfig grows).
-#define SPINDRIFT_PLUGIN_ABI_VERSION 9u
+#define SPINDRIFT_PLUGIN_ABI_VERSION 10u
 // The entry point's name, looked up with dlsym.
 #define SPINDRIFT_PLUGIN_ENTRY_NAME "spindrift_plugin_entry"
 
