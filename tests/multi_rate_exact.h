@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -26,7 +27,7 @@ inline SceneConfig small_split_merge(const std::string& source_dir, bool multi_r
 }
 
 // Every pair from step `from` to step `to` whose first step made no decision (nothing
-// appended): each particle summed on the second step (not rate_slow) must have exactly
+// appended; no particle removed, which only second steps do): each particle summed on the second step (not rate_slow) must have exactly
 // the neighbours a brute-force search over the positions it was summed at finds
 // (|x_i - x_j| < max(h_i, h_j)); slow particles, not summed, keep their counts.
 // Returns the second steps checked.
@@ -46,14 +47,25 @@ inline int expect_second_steps_exact(World& w, int64_t from, int64_t to) {
     const FrameSnapshot before = w.snapshot();
     w.step();  // the second: the positions of `before` are the ones it sums at
     const FrameSnapshot after = w.snapshot();
-    EXPECT_EQ(before.count(), after.count());
-    if (before.count() != after.count()) return checked_steps;
+    // Snapshots leave out removed particles (Lambda 0 in the delete state): those removed
+    // by this second step are missing from `after`. A particle removed on the first step
+    // would be summed by the second step's search but not by the brute force over `before`,
+    // which leaves it out too, so such a particle shows as a mismatch (particles leave on
+    // second steps only, IntegratePass).
+    std::map<int64_t, size_t> in_after;
+    for (size_t j = 0; j < after.count(); ++j) in_after[after.id[j]] = j;
+    EXPECT_EQ(in_after.size(), after.count());
+    EXPECT_LE(after.count(), before.count()) << "a second step appends nothing";
     const size_t n = before.count();
     for (size_t i = 0; i < n; ++i) {
-      EXPECT_EQ(before.id[i], after.id[i]) << "the second step does not reorder";
-      if (before.id[i] != after.id[i]) return checked_steps;
+      const auto it = in_after.find(before.id[i]);
+      if (it == in_after.end()) {  // removed by this step: it was blending out
+        EXPECT_EQ(before.state[i], kStateDelete) << "particle " << before.id[i] << " vanished";
+        continue;
+      }
+      const size_t ia = it->second;
       if (rate_slow(before.level[i], before.state[i])) {
-        EXPECT_EQ(after.neighbors[i], before.neighbors[i]) << "a slow particle is not summed on a second step";
+        EXPECT_EQ(after.neighbors[ia], before.neighbors[i]) << "a slow particle is not summed on a second step";
         continue;
       }
       ++fast_checked;
@@ -67,10 +79,10 @@ inline int expect_second_steps_exact(World& w, int64_t from, int64_t to) {
         const float hm = std::max(before.h[i], before.h[j]);
         count += dx * dx + dy * dy + dz * dz < hm * hm;
       }
-      if (count != after.neighbors[i]) {
+      if (count != after.neighbors[ia]) {
         ++mismatched;
         ADD_FAILURE() << "step " << w.steps() << ": particle " << before.id[i] << " (level " << int(before.level[i])
-                      << ") has " << count << " neighbours, the widened search found " << after.neighbors[i];
+                      << ") has " << count << " neighbours, the widened search found " << after.neighbors[ia];
         if (mismatched > 5) return checked_steps;
       }
     }

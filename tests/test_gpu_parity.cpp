@@ -353,11 +353,6 @@ static void expect_same_in_both_scenes(const std::string& what, const std::strin
   }
 }
 
-// performance.fuse_integrate on the GPU: the fused forces-and-integration pass does the
-// arithmetic of the two passes (the CPU test FusedIntegration.SameStateBitForBitAsTheTwoPasses
-// shows it bit for bit there); on the GPU the compiler may contract differently inside
-// one kernel, so after 100 steps positions must agree within a thousandth of a spacing,
-// with and without CUDA graphs.
 // Multi-rate time stepping (adaptivity.multi_rate) on the GPU: the second steps of the
 // pairs keep the first step's sort, widen the searches by the skin and sum only the fast
 // particles, through the neighbour lists and several lanes of this backend ("auto"):
@@ -367,7 +362,8 @@ TEST(GpuParity, MultiRateSecondStepsFindEveryNeighbourAndAgreeWithTheCpu) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());
   {
-    auto w = World::create(small_split_merge(SPINDRIFT_SOURCE_DIR, true), Backend::Cuda);
+    auto w = World::create(small_split_merge(SPINDRIFT_SOURCE_DIR, true, {"adaptivity.delta_lambda=0.03"}),
+                           Backend::Cuda);
     EXPECT_GT(expect_second_steps_exact(*w, 1000, 1300), 100);
   }
   const BothBackends r = split_merge_on_both({"adaptivity.multi_rate=true"});
@@ -376,6 +372,11 @@ TEST(GpuParity, MultiRateSecondStepsFindEveryNeighbourAndAgreeWithTheCpu) {
   EXPECT_NEAR(r.cpu.mean_density_error, r.gpu.mean_density_error, 0.1 * r.cpu.mean_density_error + 1e-4);
 }
 
+// performance.fuse_integrate on the GPU: the fused forces-and-integration pass does the
+// arithmetic of the two passes (the CPU test FusedIntegration.SameStateBitForBitAsTheTwoPasses
+// shows it bit for bit there); on the GPU the compiler may contract differently inside
+// one kernel, so after 100 steps positions must agree within a thousandth of a spacing,
+// with and without CUDA graphs.
 TEST(GpuParity, FusedIntegrationMatchesTwoPasses) {
   if (!cuda_available()) GTEST_SKIP() << "no CUDA device";
   register_builtin_strategies(StrategyRegistry::global());

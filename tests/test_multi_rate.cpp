@@ -51,10 +51,12 @@ double total_mass(const FrameSnapshot& f) {
 // dam break with both scales present. Slow particles are not summed: their counts stay.
 TEST(MultiRate, SecondStepWithTheFirstSortFindsEveryNeighbour) {
   register_once();
-  SceneConfig s = small_split_merge(true);
+  // Blends of 34 steps, so that particles finish blending on steps of both parities and
+  // between decisions (the scene's 50 steps end on decision steps).
+  SceneConfig s = small_split_merge(true, {"adaptivity.delta_lambda=0.03"});
   auto w = World::create(s, Backend::Cpu);
-  // 1.0 to 1.6 s: the splash off the pillar, the fastest particles. Measured: with the
-  // skin set to 0 one particle of 260k checked misses a neighbour (step 1278).
+  // 1.0 to 1.6 s: the splash off the pillar, the fastest particles. Measured (the scene's
+  // blends): with the skin set to 0 one particle of 260k checked misses a neighbour.
   EXPECT_GT(expect_second_steps_exact(*w, 1000, 1600), 200);
 }
 
@@ -153,8 +155,11 @@ TEST(MultiRate, DamBreakFollowsTheSingleRateRun) {
   }
   EXPECT_NEAR(m[1], m[0], 1e-5 * m[0]) << "mass is the same in both runs";
   const double L = 12.8;  // the column's size
-  for (int k = 0; k < 3; ++k) EXPECT_NEAR(com[1][k], com[0][k], 0.02 * L) << "axis " << k;
-  EXPECT_NEAR(front[1], front[0], 0.05 * L);
+  // Measured: 2 mm and 5 mm apart (CPU); the bounds leave room for rounding, not for a
+  // wrong kick (a missing or doubled one moves the column's fall by decimetres by 0.6 s).
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(com[1][k], com[0][k], 0.01) << "axis " << k << " (m)";
+  EXPECT_NEAR(front[1], front[0], 0.05) << "front (m)";
+  (void)L;
   EXPECT_GT(splits[1], 0);
   std::printf("0.6 s: centre of mass (%.3f %.3f %.3f) single rate, (%.3f %.3f %.3f) multi-rate; front %.3f / %.3f m; "
               "fine particles %lld / %lld\n",
@@ -204,5 +209,82 @@ TEST(MultiRate, FusedAndSeparateIntegrationAgree) {
     for (int k = 0; k < 3; ++k) dx = std::max(dx, double(std::fabs(f[0].position[3 * i + k] - f[1].position[3 * i + k])));
   }
   EXPECT_GT(fine, 0);
-  EXPECT_LE(dx, 1e-4) << "max |dx| between the fused and the separate passes (m)";
+  EXPECT_EQ(dx, 0.0) << "max |dx| between the fused and the separate passes (m): the CPU's arithmetic is the same";
+}
+
+// The first step of a pair: from the same state (a single-rate run's, restored into a
+// multi-rate world at step 42, which decides nothing), a slow particle's velocity change
+// is twice that of the single-rate step (a kick of 2 dt with the same forces), a fast
+// particle's the same bit for bit.
+TEST(MultiRate, FirstStepKicksSlowParticlesByTwoDt) {
+  register_once();
+  auto single = World::create(small_split_merge(false), Backend::Cpu);
+  while (single->steps() < 642) single->step();  // splits and blending under way
+  const WorldState state = single->save_state();
+  const FrameSnapshot f0 = single->snapshot();
+  auto multi = World::create(small_split_merge(true), Backend::Cpu);
+  multi->restore_state(state);
+  single->step();
+  multi->step();
+  const FrameSnapshot a = single->snapshot(), b = multi->snapshot();
+  ASSERT_EQ(a.count(), b.count());
+  ASSERT_EQ(f0.count(), a.count());
+  std::map<int64_t, size_t> in0;
+  for (size_t i = 0; i < f0.count(); ++i) in0[f0.id[i]] = i;
+  const float dt = float(small_split_merge(true).dt);
+  int64_t slow_n = 0, fast_n = 0, slow_bad = 0, fast_bad = 0;
+  for (size_t i = 0; i < a.count(); ++i) {
+    ASSERT_EQ(a.id[i], b.id[i]) << "the same sort";
+    const size_t k0 = in0.at(a.id[i]);
+    const bool is_slow = rate_slow(f0.level[k0], f0.state[k0]);
+    double dva = 0, dvb = 0, err = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double va = a.velocity[3 * i + k] - f0.velocity[3 * k0 + k];
+      const double vb = b.velocity[3 * i + k] - f0.velocity[3 * k0 + k];
+      dva += va * va, dvb += vb * vb;
+      err = std::max(err, std::fabs(vb - (is_slow ? 2.0 : 1.0) * va));
+    }
+    if (std::sqrt(dvb) > 0.9 * 0.06 * f0.h[k0] / (is_slow ? 2 * dt : dt)) continue;  // Eq. 10's cap may bind
+    const double tol = 1e-5 * (1.0 + std::sqrt(dva));
+    if (is_slow) {
+      ++slow_n;
+      slow_bad += err > tol;
+    } else {
+      ++fast_n;
+      fast_bad += err != 0.0;
+    }
+  }
+  EXPECT_GT(slow_n, 1000);
+  EXPECT_GT(fast_n, 100);
+  EXPECT_EQ(slow_bad, 0) << "slow particles whose velocity change is not twice the single-rate step's";
+  EXPECT_EQ(fast_bad, 0) << "fast particles whose velocity change differs from the single-rate step's";
+}
+
+// A checkpoint taken after a first step that made no decision resumes with the second
+// step that keeps the sort: the resumed run is the uninterrupted one bit for bit.
+TEST(MultiRate, ResumeAfterAFirstStepIsBitIdentical) {
+  register_once();
+  SceneConfig s = small_split_merge(true, {"adaptivity.delta_lambda=0.03"});
+  auto w = World::create(s, Backend::Cpu);
+  while (w->steps() < 703) w->step();  // 702 % 10 and 703 % 10 != 0: step 702 decided nothing
+  const WorldState state = w->save_state();
+  auto r = World::create(s, Backend::Cpu);
+  r->restore_state(state);
+  for (int k = 0; k < 60; ++k) {  // across decisions and sorts
+    w->step();
+    r->step();
+  }
+  const FrameSnapshot a = w->snapshot(), b = r->snapshot();
+  ASSERT_EQ(a.count(), b.count());
+  int64_t fine = 0;
+  for (size_t i = 0; i < a.count(); ++i) {
+    ASSERT_EQ(a.id[i], b.id[i]);
+    fine += a.level[i] == 1;
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_EQ(a.position[3 * i + k], b.position[3 * i + k]) << "particle " << a.id[i];
+      ASSERT_EQ(a.velocity[3 * i + k], b.velocity[3 * i + k]) << "particle " << a.id[i];
+    }
+    ASSERT_EQ(a.density[i], b.density[i]) << "particle " << a.id[i];
+  }
+  EXPECT_GT(fine, 100);
 }

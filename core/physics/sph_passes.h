@@ -884,7 +884,11 @@ struct IntegratePass {
       P.blend[i] = b;
     } else if (s == kStateDelete) {
       float b = P.blend[i] - delta_lambda;
-      P.blend[i] = b <= 1e-6f ? 0.f : b;
+      // Multi-rate: a particle is removed (Lambda 0) on a second step only, so that the
+      // sort of the next step, a first one, drops it; a second step that keeps the sort
+      // then never holds a removed particle. On a first step it keeps its Lambda instead.
+      if (b <= 1e-6f) b = rate == kRateFirst ? P.blend[i] : 0.f;
+      P.blend[i] = b;
     }
   }
 };

@@ -175,11 +175,13 @@ class WorldImpl final : public World {
   }
   // Split/merge decisions every decide_interval steps; with multi-rate on the first step
   // of the pair that holds the multiple (the same count of decisions, one step later at most).
-  bool deciding() const {
+  // (decide_interval 1 decides on every first step, half as often as without.)
+  bool deciding() const { return deciding_at(m_steps); }
+  bool deciding_at(int64_t step) const {
     if (!m_adaptive) return false;
     const int64_t k = m_scene.adaptivity.decide_interval;
-    if (!m_multi_rate) return m_steps % k == 0;
-    return m_steps % 2 == 0 && (m_steps % k == 0 || (m_steps + 1) % k == 0);
+    if (!m_multi_rate) return step % k == 0;
+    return step % 2 == 0 && (step % k == 0 || (step + 1) % k == 0);
   }
   bool substep_keeps_sort() const { return rate_phase() == kRateSecond && m_sort_reusable; }
   // The skin of a second step that keeps the first step's sort, per grid: no particle of
@@ -734,7 +736,14 @@ class WorldImpl final : public World {
     m_bound = launch_bound(int(n));
     m_total_hint = std::max<int64_t>(int64_t(n), 1);
     m_guard_pending = false;
-    m_sort_reusable = false;  // the packed arrays and neighbour lists are not saved
+    // Multi-rate: a checkpoint after a first step that made no decision resumes with a
+    // second step that keeps the sort, as the run would have: the order, the cell offsets,
+    // the densities and gradient normalisation are saved; the slow particles' packed
+    // record, which that step reads, is packed again from them (PackAuxPass, the density
+    // pass's own packing). The resumed run is the same bit for bit.
+    m_sort_reusable = m_multi_rate && m_steps % 2 == 1 && !deciding_at(m_steps - 1) && m_skin[0] > 0.f;
+    if (m_sort_reusable && n > 0)
+      Exec::for_each("pack aux", int(n), PackAuxPass{view(), m_gnorm.data(), pack()});
     drop_graphs();
     Exec::sync();
   }
@@ -1037,9 +1046,6 @@ class WorldImpl final : public World {
 
   // --- embedding API (issue 6) ---
   DeviceArrays device_arrays() override {
-    // The caller may move particles: the next step sorts (adaptivity.multi_rate's skin
-    // holds only for the world's own steps).
-    m_sort_reusable = false;
     auto& s = m_store;
     return DeviceArrays{s.template get<Vec3>(F_POS),    s.template get<Vec3>(F_VEL),    s.template get<int8_t>(F_LEVEL),
                         s.template get<int64_t>(F_ID),  s.template get<int8_t>(F_STATE), s.template get<float>(F_BLEND),
