@@ -18,6 +18,7 @@
 #include "core/sim/world.h"
 #include "core/strategy/registry.h"
 #include "plugins/host/plugin_loader.h"
+#include "plugins/sdk/spindrift_plugin.h"
 #include "strategies/builtin.h"
 #include "tests/camera_lod_pool.h"
 #include "tests/launches_of.h"
@@ -158,7 +159,7 @@ TEST(Plugins, AbiMismatchIsRejectedAndRegistersNothing) {
   StrategyRegistry reg;
   std::string msg = load_error(bad("abi_mismatch"), reg);
   EXPECT_TRUE(contains(msg, "libspindrift_bad_abi_mismatch.so': ABI mismatch: plugin ABI version 999, engine ABI "
-                            "version 9")) << msg;
+                            "version " + std::to_string(SPINDRIFT_PLUGIN_ABI_VERSION) + ";")) << msg;
   EXPECT_TRUE(contains(msg, "rebuild the plugin")) << msg;
   EXPECT_FALSE(reg.has(StrategyKind::Split, "abi_test_should_not_register", Backend::Cpu));
   msg = load_error(bad("layout_mismatch"), reg);
