@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <string>
 #include <utility>
@@ -129,7 +130,7 @@ TEST(MultiRate, SlowParticlesDriftOnTheSecondStepAndFastOnesAreIntegrated) {
 }
 
 // The two rates against one: the same dam break to 0.6 s, mass exact (splits and merges
-// conserve it), the fluid's centre of mass and the front within a few percent of the
+// conserve it), the fluid's centre of mass within 1 cm and the front within 5 cm of the
 // single-rate run (multi-rate changes the coarse particles' integration error only).
 TEST(MultiRate, DamBreakFollowsTheSingleRateRun) {
   register_once();
@@ -154,12 +155,10 @@ TEST(MultiRate, DamBreakFollowsTheSingleRateRun) {
     for (int k = 0; k < 3; ++k) com[mr][k] /= m[mr];
   }
   EXPECT_NEAR(m[1], m[0], 1e-5 * m[0]) << "mass is the same in both runs";
-  const double L = 12.8;  // the column's size
-  // Measured: 2 mm and 5 mm apart (CPU); the bounds leave room for rounding, not for a
+  // Measured: 3 mm and 5 mm apart (CPU); the bounds leave room for rounding, not for a
   // wrong kick (a missing or doubled one moves the column's fall by decimetres by 0.6 s).
   for (int k = 0; k < 3; ++k) EXPECT_NEAR(com[1][k], com[0][k], 0.01) << "axis " << k << " (m)";
   EXPECT_NEAR(front[1], front[0], 0.05) << "front (m)";
-  (void)L;
   EXPECT_GT(splits[1], 0);
   std::printf("0.6 s: centre of mass (%.3f %.3f %.3f) single rate, (%.3f %.3f %.3f) multi-rate; front %.3f / %.3f m; "
               "fine particles %lld / %lld\n",
@@ -189,7 +188,7 @@ TEST(MultiRate, RefusedWithoutTwoScalesAndWithBlendingHooks) {
 
 // The second step's two paths: the fused force and integration pass (a slow particle's
 // finish drifts it) and the separate passes (the force pass skips it, IntegratePass
-// drifts it) are the same arithmetic: the same state after 300 steps with splits.
+// drifts it) are the same arithmetic: the same state after 600 steps with splits.
 TEST(MultiRate, FusedAndSeparateIntegrationAgree) {
   register_once();
   FrameSnapshot f[2];
@@ -213,7 +212,7 @@ TEST(MultiRate, FusedAndSeparateIntegrationAgree) {
 }
 
 // The first step of a pair: from the same state (a single-rate run's, restored into a
-// multi-rate world at step 42, which decides nothing), a slow particle's velocity change
+// multi-rate world at step 642, which decides nothing), a slow particle's velocity change
 // is twice that of the single-rate step (a kick of 2 dt with the same forces), a fast
 // particle's the same bit for bit.
 TEST(MultiRate, FirstStepKicksSlowParticlesByTwoDt) {

@@ -980,8 +980,9 @@ struct ForcesIntegratePassT {
 using ForcesIntegratePass = ForcesIntegratePassT<ForcesPass>;
 
 // The second step of a multi-rate pair after a sort (adaptivity.multi_rate; the others
-// run over FastListPass's list): a team pass that sums only the particles that are not slow (rate_slow). With kDrift (the fused force and
-// integration pass) a slow particle's finish drifts it (IntegratePass, kRateSecond);
+// run over FastListPass's list): a team pass that sums only the particles that are not
+// slow (rate_slow). With kDrift (the fused force and integration pass) a slow particle's
+// finish drifts it (IntegratePass, kRateSecond);
 // otherwise it is left alone (its density, pressure and neighbour list stay those of the
 // first step; the separate IntegratePass drifts it).
 template <class F, bool kDrift>

@@ -120,7 +120,7 @@ class WorldImpl final : public World {
     // FastListPass); after a sort, though, every particle needs its packed density again
     // (the packed arrays follow the order).
     const bool fast_only = rate == kRateSecond;
-    density(P, fast_only && keep, fast_only && keep, &integ, fused);
+    density(P, fast_only && keep ? &integ : nullptr, fused);
     if (m_adaptive) {
       m_blending->after_density(context());  // no-op for cfl_simplified
       if (m_blending->changes_density())
@@ -174,8 +174,8 @@ class WorldImpl final : public World {
     return m_steps % 2 == 0 ? kRateFirst : kRateSecond;
   }
   // Split/merge decisions every decide_interval steps; with multi-rate on the first step
-  // of the pair that holds the multiple (the same count of decisions, one step later at most).
-  // (decide_interval 1 decides on every first step, half as often as without.)
+  // of the pair that holds the multiple, one step later at most: the same count for
+  // intervals of 2 and more, half as many for 1 (every first step).
   bool deciding() const { return deciding_at(m_steps); }
   bool deciding_at(int64_t step) const {
     if (!m_adaptive) return false;
@@ -376,15 +376,15 @@ class WorldImpl final : public World {
   }
   // Packs what neighbours read (positions, supports, velocities, weights), then the
   // density pass (Eqs. 4-5, 6, 8) over the packed arrays.
-  // On the second step of a multi-rate pair (list_fast) the particles that are not slow
-  // are listed after the pack (and with `drift` the slow ones drifted, FastListPass); with
-  // fast_only the density pass sums the listed ones only.
-  void density(const ParticleView& P, bool list_fast = false, bool fast_only = false,
-               const IntegratePass* integ = nullptr, bool drift = false) {
+  // With `fast` (the second step of a multi-rate pair that kept the sort, its integration)
+  // the particles that are not slow are listed after the pack (and with `drift` the slow
+  // ones drifted, FastListPass), and the density pass sums the listed ones only.
+  void density(const ParticleView& P, const IntegratePass* fast = nullptr, bool drift = false) {
     Exec::for_each_dev("pack", d_live(), m_bound, PackPass{P, pack()});
-    if (list_fast) {
+    const bool fast_only = fast != nullptr;
+    if (fast_only) {
       Exec::fill_bytes(m_fast_count.data(), 0, sizeof(int));
-      Exec::for_each_dev("fast list", d_live(), m_bound, FastListPass{*integ, m_fast.data(), m_fast_count.data(), drift});
+      Exec::for_each_dev("fast list", d_live(), m_bound, FastListPass{*fast, m_fast.data(), m_fast_count.data(), drift});
     }
     if ((m_consts.density_kernel & kMixedGather) && m_consts.num_levels > 1)
       Exec::for_each_dev("gather support", d_live(), m_bound,
