@@ -87,6 +87,12 @@
 #   source .device/prelude.sh && MODE=multirate bash bench/gpu_walk.sh  # (40th session)
 #     adaptivity.multi_rate: ctest -L gpu, whole runs without and with it, the paper's list,
 #     ncu's per-kernel table of split_merge with it
+#   source .device/prelude.sh && MODE=skin bash bench/gpu_walk.sh  # (41st session)
+#     the measured multi-rate skin (SkinPackPass) against the bound 2 alpha h_l it replaced
+#     (a copy of this tree with bench/variants/s41_bound_skin.patch applied, built beside
+#     it): ctest -L gpu, whole runs of high_res, split_merge without and with multi_rate,
+#     split_only with it and low_res on both builds (two rounds), then the short ablation
+#     list (bench/configs/multi_rate.txt) on this build
 #   source .device/prelude.sh && MODE=lists bash bench/gpu_walk.sh   # (39th session)
 #     settings only: neighbour lists with several lanes and the row bits at one lane on
 #     low_res, lists on split_merge, high_res as the reference, two rounds
@@ -103,7 +109,7 @@ OUTD=${OUT:-/tmp/out}
 LOGD=${LOGD:-/tmp/walk_logs}
 mkdir -p "$OUTD" "$LOGD"
 MODE=${MODE:-skip}
-case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | pdl | fast | final | retune | lists | defaults | ceilings | multirate) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear, pdl, fast, final, retune, lists, defaults, ceilings or multirate, not '$MODE'" >&2; exit 2 ;; esac
+case "$MODE" in skip | bounds | fbounds | cells | staged | lanes | late | order | group | adapt | rows | dispatch | grid | split | auto | ab | clear | pdl | fast | final | retune | lists | defaults | ceilings | multirate | skin) ;; *) echo "MODE must be skip, bounds, fbounds, cells, staged, lanes, late, order, group, adapt, rows, dispatch, grid, split, auto, ab, clear, pdl, fast, final, retune, lists, defaults, ceilings, multirate or skin, not '$MODE'" >&2; exit 2 ;; esac
 [ "$MODE" != ab ] || [ -n "${AB:-}" ] || { echo "MODE=ab needs AB='PATCH...' (patch files against this tree, e.g. in bench/variants/)" >&2; exit 2; }
 LOG="$OUTD/walk_$MODE.log"
 B=build-gpu
@@ -121,7 +127,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
-  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || [ "$MODE" = final ] || [ "$MODE" = defaults ] || [ "$MODE" = multirate ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
+  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || [ "$MODE" = final ] || [ "$MODE" = defaults ] || [ "$MODE" = multirate ] || [ "$MODE" = skin ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   [ "$MODE" = ceilings ] && TARGETS="scene_bench bandwidth"
   [ "$MODE" = multirate ] && [ "$QUICK" = 1 ] && TARGETS="scene_bench ablation"
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
@@ -130,7 +136,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   SB=$B/bench/scene_bench
   run() {
     echo "-- $*"
-    $SB "$@" 2>&1 | grep -E "particles|ms/step|phases|staged|per particle|rror|failure"
+    $SB "$@" 2>&1 | grep -E "particles|ms/step|phases|staged|skin|per particle|rror|failure"
   }
   # Whole runs of each scene given, team_groups "none" then "walls" (modes group, adapt).
   none_walls() {
@@ -650,6 +656,31 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
         > "$OUTD/ncu_ceil_split_merge_mr.txt" 2>&1 || echo "ncu: exit $?"
       python3 bench/ncu_table.py "$OUTD/ncu_ceil_split_merge_mr.txt" 2>&1 | head -16
     fi
+    stamp "done"
+  elif [ "$MODE" = skin ]; then
+    # 41st session: the measured skin against the bound. The variant is this tree with
+    # bench/variants/s41_bound_skin.patch applied (the engine before SkinPackPass), built
+    # beside it (scene_bench only) while ctest -L gpu runs on this build.
+    rm -rf "$LOGD/ab_tree" && mkdir -p "$LOGD/ab_tree" &&
+      tar -c --exclude='./build*' --exclude='./.git' . | tar -x -C "$LOGD/ab_tree" || exit 1
+    (cd "$LOGD/ab_tree" && patch -p1 -s < bench/variants/s41_bound_skin.patch) || { echo "the patch does not apply"; exit 1; }
+    (cmake -S "$LOGD/ab_tree" -B $B-ab $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake_ab.log" 2>&1 &&
+       cmake --build $B-ab -j ${VJ:-8} --target scene_bench > "$LOGD/build_ab.log" 2>&1 || echo "build ab failed") &
+    stamp "ctest -L gpu (while the variant builds)"
+    timeout 300 ctest --test-dir $B -L gpu 2>&1 | grep -E "Failed|\*\*\*|tests passed|tests failed" | head -30
+    wait
+    stamp "variant built"
+    MR="--set adaptivity.multi_rate=true"
+    skin_runs() {
+      run $HR $W
+      run $SM $W
+      run $SM $W $MR
+      run scenes/paper/split_only.toml $W $MR
+      run $LR $W
+    }
+    time_builds "$B $B-ab" skin_runs
+    stamp "the short ablation list (bench/configs/multi_rate.txt), this build"
+    CONFIGS=bench/configs/multi_rate.txt bash bench/gpu_ablation.sh $B 2>&1 | tail -30
     stamp "done"
   elif [ "$MODE" = lists ]; then
     # 39th session: the small scenes' floor. Neighbour lists with several lanes (each lane

@@ -114,6 +114,12 @@ int main(int argc, char** argv) {
                   "global memory (%.1f %% staged)\n",
                   (long long)sc_tiles.staged, (long long)sc_tiles.searched,
                   100.0 * double(sc_tiles.staged) / double(sc_tiles.staged + sc_tiles.searched));
+    if (sc.adaptivity.multi_rate) {
+      const World::SubstepSkin sk = w->substep_skin();
+      std::printf("multi-rate skin of the last second step that kept the sort (m): %.4g / %.4g, bound %.4g / %.4g "
+                  "(levels 0 / 1)\n",
+                  sk.measured[0], sk.measured[1], sk.bound[0], sk.bound[1]);
+    }
     double n = double(p.steps);
     std::printf("levels: low %lld  high %lld  (after %d warm-up steps)\n", (long long)st.per_level[0],
                 (long long)st.per_level[1], warmup);

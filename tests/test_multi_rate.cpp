@@ -272,6 +272,11 @@ TEST(MultiRate, ResumeAfterAFirstStepIsBitIdentical) {
   for (int k = 0; k < 60; ++k) {  // across decisions and sorts
     w->step();
     r->step();
+    if (k == 0) {  // the second step after the resume searches with the saved skin
+      const World::SubstepSkin a = w->substep_skin(), b = r->substep_skin();
+      EXPECT_GT(a.measured[0], 0.f);
+      for (int l = 0; l < 2; ++l) EXPECT_EQ(a.measured[l], b.measured[l]) << "grid " << l;
+    }
   }
   const FrameSnapshot a = w->snapshot(), b = r->snapshot();
   ASSERT_EQ(a.count(), b.count());
@@ -286,4 +291,84 @@ TEST(MultiRate, ResumeAfterAFirstStepIsBitIdentical) {
     ASSERT_EQ(a.density[i], b.density[i]) << "particle " << a.id[i];
   }
   EXPECT_GT(fine, 100);
+}
+
+// A checkpoint without the packed positions of the sort (written before they were saved)
+// resumes the second step with the bound 2 alpha h_l as its skin: every neighbour is still
+// found (the same counts as the uninterrupted run's), and the state is the same to
+// rounding.
+TEST(MultiRate, ResumeWithoutTheSortsPositionsSearchesWithTheBound) {
+  register_once();
+  SceneConfig s = small_split_merge(true, {"adaptivity.delta_lambda=0.03"});
+  auto w = World::create(s, Backend::Cpu);
+  while (w->steps() < 703) w->step();
+  WorldState state = w->save_state();
+  const size_t before = state.internal.size();
+  state.internal.erase(std::remove_if(state.internal.begin(), state.internal.end(),
+                                      [](const StateArray& a) { return a.name == "posh"; }),
+                       state.internal.end());
+  ASSERT_EQ(state.internal.size() + 1, before) << "a checkpoint after a first step saves the sort's positions";
+  auto r = World::create(s, Backend::Cpu);
+  r->restore_state(state);
+  w->step();
+  r->step();
+  const World::SubstepSkin bound = r->substep_skin();
+  for (int l = 0; l < 2; ++l) EXPECT_EQ(bound.measured[l], bound.bound[l]) << "grid " << l;
+  const FrameSnapshot a = w->snapshot(), b = r->snapshot();
+  ASSERT_EQ(a.count(), b.count());
+  int64_t differ = 0;
+  for (size_t i = 0; i < a.count(); ++i) {
+    ASSERT_EQ(a.id[i], b.id[i]);
+    EXPECT_EQ(a.neighbors[i], b.neighbors[i]) << "particle " << a.id[i];
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(a.position[3 * i + k], b.position[3 * i + k], 1e-5f) << "particle " << a.id[i];
+      differ += a.velocity[3 * i + k] != b.velocity[3 * i + k];
+    }
+  }
+  std::printf("%lld velocity components of %zu particles differ in rounding\n", (long long)differ, a.count());
+}
+
+// The skin a second step searches with is the largest move since the first step's sort of
+// a particle of each level: measured from snapshots before and after the first step (the
+// sort does not change positions), it must match what the world measured, and stay under
+// the bound of Eq. 10 (2 alpha h_l), which the searches used before the skin was measured.
+TEST(MultiRate, SkinIsTheLargestMoveSinceTheSort) {
+  register_once();
+  SceneConfig s = small_split_merge(true);
+  auto w = World::create(s, Backend::Cpu);
+  while (w->steps() < 1000) w->step();
+  int pairs = 0;
+  double ratio[2] = {0, 0};
+  while (w->steps() < 1200) {
+    const int64_t k = s.adaptivity.decide_interval;
+    const bool decides = w->steps() % k == 0 || (w->steps() + 1) % k == 0;
+    const FrameSnapshot a = w->snapshot();
+    w->step();
+    const FrameSnapshot b = w->snapshot();
+    w->step();
+    if (decides) continue;  // the second step sorts: no skin
+    std::map<int64_t, size_t> in_a;
+    for (size_t i = 0; i < a.count(); ++i) in_a[a.id[i]] = i;
+    float most[2] = {0.f, 0.f};
+    for (size_t i = 0; i < b.count(); ++i) {
+      const size_t j = in_a.at(b.id[i]);
+      float d2 = 0.f;
+      for (int c = 0; c < 3; ++c) {
+        const float d = b.position[3 * i + c] - a.position[3 * j + c];
+        d2 += d * d;
+      }
+      most[b.level[i]] = std::max(most[b.level[i]], std::sqrt(d2));
+    }
+    const World::SubstepSkin skin = w->substep_skin();
+    for (int l = 0; l < 2; ++l) {
+      EXPECT_NEAR(skin.measured[l], most[l], 1e-6f * most[l] + 1e-9f) << "grid " << l << ", step " << w->steps();
+      EXPECT_LT(skin.measured[l], skin.bound[l]) << "grid " << l << ", step " << w->steps();
+      ratio[l] = std::max(ratio[l], double(skin.measured[l] / skin.bound[l]));
+    }
+    EXPECT_GT(most[0], 0.f);
+    ++pairs;
+  }
+  EXPECT_GT(pairs, 50);
+  std::printf("largest measured skin over %d pairs: %.3f (level 0) and %.3f (level 1) of the bound 2 alpha h_l\n",
+              pairs, ratio[0], ratio[1]);
 }

@@ -2,6 +2,8 @@
 // CUDA intrinsics on the GPU). Only integer atomics are used: their results do not
 // depend on the order of the threads.
 #pragma once
+#include <cstdint>
+
 #include "core/base/macros.h"
 
 namespace sph {
@@ -43,6 +45,43 @@ SPH_HD SPH_INLINE void atomic_max_u64(unsigned long long* p, unsigned long long 
   atomicMax(p, v);
 #else
   unsigned long long cur = __atomic_load_n(p, __ATOMIC_RELAXED);
+  while (v > cur && !__atomic_compare_exchange_n(p, &cur, v, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {
+  }
+#endif
+}
+
+// The bits of a float and back: non-negative floats order as their bits do, so an integer
+// atomic max of the bits is a max of the floats (SkinPackPass).
+SPH_HD SPH_INLINE uint32_t bits_of_float(float f) {
+  union {
+    float f;
+    uint32_t u;
+  } c{f};
+  return c.u;
+}
+SPH_HD SPH_INLINE float float_of_bits32(uint32_t u) {
+  union {
+    uint32_t u;
+    float f;
+  } c{u};
+  return c.f;
+}
+// *p = max(*p, v). On CUDA the active threads of the warp reduce their values first and
+// one of them makes the atomic (sm_80 and later), so that many threads raising one maximum
+// do not queue at one address.
+SPH_HD SPH_INLINE void atomic_max_u32(uint32_t* p, uint32_t v) {
+#if defined(__CUDA_ARCH__)
+#if __CUDA_ARCH__ >= 800
+  const unsigned mask = __activemask();
+  const unsigned m = __reduce_max_sync(mask, v);
+  unsigned lane;
+  asm("mov.u32 %0, %%laneid;" : "=r"(lane));
+  if (lane == unsigned(__ffs(int(mask)) - 1) && m != 0u) atomicMax(p, m);
+#else
+  if (v != 0u) atomicMax(p, v);
+#endif
+#else
+  uint32_t cur = __atomic_load_n(p, __ATOMIC_RELAXED);
   while (v > cur && !__atomic_compare_exchange_n(p, &cur, v, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {
   }
 #endif

@@ -136,11 +136,12 @@ struct SphConsts {
   // a fine particle's neighbour may have a larger support than its own and both must
   // find each other for the pair forces to stay antisymmetric.
   float gather_reach = 0.f;
-  // Widening of the search of each fluid grid (m): 0, or on the second step of a
-  // multi-rate pair (adaptivity.multi_rate), which keeps the first step's sort, a bound on
-  // how far a particle of that grid's level has moved since that sort, so that the old
-  // cells still hold every neighbour.
-  float search_margin[2] = {0.f, 0.f};
+  // Widening of the search of each fluid grid: none (nullptr), or on the second step of a
+  // multi-rate pair (adaptivity.multi_rate), which keeps the first step's sort, the float
+  // bits (in device memory) of how far the particles of each grid's level have moved
+  // since that sort at most (SkinPackPass measures it), so that the old cells still hold
+  // every neighbour.
+  const uint32_t* search_skin = nullptr;
   int grad_correction; // scalar kernel-gradient normalisation of pressure forces
   // Per level-0 cell: 1 if a level-1 particle lies within h_L of it (KeysPass marks it).
   // A level-0 particle skips the level-1 grid (125 cells of h_H) where this is 0.
@@ -157,7 +158,7 @@ SPH_HD SPH_INLINE float blend_weight(int8_t /*si*/, int8_t /*sj*/, float lambda_
 SPH_HD SPH_INLINE float fluid_search_radius(const SphConsts& C, int l, Vec3 x, float hi) {
   float r = hi > C.level_h[l] ? hi : C.level_h[l];
   if (C.gather_reach > r) r = C.gather_reach;
-  r += C.search_margin[l];
+  if (C.search_skin) r += float_of_bits32(C.search_skin[l]);
   // (CrossingTest, performance.heavy_lanes, restates when this search widens: keep both.)
   if (l == 1 && C.level1_near && hi > C.level_h[1]) {
     Int3 c = C.level0_geom.cell_of(x);
@@ -520,6 +521,27 @@ struct PackPass {
     const Vec3 x = P.pos[i], v = P.vel[i];
     K.posh[i] = Vec4{x.x, x.y, x.z, P.h[i]};
     K.velw[i] = Vec4{v.x, v.y, v.z, blend_weight(kStateDefault, P.state[i], P.blend[i]) * P.mass[i]};
+  }
+};
+// The pack of the second step of a multi-rate pair that keeps the first step's sort
+// (adaptivity.multi_rate): before PackPass overwrites a particle's packed position, which
+// still holds where it was sorted (the first step's pack), the distance it has moved since
+// raises the maximum of its level, skin[level] (float bits, zeroed before the launch). A
+// neighbour j of a particle i at x_i is then in the old cells of the box of radius
+// max(h_i, h_j) + skin[level j] around x_i: |x_i - x_j(sorted)| <= |x_i - x_j| + skin.
+// The second step's searches widen by it (SphConsts::search_skin).
+struct SkinPackPass {
+  PackPass pack;
+  uint32_t* skin;
+  SPH_HD void operator()(int i) const {
+    const Vec4 old = pack.K.posh[i];
+    pack(i);
+    const Vec3 x = pack.P.pos[i];
+    const float d = length(x - xyz(old));
+    const uint32_t b = d == d ? bits_of_float(d) : 0x7f800000u;  // NaN: search everything (the guards catch it)
+    const bool fine = pack.P.level[i] != 0;
+    atomic_max_u32(&skin[0], fine ? 0u : b);
+    atomic_max_u32(&skin[1], fine ? b : 0u);
   }
 };
 // physics.mixed_kernel = "gather" (kernels.h, kMixedGather): the support a high-resolution

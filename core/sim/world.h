@@ -95,6 +95,15 @@ class World {
     int64_t staged = 0, searched = 0;
   };
   virtual StagedCounts staged_counts() const { return {}; }
+  // adaptivity.multi_rate: the skin per grid (m, level 0 and 1) that the last second step
+  // which kept the first step's sort widened its searches by, as measured (the largest
+  // move of a particle of that level since the sort), and the bound it stays under (2 alpha
+  // h_l, Eq. 10; 0 where second steps sort). All 0 without multi-rate.
+  struct SubstepSkin {
+    float measured[2] = {0.f, 0.f};
+    float bound[2] = {0.f, 0.f};
+  };
+  virtual SubstepSkin substep_skin() const { return {}; }
 
   // --- embedding API (issue 6) ---
   // The particle arrays in the backend's memory (device memory on CUDA), for hosts that

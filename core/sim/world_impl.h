@@ -83,6 +83,17 @@ class WorldImpl final : public World {
     Exec::to_host(t, m_staged_tally.data(), sizeof t);
     return {int64_t(t[0]), int64_t(t[1])};
   }
+  SubstepSkin substep_skin() const override {
+    SubstepSkin k;
+    if (!m_multi_rate) return k;
+    uint32_t bits[2];
+    Exec::to_host(bits, m_skin_dev.data(), sizeof bits);
+    for (int l = 0; l < 2; ++l) {
+      k.measured[l] = float_of_bits32(bits[l]);
+      k.bound[l] = m_skin[l];
+    }
+    return k;
+  }
   CameraState camera() const override { return m_camera ? *m_camera : camera_at(m_scene.camera, m_time); }
   void set_camera(const CameraState& c) override { m_camera = c; }
   void clear_camera() override { m_camera.reset(); }
@@ -102,11 +113,12 @@ class WorldImpl final : public World {
   void step_body() {
     const int rate = rate_phase();
     // The second step of a multi-rate pair keeps the first one's sort where it may
-    // (substep_keeps_sort): the searches widen by m_skin instead, and level-0 particles
+    // (substep_keeps_sort): the searches widen by the skin measured in its pack instead
+    // (SkinPackPass), and level-0 particles
     // search the level-1 grid wherever they are (the occupancy is the first step's).
     const bool keep = substep_keeps_sort();
     auto t3 = keep ? now() : rebuild();
-    ConstsOverride widen(m_consts, keep, m_skin);
+    ConstsOverride widen(m_consts, keep, m_skin_dev.data());
     // Algorithm 1: density and pressure (Eqs. 4-5, 8), forces (Eqs. 1-3, 6, 8), the
     // resampling criteria (Section 4.3), integration with blending (Eqs. 7, 10), then
     // splitting and merging (Sections 5.1, 5.2).
@@ -202,10 +214,9 @@ class WorldImpl final : public World {
     SphConsts& c;
     SphConsts saved;
     bool on;
-    ConstsOverride(SphConsts& cs, bool widen, const float* skin) : c(cs), saved(cs), on(widen) {
+    ConstsOverride(SphConsts& cs, bool widen, const uint32_t* skin) : c(cs), saved(cs), on(widen) {
       if (!on) return;
-      c.search_margin[0] = skin[0];
-      c.search_margin[1] = skin[1];
+      c.search_skin = skin;
       c.level1_near = nullptr;
     }
     ~ConstsOverride() {
@@ -217,7 +228,14 @@ class WorldImpl final : public World {
   bool m_multi_rate = false;
   Buffer<int, Exec> m_fast, m_fast_count;  // FastListPass
   bool m_sort_reusable = false;  // the last step was a first step without a decision
-  float m_skin[2] = {0.f, 0.f};  // multi_rate_skin() of each grid
+  // multi_rate_skin() of each grid: the bound on a step's move. Second steps keep the sort
+  // only where it is positive; they widen the searches by the measured moves instead.
+  float m_skin[2] = {0.f, 0.f};
+  // The measured skin of the next second step that keeps the sort, per grid (float bits;
+  // SkinPackPass), and whether restore_state() set it from a checkpoint, so that the
+  // next such step packs without measuring (its packed positions are not the sort's).
+  Buffer<uint32_t, Exec> m_skin_dev;
+  bool m_skin_restored = false;
 
   void finish_step() {
     Exec::check("step");
@@ -380,8 +398,14 @@ class WorldImpl final : public World {
   // the particles that are not slow are listed after the pack (and with `drift` the slow
   // ones drifted, FastListPass), and the density pass sums the listed ones only.
   void density(const ParticleView& P, const IntegratePass* fast = nullptr, bool drift = false) {
-    Exec::for_each_dev("pack", d_live(), m_bound, PackPass{P, pack()});
     const bool fast_only = fast != nullptr;
+    if (fast_only && !m_skin_restored) {  // a second step that keeps the sort: measure the skin
+      Exec::fill_bytes(m_skin_dev.data(), 0, 2 * sizeof(uint32_t));
+      Exec::for_each_dev("pack", d_live(), m_bound, SkinPackPass{PackPass{P, pack()}, m_skin_dev.data()});
+    } else {
+      Exec::for_each_dev("pack", d_live(), m_bound, PackPass{P, pack()});
+    }
+    if (fast_only) m_skin_restored = false;
     if (fast_only) {
       Exec::fill_bytes(m_fast_count.data(), 0, sizeof(int));
       Exec::for_each_dev("fast list", d_live(), m_bound, FastListPass{*fast, m_fast.data(), m_fast_count.data(), drift});
@@ -687,6 +711,10 @@ class WorldImpl final : public World {
     s.internal.push_back(state_array("next_id", -1, 8, m_next_id.data(), 1));
     s.internal.push_back(state_array("gnorm", -1, 4, m_gnorm.data(), size_t(n)));
     s.internal.push_back(state_array("cell_off", -1, 4, m_cell_off.data(), size_t(m_num_keys) + 1));
+    // Multi-rate, after a first step that keeps its sort for the second: the packed
+    // positions, which hold where the particles were sorted, so that the resumed second
+    // step measures the same skin (SkinPackPass).
+    if (m_sort_reusable) s.internal.push_back(state_array("posh", -1, 16, m_posh.data(), size_t(n)));
     return s;
   }
 
@@ -744,6 +772,23 @@ class WorldImpl final : public World {
     m_sort_reusable = m_multi_rate && m_steps % 2 == 1 && !deciding_at(m_steps - 1) && m_skin[0] > 0.f;
     if (m_sort_reusable && n > 0)
       Exec::for_each("pack aux", int(n), PackAuxPass{view(), m_gnorm.data(), pack()});
+    // That step measures its skin from the packed positions of the sort (SkinPackPass),
+    // which the checkpoint saves. One written before they were saved resumes with the
+    // bound multi_rate_skin() as the skin instead: as exact, a wider search, and sums
+    // that may differ in the last bits from the uninterrupted run's.
+    m_skin_restored = false;
+    if (m_sort_reusable) {
+      bool have = false;
+      for (const StateArray& a : s.internal)
+        if (a.name == "posh") have = true;
+      if (have) {
+        internal("posh", m_posh.data(), n, 16);
+      } else {
+        const uint32_t bits[2] = {bits_of_float(m_skin[0]), bits_of_float(m_skin[1])};
+        Exec::from_host(m_skin_dev.data(), bits, sizeof bits);
+        m_skin_restored = true;
+      }
+    }
     drop_graphs();
     Exec::sync();
   }
@@ -1298,6 +1343,8 @@ class WorldImpl final : public World {
       m_multi_rate = true;
       m_fast.reserve(m_capacity, "multi-rate fast list");
       m_fast_count.reserve(1, "multi-rate fast count");
+      m_skin_dev.reserve(2, "multi-rate skin");
+      Exec::fill_bytes(m_skin_dev.data(), 0, 2 * sizeof(uint32_t));
       for (int l = 0; l < 2; ++l) m_skin[l] = multi_rate_skin(l);
     }
   }

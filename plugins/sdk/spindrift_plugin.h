@@ -49,7 +49,9 @@
 // until the world resolves it (World::scene() holds the resolved value); cells_per_h is 2
 // by default.
 // 9: AdaptivityConfig::split_clearance (SceneConfig grows).
-#define SPINDRIFT_PLUGIN_ABI_VERSION 10u
+// 10: AdaptivityConfig::multi_rate, SceneConfig::substep_lanes, SphConsts::search_margin.
+// 11: SphConsts::search_skin (a device pointer) replaces search_margin.
+#define SPINDRIFT_PLUGIN_ABI_VERSION 11u
 // The entry point's name, looked up with dlsym.
 #define SPINDRIFT_PLUGIN_ENTRY_NAME "spindrift_plugin_entry"
 
