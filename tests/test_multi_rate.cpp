@@ -372,3 +372,24 @@ TEST(MultiRate, SkinIsTheLargestMoveSinceTheSort) {
   std::printf("largest measured skin over %d pairs: %.3f (level 0) and %.3f (level 1) of the bound 2 alpha h_l\n",
               pairs, ratio[0], ratio[1]);
 }
+
+// A particle that has run away (here moved 1 km between the sort and the second step, as
+// a blown-up state would) counts as a move of the bound 2 alpha h_l: the skin, which
+// every fast particle's searches widen by, does not grow to the whole grid.
+TEST(MultiRate, ARunawayParticleRaisesTheSkinToTheBoundOnly) {
+  register_once();
+  SceneConfig s = small_split_merge(true);
+  auto w = World::create(s, Backend::Cpu);
+  while (w->steps() < 703) w->step();  // after a first step that decided nothing
+  WorldState state = w->save_state();
+  ASSERT_EQ(state.fields[0].name, "position");
+  float* x = reinterpret_cast<float*>(state.fields[0].bytes.data());
+  x[1] += 1000.f;  // particle 0, along y
+  auto r = World::create(s, Backend::Cpu);
+  r->restore_state(state);
+  r->step();
+  const World::SubstepSkin k = r->substep_skin();
+  EXPECT_TRUE(k.measured[0] == k.bound[0] || k.measured[1] == k.bound[1])
+      << "measured " << k.measured[0] << " / " << k.measured[1] << ", bound " << k.bound[0] << " / " << k.bound[1];
+  EXPECT_GT(k.bound[0], 0.f);
+}

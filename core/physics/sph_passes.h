@@ -529,17 +529,22 @@ struct PackPass {
 // raises the maximum of its level, skin[level] (float bits, zeroed before the launch). A
 // neighbour j of a particle i at x_i is then in the old cells of the box of radius
 // max(h_i, h_j) + skin[level j] around x_i: |x_i - x_j(sorted)| <= |x_i - x_j| + skin.
-// The second step's searches widen by it (SphConsts::search_skin).
+// The second step's searches widen by it (SphConsts::search_skin). A move is taken as at
+// most `bound` of its level, 2 alpha h_l (Eq. 10's cap on a step's move, doubled for a
+// collision): no finite state exceeds it, and a NaN or a runaway particle, which the
+// guards stop, then cannot turn every search into a walk of the whole grid.
 struct SkinPackPass {
   PackPass pack;
   uint32_t* skin;
+  float bound[2];
   SPH_HD void operator()(int i) const {
     const Vec4 old = pack.K.posh[i];
     pack(i);
     const Vec3 x = pack.P.pos[i];
-    const float d = length(x - xyz(old));
-    const uint32_t b = d == d ? bits_of_float(d) : 0x7f800000u;  // NaN: search everything (the guards catch it)
     const bool fine = pack.P.level[i] != 0;
+    float d = length(x - xyz(old));
+    if (!(d <= bound[fine])) d = bound[fine];  // (NaN too)
+    const uint32_t b = bits_of_float(d);
     atomic_max_u32(&skin[0], fine ? 0u : b);
     atomic_max_u32(&skin[1], fine ? b : 0u);
   }

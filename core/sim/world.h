@@ -98,7 +98,8 @@ class World {
   // adaptivity.multi_rate: the skin per grid (m, level 0 and 1) that the last second step
   // which kept the first step's sort widened its searches by, as measured (the largest
   // move of a particle of that level since the sort), and the bound it stays under (2 alpha
-  // h_l, Eq. 10; 0 where second steps sort). All 0 without multi-rate.
+  // h_l, Eq. 10; 0 where second steps sort; a move beyond it, a NaN or a runaway
+  // particle, counts as the bound). All 0 without multi-rate.
   struct SubstepSkin {
     float measured[2] = {0.f, 0.f};
     float bound[2] = {0.f, 0.f};

@@ -401,7 +401,7 @@ class WorldImpl final : public World {
     const bool fast_only = fast != nullptr;
     if (fast_only && !m_skin_restored) {  // a second step that keeps the sort: measure the skin
       Exec::fill_bytes(m_skin_dev.data(), 0, 2 * sizeof(uint32_t));
-      Exec::for_each_dev("pack", d_live(), m_bound, SkinPackPass{PackPass{P, pack()}, m_skin_dev.data()});
+      Exec::for_each_dev("pack", d_live(), m_bound, SkinPackPass{PackPass{P, pack()}, m_skin_dev.data(), {m_skin[0], m_skin[1]}});
     } else {
       Exec::for_each_dev("pack", d_live(), m_bound, PackPass{P, pack()});
     }
