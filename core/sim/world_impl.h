@@ -232,8 +232,9 @@ class WorldImpl final : public World {
   // only where it is positive; they widen the searches by the measured moves instead.
   float m_skin[2] = {0.f, 0.f};
   // The measured skin of the next second step that keeps the sort, per grid (float bits;
-  // SkinPackPass), and whether restore_state() set it from a checkpoint, so that the
-  // next such step packs without measuring (its packed positions are not the sort's).
+  // SkinPackPass), and whether restore_state() set it to the bound instead (a checkpoint
+  // without the sort's packed positions), so that the next such step packs without
+  // measuring (its packed positions are not the sort's).
   Buffer<uint32_t, Exec> m_skin_dev;
   bool m_skin_restored = false;
 
@@ -401,7 +402,8 @@ class WorldImpl final : public World {
     const bool fast_only = fast != nullptr;
     if (fast_only && !m_skin_restored) {  // a second step that keeps the sort: measure the skin
       Exec::fill_bytes(m_skin_dev.data(), 0, 2 * sizeof(uint32_t));
-      Exec::for_each_dev("pack", d_live(), m_bound, SkinPackPass{PackPass{P, pack()}, m_skin_dev.data(), {m_skin[0], m_skin[1]}});
+      const SkinPackPass f{PackPass{P, pack()}, m_skin_dev.data(), {m_skin[0], m_skin[1]}};
+      Exec::for_each_dev("pack", d_live(), m_bound, f);
     } else {
       Exec::for_each_dev("pack", d_live(), m_bound, PackPass{P, pack()});
     }
