@@ -90,9 +90,10 @@
 #   source .device/prelude.sh && MODE=skin bash bench/gpu_walk.sh  # (41st session)
 #     the measured multi-rate skin (SkinPackPass) against the bound 2 alpha h_l it replaced
 #     (a copy of this tree with bench/variants/s41_bound_skin.patch applied, built beside
-#     it): ctest -L gpu, whole runs of high_res, split_merge without and with multi_rate,
-#     split_only with it and low_res on both builds (two rounds), then the short ablation
-#     list (bench/configs/multi_rate.txt) on this build
+#     it): the parity suite, whole runs of high_res, split_merge without and with
+#     multi_rate, split_only with it and low_res on both builds (two rounds), the short
+#     ablation list (bench/configs/multi_rate.txt) on this build, then every target and
+#     ctest -L gpu (QUICK=1: not those)
 #   source .device/prelude.sh && MODE=lists bash bench/gpu_walk.sh   # (39th session)
 #     settings only: neighbour lists with several lanes and the row bits at one lane on
 #     low_res, lists on split_merge, high_res as the reference, two rounds
@@ -127,9 +128,10 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
-  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || [ "$MODE" = final ] || [ "$MODE" = defaults ] || [ "$MODE" = multirate ] || [ "$MODE" = skin ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
+  [ "$MODE" = order ] || [ "$MODE" = auto ] || [ "$MODE" = ab ] || [ "$MODE" = clear ] || [ "$MODE" = final ] || [ "$MODE" = defaults ] || [ "$MODE" = multirate ] || { [ "$MODE" = group ] && [ "$QUICK" = 0 ]; } && TARGETS=all  # their ctest -L gpu needs every test
   [ "$MODE" = ceilings ] && TARGETS="scene_bench bandwidth"
   [ "$MODE" = multirate ] && [ "$QUICK" = 1 ] && TARGETS="scene_bench ablation"
+  [ "$MODE" = skin ] && TARGETS="scene_bench ablation test_gpu_parity"  # every target after the timings
   cmake --build $B -j 16 --target $TARGETS > "$LOGD/build.log" 2>&1 ||
     { grep -E "error" -A3 "$LOGD/build.log" | head -30; exit 1; }
   grep -E "tile_kernel|spill|registers" "$LOGD/build.log" | head -5
@@ -666,8 +668,8 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     (cd "$LOGD/ab_tree" && patch -p1 -s < bench/variants/s41_bound_skin.patch) || { echo "the patch does not apply"; exit 1; }
     (cmake -S "$LOGD/ab_tree" -B $B-ab $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake_ab.log" 2>&1 &&
        cmake --build $B-ab -j ${VJ:-8} --target scene_bench > "$LOGD/build_ab.log" 2>&1 || echo "build ab failed") &
-    stamp "ctest -L gpu (while the variant builds)"
-    timeout 300 ctest --test-dir $B -L gpu 2>&1 | grep -E "Failed|\*\*\*|tests passed|tests failed" | head -30
+    stamp "the parity suite (while the variant builds)"
+    timeout 200 $B/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12
     wait
     stamp "variant built"
     MR="--set adaptivity.multi_rate=true"
@@ -681,7 +683,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     time_builds "$B $B-ab" skin_runs
     stamp "the short ablation list (bench/configs/multi_rate.txt), this build"
     CONFIGS=bench/configs/multi_rate.txt bash bench/gpu_ablation.sh $B 2>&1 | tail -30
-    stamp "done"
+    quick_or_ctest
   elif [ "$MODE" = lists ]; then
     # 39th session: the small scenes' floor. Neighbour lists with several lanes (each lane
     # keeps slots / lanes of its own) and the row bits at one lane on low_res, lists on
