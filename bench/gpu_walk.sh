@@ -125,6 +125,13 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     (cmake -S . -B $B-ieee $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DSPINDRIFT_CUDA_FAST_MATH=OFF > "$LOGD/cmake_ieee.log" 2>&1 &&
        cmake --build $B-ieee -j 8 --target scene_bench test_gpu_parity > "$LOGD/build_ieee.log" 2>&1 || echo "build ieee failed") &
   fi
+  if [ "$MODE" = skin ]; then  # the variant (the bound as the skin) builds beside the default build
+    rm -rf "$LOGD/ab_tree" && mkdir -p "$LOGD/ab_tree" &&
+      tar -c --exclude='./build*' --exclude='./.git' . | tar -x -C "$LOGD/ab_tree" || exit 1
+    (cd "$LOGD/ab_tree" && patch -p1 -s < bench/variants/s41_bound_skin.patch) || { echo "the patch does not apply"; exit 1; }
+    (cmake -S "$LOGD/ab_tree" -B $B-ab $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake_ab.log" 2>&1 &&
+       cmake --build $B-ab -j ${VJ:-8} --target scene_bench > "$LOGD/build_ab.log" 2>&1 || echo "build ab failed") &
+  fi
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
   QUICK=${QUICK:-0}  # MODE=group with QUICK=1: parity test, high_res, split_merge and 4M only; MODE=adapt: up to its ncu
@@ -203,7 +210,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   # skipped): SB set to each build's scene_bench, then the function $2 with the round.
   time_builds() {
     local builds=$1 body=$2 rep t
-    for rep in 1 2; do
+    for rep in $(seq 1 ${ROUNDS:-2}); do
       for t in $builds; do
         [ -x "$t/bench/scene_bench" ] || { echo "== $t: no scene_bench (its build failed)"; continue; }
         SB=$t/bench/scene_bench
@@ -662,24 +669,23 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
   elif [ "$MODE" = skin ]; then
     # 41st session: the measured skin against the bound. The variant is this tree with
     # bench/variants/s41_bound_skin.patch applied (the engine before SkinPackPass), built
-    # beside it (scene_bench only) while ctest -L gpu runs on this build.
-    rm -rf "$LOGD/ab_tree" && mkdir -p "$LOGD/ab_tree" &&
-      tar -c --exclude='./build*' --exclude='./.git' . | tar -x -C "$LOGD/ab_tree" || exit 1
-    (cd "$LOGD/ab_tree" && patch -p1 -s < bench/variants/s41_bound_skin.patch) || { echo "the patch does not apply"; exit 1; }
-    (cmake -S "$LOGD/ab_tree" -B $B-ab $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake_ab.log" 2>&1 &&
-       cmake --build $B-ab -j ${VJ:-8} --target scene_bench > "$LOGD/build_ab.log" 2>&1 || echo "build ab failed") &
-    stamp "the parity suite (while the variant builds)"
-    timeout 200 $B/tests/test_gpu_parity 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12
+    # beside this build (scene_bench only, started before it, above). QUICK=1: the
+    # multi-rate parity tests only, split_merge with multi_rate and high_res, one round.
+    stamp "the parity suite"
+    PF=; [ "$QUICK" = 1 ] && PF="--gtest_filter=*MultiRate*:*CudaGraph*:*Checkpoint*"
+    timeout 200 $B/tests/test_gpu_parity $PF 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12
     wait
     stamp "variant built"
     MR="--set adaptivity.multi_rate=true"
     skin_runs() {
-      run $HR $W
-      run $SM $W
       run $SM $W $MR
+      run $HR $W
+      [ "$QUICK" = 1 ] && return
+      run $SM $W
       run scenes/paper/split_only.toml $W $MR
       run $LR $W
     }
+    ROUNDS=1; [ "$QUICK" = 1 ] || ROUNDS=2
     time_builds "$B $B-ab" skin_runs
     stamp "the short ablation list (bench/configs/multi_rate.txt), this build"
     CONFIGS=bench/configs/multi_rate.txt bash bench/gpu_ablation.sh $B 2>&1 | tail -30
