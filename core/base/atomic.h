@@ -50,22 +50,20 @@ SPH_HD SPH_INLINE void atomic_max_u64(unsigned long long* p, unsigned long long 
 #endif
 }
 
-// The bits of a float and back: non-negative floats order as their bits do, so an integer
-// atomic max of the bits is a max of the floats (SkinPackPass).
-SPH_HD SPH_INLINE uint32_t bits_of_float(float f) {
+// The bits of a value as another type of the same size (both backends), and the bits of a
+// float and back: non-negative floats order as their bits do, so an integer atomic max of
+// the bits is a max of the floats (SkinPackPass, the statistics, the guards' record).
+template <class To, class From>
+SPH_HD SPH_INLINE To bits_as(From v) {
+  static_assert(sizeof(To) == sizeof(From), "bits_as: the types differ in size");
   union {
-    float f;
-    uint32_t u;
-  } c{f};
-  return c.u;
+    From f;
+    To t;
+  } c{v};
+  return c.t;
 }
-SPH_HD SPH_INLINE float float_of_bits32(uint32_t u) {
-  union {
-    uint32_t u;
-    float f;
-  } c{u};
-  return c.f;
-}
+SPH_HD SPH_INLINE uint32_t bits_of_float(float f) { return bits_as<uint32_t>(f); }
+SPH_HD SPH_INLINE float float_of_bits32(uint32_t u) { return bits_as<float>(u); }
 // *p = max(*p, v). On CUDA the active threads of the warp reduce their values first and
 // one of them makes the atomic (sm_80 and later), so that many threads raising one maximum
 // do not queue at one address.

@@ -38,16 +38,8 @@ enum GuardSlot : int {
   kGsReasons = 3, kGsIdLo = 4, kGsIdHi = 5, kGsLevel = 6, kGsState = 7, kGsPos = 8, kGsVel = 11,
   kGsDensity = 14, kGsPressure = 15, kGsMass = 16, kGsH = 17, kGsBlend = 18,
 };
-SPH_HD SPH_INLINE int guard_bits(float v) {
-  union { float f; int i; } u;
-  u.f = v;
-  return u.i;
-}
-SPH_HD SPH_INLINE float guard_float(int v) {
-  union { int i; float f; } u;
-  u.i = v;
-  return u.f;
-}
+SPH_HD SPH_INLINE int guard_bits(float v) { return bits_as<int>(v); }
+SPH_HD SPH_INLINE float guard_float(int v) { return bits_as<float>(v); }
 constexpr int kGuardNone = 0x7fffffff;
 
 SPH_HD SPH_INLINE bool guard_finite(float v) { return v == v && v - v == 0.f; }  // NaN and inf fail

@@ -29,22 +29,10 @@ enum StatsSlot : int {
 };
 constexpr int kStatsThreads = 4096;  // each thread reduces a strided share, then one atomic per slot
 
-SPH_HD SPH_INLINE unsigned long long float_bits(float f) {
-  union {
-    float f;
-    uint32_t u;
-  } c{f};
-  return c.u;
-}
+SPH_HD SPH_INLINE unsigned long long float_bits(float f) { return bits_of_float(f); }
 
 // The inverse of float_bits, for the host side of World::stats().
-inline float float_of_bits(unsigned long long bits) {
-  union {
-    uint32_t u;
-    float f;
-  } c{uint32_t(bits)};
-  return c.f;
-}
+inline float float_of_bits(unsigned long long bits) { return float_of_bits32(uint32_t(bits)); }
 
 struct StatsView {
   const float* rho;

@@ -114,8 +114,8 @@ class WorldImpl final : public World {
     const int rate = rate_phase();
     // The second step of a multi-rate pair keeps the first one's sort where it may
     // (substep_keeps_sort): the searches widen by the skin measured in its pack instead
-    // (SkinPackPass), and level-0 particles
-    // search the level-1 grid wherever they are (the occupancy is the first step's).
+    // (SkinPackPass), and level-0 particles search the level-1 grid wherever they are (the
+    // occupancy is the first step's).
     const bool keep = substep_keeps_sort();
     auto t3 = keep ? now() : rebuild();
     ConstsOverride widen(m_consts, keep, m_skin_dev.data());
@@ -407,8 +407,8 @@ class WorldImpl final : public World {
     } else {
       Exec::for_each_dev("pack", d_live(), m_bound, PackPass{P, pack()});
     }
-    if (fast_only) m_skin_restored = false;
     if (fast_only) {
+      m_skin_restored = false;
       Exec::fill_bytes(m_fast_count.data(), 0, sizeof(int));
       Exec::for_each_dev("fast list", d_live(), m_bound, FastListPass{*fast, m_fast.data(), m_fast_count.data(), drift});
     }
@@ -745,16 +745,18 @@ class WorldImpl final : public World {
       if (a.count() != n) mismatch("field '" + a.name + "' has " + std::to_string(a.count()) + " values");
       Exec::from_host(m_store.raw(int(f)), a.bytes.data(), a.bytes.size());
     }
-    auto internal = [&](const char* name, void* dst, size_t count, int elem) {
+    // Copies the saved array `name` into dst; false where an optional one is missing.
+    auto internal = [&](const char* name, void* dst, size_t count, int elem, bool required = true) {
       for (const StateArray& a : s.internal)
         if (a.name == name) {
           if (a.elem_bytes != elem || a.count() != count)
             mismatch(std::string("array '") + name + "' has " + std::to_string(a.count()) + " values, expected " +
                      std::to_string(count));
           Exec::from_host(dst, a.bytes.data(), a.bytes.size());
-          return;
+          return true;
         }
-      mismatch(std::string("array '") + name + "' is missing");
+      if (required) mismatch(std::string("array '") + name + "' is missing");
+      return false;
     };
     internal("counters", m_counters.data(), kNumCounters, 4);
     internal("next_id", m_next_id.data(), 1, 8);
@@ -778,18 +780,10 @@ class WorldImpl final : public World {
     // which the checkpoint saves. One written before they were saved resumes with the
     // bound multi_rate_skin() as the skin instead: as exact, a wider search, and sums
     // that may differ in the last bits from the uninterrupted run's.
-    m_skin_restored = false;
-    if (m_sort_reusable) {
-      bool have = false;
-      for (const StateArray& a : s.internal)
-        if (a.name == "posh") have = true;
-      if (have) {
-        internal("posh", m_posh.data(), n, 16);
-      } else {
-        const uint32_t bits[2] = {bits_of_float(m_skin[0]), bits_of_float(m_skin[1])};
-        Exec::from_host(m_skin_dev.data(), bits, sizeof bits);
-        m_skin_restored = true;
-      }
+    m_skin_restored = m_sort_reusable && !internal("posh", m_posh.data(), n, 16, false);
+    if (m_skin_restored) {
+      const uint32_t bits[2] = {bits_of_float(m_skin[0]), bits_of_float(m_skin[1])};
+      Exec::from_host(m_skin_dev.data(), bits, sizeof bits);
     }
     drop_graphs();
     Exec::sync();
