@@ -131,6 +131,11 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     (cd "$LOGD/ab_tree" && patch -p1 -s < bench/variants/s41_bound_skin.patch) || { echo "the patch does not apply"; exit 1; }
     (cmake -S "$LOGD/ab_tree" -B $B-ab $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake_ab.log" 2>&1 &&
        cmake --build $B-ab -j ${VJ:-8} --target scene_bench > "$LOGD/build_ab.log" 2>&1 || echo "build ab failed") &
+    for p in ${PREFETCH:-}; do  # PREFETCH="1 2": the row prefetch builds (SPH_ROW_PREFETCH), high_res only
+      (cmake -S . -B $B-p$p $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release -DCMAKE_CUDA_FLAGS="-DSPH_ROW_PREFETCH=$p" \
+         > "$LOGD/cmake_p$p.log" 2>&1 && cmake --build $B-p$p -j ${VJ:-8} --target scene_bench > "$LOGD/build_p$p.log" 2>&1 ||
+         echo "build p$p failed") &
+    done
   fi
   cmake -S . -B $B $DEVICE_CMAKE_ARGS -DCMAKE_BUILD_TYPE=Release > "$LOGD/cmake.log" 2>&1 || { tail -20 "$LOGD/cmake.log"; exit 1; }
   TARGETS="test_gpu_parity scene_bench"
@@ -678,6 +683,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     stamp "variant built"
     MR="--set adaptivity.multi_rate=true"
     skin_runs() {
+      case "$SB" in $B-p*) run $HR $W; return ;; esac  # (the prefetch builds: high_res only)
       run $SM $W $MR
       run $HR $W
       [ "$QUICK" = 1 ] && return
@@ -686,7 +692,8 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
       run $LR $W
     }
     ROUNDS=1; [ "$QUICK" = 1 ] || ROUNDS=2
-    time_builds "$B $B-ab" skin_runs
+    PB=; for p in ${PREFETCH:-}; do PB="$PB $B-p$p"; done
+    time_builds "$B $B-ab$PB" skin_runs
     stamp "the short ablation list (bench/configs/multi_rate.txt), this build"
     CONFIGS=bench/configs/multi_rate.txt bash bench/gpu_ablation.sh $B 2>&1 | tail -30
     quick_or_ctest

@@ -18,7 +18,8 @@
 // Row prefetch in the neighbour search (core/neighbors/grid.h): 1 loads the next row's
 // cell offsets into registers before the current row's candidates are visited, 2
 // prefetches the next row's offsets into L1 (no registers held); both visit the same
-// candidates in the same order. A build-time knob like the unrolling until a GPU has
+// candidates in the same order, in the searches and in the row-bits density pass's walk
+// (GridView::for_each_candidate_rows). A build-time knob like the unrolling until a GPU has
 // measured it; 0 is neither.
 #ifndef SPH_ROW_PREFETCH
 #define SPH_ROW_PREFETCH 0

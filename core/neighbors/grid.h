@@ -138,13 +138,49 @@ struct GridView {
     RowWalk w = row_walk(x, r);
     const bool fits = w.hi.y - w.lo.y < kRowBitsSpan && w.hi.z - w.lo.z < kRowBitsSpan;
     uint32_t k0, k1;
+    // The row next_row returned last: its candidates [s, e), the first candidate b of its
+    // whole box range and its row number. (Most rows keep the box's whole x range: their
+    // first candidate is s.)
+    const auto load_row = [&](uint32_t& s, uint32_t& e, uint32_t& b, int& row) {
+      s = off[k0];
+      e = off[k1 + 1];
+      b = w.row_xl == w.lo.x ? s : off[g.key_offset + g.linear(w.lo.x, w.row_y, w.row_z)];
+      row = fits ? (w.row_y - w.lo.y) + kRowBitsSpan * (w.row_z - w.lo.z) : kRowBitsRows;
+    };
+#if SPH_ROW_PREFETCH == 1
+    // As walk's: the next row's offsets are loaded before this row's candidates are
+    // visited (the same rows in the same order).
+    uint32_t s = 0u, e = 0u, b = 0u;
+    int row = 0;
+    bool have = next_row(w, k0, k1);
+    if (have) load_row(s, e, b, row);
+    while (have) {
+      uint32_t ns = 0u, ne = 0u, nb = 0u;
+      int nrow = 0;
+      const bool more = next_row(w, k0, k1);
+      if (more) load_row(ns, ne, nb, nrow);
+      for (uint32_t j = s; j < e; ++j) f(j, row, j - b);
+      s = ns;
+      e = ne;
+      b = nb;
+      row = nrow;
+      have = more;
+    }
+#else
     while (next_row(w, k0, k1)) {
-      const uint32_t s = off[k0], e = off[k1 + 1];
-      // (Most rows keep the box's whole x range: their first candidate is s.)
-      const uint32_t b = w.row_xl == w.lo.x ? s : off[g.key_offset + g.linear(w.lo.x, w.row_y, w.row_z)];
-      const int row = fits ? (w.row_y - w.lo.y) + kRowBitsSpan * (w.row_z - w.lo.z) : kRowBitsRows;
+      uint32_t s, e, b;
+      int row;
+      load_row(s, e, b, row);
+#if SPH_ROW_PREFETCH == 2
+      // As walk's: the next row of this z slab's offsets into L1, clamped into the keys.
+      const uint32_t last = g.key_offset + g.ncells();
+      const uint32_t p0 = k0 + uint32_t(g.nx), p1 = k1 + 1u + uint32_t(g.nx);
+      prefetch_l1(off + (p0 < last ? p0 : last));
+      prefetch_l1(off + (p1 < last ? p1 : last));
+#endif
       for (uint32_t j = s; j < e; ++j) f(j, row, j - b);
     }
+#endif
   }
   // The first candidate of row `row` of the walk box whose lower corner is lo (see
   // for_each_candidate_rows).
