@@ -172,11 +172,7 @@ struct GridView {
       int row;
       load_row(s, e, b, row);
 #if SPH_ROW_PREFETCH == 2
-      // As walk's: the next row of this z slab's offsets into L1, clamped into the keys.
-      const uint32_t last = g.key_offset + g.ncells();
-      const uint32_t p0 = k0 + uint32_t(g.nx), p1 = k1 + 1u + uint32_t(g.nx);
-      prefetch_l1(off + (p0 < last ? p0 : last));
-      prefetch_l1(off + (p1 < last ? p1 : last));
+      prefetch_next_row(k0, k1);
 #endif
       for (uint32_t j = s; j < e; ++j) f(j, row, j - b);
     }
@@ -284,21 +280,26 @@ struct GridView {
       have = more;
     }
 #elif SPH_ROW_PREFETCH == 2
-    // The offsets of the next row of this z slab (keys + nx) are prefetched into L1 before
-    // this row's candidates are visited: no registers are held for them, and the next
-    // row's loads then mostly hit L1. The prefetched key is clamped into this grid's keys.
-    const uint32_t last = g.key_offset + g.ncells();
     while (next_row(w, k0, k1)) {
       const uint32_t s = off[k0], e = off[k1 + 1];
-      const uint32_t p0 = k0 + uint32_t(g.nx), p1 = k1 + 1u + uint32_t(g.nx);
-      prefetch_l1(off + (p0 < last ? p0 : last));
-      prefetch_l1(off + (p1 < last ? p1 : last));
+      prefetch_next_row(k0, k1);
       visit(s, e);
     }
 #else
     while (next_row(w, k0, k1)) visit(off[k0], off[k1 + 1]);
 #endif
   }
+#if SPH_ROW_PREFETCH == 2
+  // The offsets of the next row of this z slab (keys k0 + nx .. k1 + 1 + nx, clamped into
+  // this grid's keys) prefetched into L1 before the row k0..k1's candidates are visited:
+  // no registers are held for them, and the next row's loads then mostly hit L1.
+  SPH_HD SPH_INLINE void prefetch_next_row(uint32_t k0, uint32_t k1) const {
+    const uint32_t last = g.key_offset + g.ncells();
+    const uint32_t p0 = k0 + uint32_t(g.nx), p1 = k1 + 1u + uint32_t(g.nx);
+    prefetch_l1(off + (p0 < last ? p0 : last));
+    prefetch_l1(off + (p1 < last ? p1 : last));
+  }
+#endif
   // The candidate range [s, e) of the cells k0..k1 of one row (false: all empty): two
   // loads with the dense offsets, else the cells' start/end walked.
   SPH_HD SPH_INLINE bool row_range(uint32_t k0, uint32_t k1, uint32_t& s, uint32_t& e) const {
