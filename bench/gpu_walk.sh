@@ -93,7 +93,9 @@
 #     it): the parity suite, whole runs of high_res, split_merge without and with
 #     multi_rate, split_only with it and low_res on both builds (two rounds), the short
 #     ablation list (bench/configs/multi_rate.txt) on this build, then every target and
-#     ctest -L gpu (QUICK=1: not those)
+#     ctest -L gpu (QUICK=1: not those, and the multi-rate parity tests only, PARITY=all:
+#     every one); PREFETCH="1 2" builds SPH_ROW_PREFETCH 1 and 2 too and times high_res
+#     with them; ABLATION=0 leaves the ablation list out
 #   source .device/prelude.sh && MODE=lists bash bench/gpu_walk.sh   # (39th session)
 #     settings only: neighbour lists with several lanes and the row bits at one lane on
 #     low_res, lists on split_merge, high_res as the reference, two rounds
@@ -677,7 +679,7 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     # beside this build (scene_bench only, started before it, above). QUICK=1: the
     # multi-rate parity tests only, split_merge with multi_rate and high_res, one round.
     stamp "the parity suite"
-    PF=; [ "$QUICK" = 1 ] && PF="--gtest_filter=*MultiRate*:*CudaGraph*:*Checkpoint*"
+    PF=; [ "$QUICK" = 1 ] && [ "${PARITY:-}" != all ] && PF="--gtest_filter=*MultiRate*:*CudaGraph*:*Checkpoint*"
     timeout 200 $B/tests/test_gpu_parity $PF 2>&1 | grep -E "^\[  (PASSED|FAILED)|Failure|tests ran" | head -12
     wait
     stamp "variant built"
@@ -694,8 +696,10 @@ stamp() { echo "[+$(( $(date +%s) - t0 )) s] $*"; }
     ROUNDS=1; [ "$QUICK" = 1 ] || ROUNDS=2
     PB=; for p in ${PREFETCH:-}; do PB="$PB $B-p$p"; done
     time_builds "$B $B-ab$PB" skin_runs
-    stamp "the short ablation list (bench/configs/multi_rate.txt), this build"
-    CONFIGS=bench/configs/multi_rate.txt bash bench/gpu_ablation.sh $B 2>&1 | tail -30
+    if [ "${ABLATION:-1}" = 1 ]; then  # (ABLATION=0: not the list)
+      stamp "the short ablation list (bench/configs/multi_rate.txt), this build"
+      CONFIGS=bench/configs/multi_rate.txt bash bench/gpu_ablation.sh $B 2>&1 | tail -30
+    fi
     quick_or_ctest
   elif [ "$MODE" = lists ]; then
     # 39th session: the small scenes' floor. Neighbour lists with several lanes (each lane
