@@ -308,8 +308,15 @@ TEST(MultiRate, ResumeWithoutTheSortsPositionsSearchesWithTheBound) {
                                       [](const StateArray& a) { return a.name == "posh"; }),
                        state.internal.end());
   ASSERT_EQ(state.internal.size() + 1, before) << "a checkpoint after a first step saves the sort's positions";
+  // Saved again before it steps, the restored world has no sort's positions to save: its
+  // packed positions are stale (in a world that ran before the restore, near the
+  // checkpoint's, so they would pass for the sort's and give too small a skin).
   auto r = World::create(s, Backend::Cpu);
   r->restore_state(state);
+  const WorldState again = r->save_state();
+  EXPECT_TRUE(std::none_of(again.internal.begin(), again.internal.end(),
+                           [](const StateArray& a) { return a.name == "posh"; }))
+      << "a world restored without the sort's positions saved its own stale ones";
   w->step();
   r->step();
   const World::SubstepSkin bound = r->substep_skin();
@@ -361,7 +368,8 @@ TEST(MultiRate, SkinIsTheLargestMoveSinceTheSort) {
     }
     const World::SubstepSkin skin = w->substep_skin();
     for (int l = 0; l < 2; ++l) {
-      EXPECT_NEAR(skin.measured[l], most[l], 1e-6f * most[l] + 1e-9f) << "grid " << l << ", step " << w->steps();
+      // (SkinPackPass raises each move by 1e-4 of itself.)
+      EXPECT_NEAR(skin.measured[l], most[l] * 1.0001f, 1e-6f * most[l] + 1e-9f) << "grid " << l << ", step " << w->steps();
       EXPECT_LT(skin.measured[l], skin.bound[l]) << "grid " << l << ", step " << w->steps();
       ratio[l] = std::max(ratio[l], double(skin.measured[l] / skin.bound[l]));
     }

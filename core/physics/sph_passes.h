@@ -542,7 +542,9 @@ struct SkinPackPass {
     pack(i);
     const Vec3 x = pack.P.pos[i];
     const bool fine = pack.P.level[i] != 0;
-    float d = length(x - xyz(old));
+    // The move, raised by 1e-4 of itself (the search's own slack, GridView::inflated2) so
+    // that the rounding of a fast square root cannot leave the skin under the true move.
+    float d = length(x - xyz(old)) * 1.0001f;
     if (!(d <= bound[fine])) d = bound[fine];  // (NaN too)
     const uint32_t b = bits_of_float(d);
     atomic_max_u32(&skin[0], fine ? 0u : b);

@@ -715,8 +715,9 @@ class WorldImpl final : public World {
     s.internal.push_back(state_array("cell_off", -1, 4, m_cell_off.data(), size_t(m_num_keys) + 1));
     // Multi-rate, after a first step that keeps its sort for the second: the packed
     // positions, which hold where the particles were sorted, so that the resumed second
-    // step measures the same skin (SkinPackPass).
-    if (m_sort_reusable) s.internal.push_back(state_array("posh", -1, 16, m_posh.data(), size_t(n)));
+    // step measures the same skin (SkinPackPass). Not where this world was restored from a
+    // checkpoint without them and has not stepped since: its posh is stale then.
+    if (m_sort_reusable && !m_skin_restored) s.internal.push_back(state_array("posh", -1, 16, m_posh.data(), size_t(n)));
     return s;
   }
 
