@@ -304,9 +304,8 @@ TEST(MultiRate, ResumeWithoutTheSortsPositionsSearchesWithTheBound) {
   while (w->steps() < 703) w->step();
   WorldState state = w->save_state();
   const size_t before = state.internal.size();
-  state.internal.erase(std::remove_if(state.internal.begin(), state.internal.end(),
-                                      [](const StateArray& a) { return a.name == "posh"; }),
-                       state.internal.end());
+  const auto is_posh = [](const StateArray& a) { return a.name == "posh"; };
+  state.internal.erase(std::remove_if(state.internal.begin(), state.internal.end(), is_posh), state.internal.end());
   ASSERT_EQ(state.internal.size() + 1, before) << "a checkpoint after a first step saves the sort's positions";
   // Saved again before it steps, the restored world has no sort's positions to save: its
   // packed positions are stale (in a world that ran before the restore, near the
@@ -314,8 +313,7 @@ TEST(MultiRate, ResumeWithoutTheSortsPositionsSearchesWithTheBound) {
   auto r = World::create(s, Backend::Cpu);
   r->restore_state(state);
   const WorldState again = r->save_state();
-  EXPECT_TRUE(std::none_of(again.internal.begin(), again.internal.end(),
-                           [](const StateArray& a) { return a.name == "posh"; }))
+  EXPECT_TRUE(std::none_of(again.internal.begin(), again.internal.end(), is_posh))
       << "a world restored without the sort's positions saved its own stale ones";
   w->step();
   r->step();

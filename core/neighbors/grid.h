@@ -141,40 +141,39 @@ struct GridView {
     // The row next_row returned last: its candidates [s, e), the first candidate b of its
     // whole box range and its row number. (Most rows keep the box's whole x range: their
     // first candidate is s.)
-    const auto load_row = [&](uint32_t& s, uint32_t& e, uint32_t& b, int& row) {
-      s = off[k0];
-      e = off[k1 + 1];
-      b = w.row_xl == w.lo.x ? s : off[g.key_offset + g.linear(w.lo.x, w.row_y, w.row_z)];
-      row = fits ? (w.row_y - w.lo.y) + kRowBitsSpan * (w.row_z - w.lo.z) : kRowBitsRows;
+    struct Row {
+      uint32_t s = 0u, e = 0u, b = 0u;
+      int row = 0;
+    };
+    const auto load_row = [&]() {
+      Row c;
+      c.s = off[k0];
+      c.e = off[k1 + 1];
+      c.b = w.row_xl == w.lo.x ? c.s : off[g.key_offset + g.linear(w.lo.x, w.row_y, w.row_z)];
+      c.row = fits ? (w.row_y - w.lo.y) + kRowBitsSpan * (w.row_z - w.lo.z) : kRowBitsRows;
+      return c;
     };
 #if SPH_ROW_PREFETCH == 1
     // As walk's: the next row's offsets are loaded before this row's candidates are
     // visited (the same rows in the same order).
-    uint32_t s = 0u, e = 0u, b = 0u;
-    int row = 0;
+    Row c;
     bool have = next_row(w, k0, k1);
-    if (have) load_row(s, e, b, row);
+    if (have) c = load_row();
     while (have) {
-      uint32_t ns = 0u, ne = 0u, nb = 0u;
-      int nrow = 0;
+      Row n;
       const bool more = next_row(w, k0, k1);
-      if (more) load_row(ns, ne, nb, nrow);
-      for (uint32_t j = s; j < e; ++j) f(j, row, j - b);
-      s = ns;
-      e = ne;
-      b = nb;
-      row = nrow;
+      if (more) n = load_row();
+      for (uint32_t j = c.s; j < c.e; ++j) f(j, c.row, j - c.b);
+      c = n;
       have = more;
     }
 #else
     while (next_row(w, k0, k1)) {
-      uint32_t s, e, b;
-      int row;
-      load_row(s, e, b, row);
+      const Row c = load_row();
 #if SPH_ROW_PREFETCH == 2
       prefetch_next_row(k0, k1);
 #endif
-      for (uint32_t j = s; j < e; ++j) f(j, row, j - b);
+      for (uint32_t j = c.s; j < c.e; ++j) f(j, c.row, j - c.b);
     }
 #endif
   }
